@@ -1,0 +1,1 @@
+"""The ``occfuse`` command line: one module per command over importable functions."""

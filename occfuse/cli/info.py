@@ -1,0 +1,82 @@
+"""``occfuse info``: what is in a log."""
+
+from __future__ import annotations
+
+import json
+import math
+import sys
+from typing import Any
+
+import click
+
+from occfuse.cli.options import json_opt, log_arg, salvage_opt
+from occfuse.cli.progress import progress
+from occfuse.io.loginfo import LogInfo, log_info
+
+
+@click.command(
+    epilog="""\b
+Examples:
+  occfuse info sample_logs/demo.mcap
+  occfuse info my_bag/ --json | jq '.topics[].topic'
+  occfuse info damaged.mcap --salvage
+"""
+)
+@log_arg
+@json_opt
+@salvage_opt
+def info(log: str, as_json: bool, salvage: bool) -> None:
+    """Topics, types, counts, time span and rate per topic, frames and static transforms.
+
+    LOG is an .mcap file or a rosbag2 folder. This is the first thing to run on your own log:
+    it shows the topic names that the other commands' --topic options take.
+    """
+    with progress("scanning log") as update:
+        summary = log_info(log, salvage=salvage, progress=update)
+    if as_json:
+        click.echo(json.dumps(summary.to_dict(), indent=2))
+        return
+    _print_table(summary)
+
+
+def _fmt_rate(rate: float) -> str:
+    return "-" if math.isnan(rate) else f"{rate:.2f}"
+
+
+def _fmt_time(ns: int | None) -> str:
+    return "-" if ns is None else f"{ns / 1e9:.3f}"
+
+
+def _print_table(s: LogInfo) -> None:
+    from rich.console import Console
+    from rich.table import Table
+
+    console = Console(soft_wrap=True, width=None if sys.stdout.isatty() else 160)
+    d: dict[str, Any] = s.to_dict()
+    dur = d["duration_s"]
+    console.print(
+        f"[bold]{s.path}[/bold]  {s.size_bytes / 1e6:.2f} MB  profile {s.profile or '-'}  "
+        f"{s.message_count} messages  "
+        f"{'-' if dur is None else f'{dur:.3f} s'} "
+        f"({_fmt_time(s.start_ns)} .. {_fmt_time(s.end_ns)})"
+    )
+    table = Table(title=None)
+    for col, justify in [("topic", "left"), ("type", "left"), ("kind", "left"),
+                         ("count", "right"), ("rate Hz", "right"), ("frames", "left")]:
+        table.add_column(col, justify=justify)  # type: ignore[arg-type]
+    for t in s.topics:
+        frames = ", ".join(t.frames[:4]) + (f" +{len(t.frames) - 4}" if len(t.frames) > 4 else "")
+        table.add_row(t.topic, t.type, t.kind or "-", str(t.count), _fmt_rate(t.rate_hz), frames)
+    console.print(table)
+    if s.static_transforms:
+        st = Table(title="static transforms")
+        for col in ("parent", "child", "x", "y", "z", "yaw deg"):
+            st.add_column(col)
+        for tr in s.static_transforms:
+            x, y, z = tr["translation"]
+            st.add_row(tr["parent"], tr["child"], f"{x:.3f}", f"{y:.3f}", f"{z:.3f}",
+                       f"{tr['yaw_deg']:.2f}")
+        console.print(st)
+    console.print(f"frames: {', '.join(s.frames) or '-'}")
+    if s.salvage:
+        console.print(f"[yellow]salvage:[/yellow] {s.salvage}")

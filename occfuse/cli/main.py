@@ -1,0 +1,104 @@
+"""The ``occfuse`` group: logging from -v/-q, and the one error boundary.
+
+Errors a user can cause (:class:`~occfuse.errors.OccfuseError`) become one line on stderr,
+``error: <file>: <what> (<what to do>)``, and their exit code; anything else is a bug, reported
+in one line with a traceback under ``-v``. An interrupt exits 130 (outputs are atomic, so none is
+left half-written).
+"""
+
+from __future__ import annotations
+
+import logging
+import sys
+import traceback
+from typing import Any
+
+import click
+
+from occfuse import __version__
+from occfuse.errors import EXIT_DATA, EXIT_INTERRUPTED, OccfuseError
+
+EPILOG = """\b
+Examples:
+  occfuse info sample_logs/demo.mcap
+  occfuse info sample_logs/demo.mcap --json
+
+Exit codes: 0 success, 1 data or processing error, 2 usage or configuration error,
+3 no path found (plan), 130 interrupted.
+"""
+
+
+class _Group(click.Group):
+    """A click group whose ``invoke`` is the error boundary of every command."""
+
+    def invoke(self, ctx: click.Context) -> Any:
+        try:
+            return super().invoke(ctx)
+        except OccfuseError as err:
+            click.echo(f"error: {err}", err=True)
+            _traceback_if_verbose(ctx)
+            ctx.exit(err.exit_code)
+        except KeyboardInterrupt:
+            click.echo("error: interrupted; no output was written", err=True)
+            ctx.exit(EXIT_INTERRUPTED)
+        except (click.exceptions.Exit, click.ClickException, click.Abort):
+            raise
+        except Exception as err:  # noqa: BLE001 - the boundary for bugs
+            click.echo(
+                f"error: internal error: {type(err).__name__}: {err} "
+                "(this is a bug in occfuse; rerun with -v for the traceback and report it)",
+                err=True,
+            )
+            _traceback_if_verbose(ctx)
+            ctx.exit(EXIT_DATA)
+
+
+def _traceback_if_verbose(ctx: click.Context) -> None:
+    if (ctx.obj or {}).get("verbose", 0) > 0:
+        traceback.print_exc(file=sys.stderr)
+
+
+def _setup_logging(verbose: int, quiet: int) -> None:
+    level = logging.WARNING + 10 * (quiet - verbose)
+    level = max(logging.DEBUG, min(logging.CRITICAL, level))
+    handler = logging.StreamHandler(sys.stderr)
+    handler.setFormatter(_LowerFormatter("%(levelname)s: %(message)s"))
+    root = logging.getLogger("occfuse")
+    root.handlers[:] = [handler]
+    root.setLevel(level)
+    root.propagate = False
+
+
+class _LowerFormatter(logging.Formatter):
+    def format(self, record: logging.LogRecord) -> str:
+        record.levelname = record.levelname.lower()
+        return super().format(record)
+
+
+@click.group(cls=_Group, epilog=EPILOG, context_settings={"help_option_names": ["-h", "--help"]})
+@click.version_option(__version__, prog_name="occfuse")
+@click.option("-v", "--verbose", count=True, help="More messages (-vv for debug); tracebacks.")
+@click.option("-q", "--quiet", count=True, help="Fewer messages (-qq: errors only).")
+@click.pass_context
+def cli(ctx: click.Context, verbose: int, quiet: int) -> None:
+    """occfuse: occupancy grids from camera, sonar and laser logs, fused, planned and scored.
+
+    Implements Štěpán, Kulich and Přeučil, "Robust Data Fusion with Occupancy Grid". Reads MCAP
+    logs and rosbag2 folders; writes grids as .npz, .png and ROS map_server map.yaml.
+    """
+    ctx.ensure_object(dict)
+    ctx.obj["verbose"] = verbose
+    _setup_logging(verbose, quiet)
+
+
+def _register() -> None:
+    from occfuse.cli import info
+
+    cli.add_command(info.info)
+
+
+_register()
+
+
+if __name__ == "__main__":  # pragma: no cover
+    cli()

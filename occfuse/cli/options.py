@@ -1,0 +1,26 @@
+"""Option decorators shared by the commands."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Any, TypeVar
+
+import click
+
+F = TypeVar("F", bound=Callable[..., Any])
+
+overwrite_opt = click.option(
+    "--overwrite", is_flag=True, help="Replace output files that exist."
+)
+json_opt = click.option(
+    "--json", "as_json", is_flag=True, help="Print JSON to stdout instead of a table."
+)
+salvage_opt = click.option(
+    "--salvage",
+    is_flag=True,
+    help="Read a damaged log as far as possible: skip bad chunks, stop at a truncation, and "
+    "report how many messages were recovered and lost.",
+)
+log_arg = click.argument(
+    "log", type=click.Path(dir_okay=True, file_okay=True), metavar="LOG"
+)

@@ -1,0 +1,1 @@
+"""Everything that touches files: logs, grids, paths and results."""

@@ -1,0 +1,394 @@
+"""Message decoding: raw MCAP message bytes to occfuse's value types.
+
+Three encodings are understood: ROS 2 CDR (``ros2msg``/``ros2idl`` schemas, decoded with
+rosbags from the definitions embedded in the file), Foxglove protobuf (a ``FileDescriptorSet``
+schema) and Foxglove JSON. Each decoded message is then normalised by its type name
+(``sensor_msgs/msg/LaserScan`` or ``foxglove.LaserScan`` ...) into a small frozen value type of
+:mod:`occfuse.types`, with stamps in integer nanoseconds and SI units.
+"""
+
+from __future__ import annotations
+
+import base64
+import json
+import logging
+from collections.abc import Callable, Mapping
+from typing import Any
+
+import numpy as np
+
+from occfuse.errors import DecodeError
+from occfuse.types import CameraInfo, Image, LaserScan, PoseStamped, RangeReading, Transform
+
+log = logging.getLogger(__name__)
+
+# ---------------------------------------------------------------------------------------------
+# Kinds of message and the type names that carry them.
+
+LASER, SONAR, IMAGE, CAMERA_INFO, POSE, TF = "laser", "sonar", "image", "camera_info", "pose", "tf"
+
+KIND_OF_TYPE: dict[str, str] = {
+    "sensor_msgs/msg/LaserScan": LASER,
+    "foxglove.LaserScan": LASER,
+    "sensor_msgs/msg/Range": SONAR,
+    "sensor_msgs/msg/CompressedImage": IMAGE,
+    "sensor_msgs/msg/Image": IMAGE,
+    "foxglove.CompressedImage": IMAGE,
+    "foxglove.RawImage": IMAGE,
+    "sensor_msgs/msg/CameraInfo": CAMERA_INFO,
+    "foxglove.CameraCalibration": CAMERA_INFO,
+    "geometry_msgs/msg/PoseStamped": POSE,
+    "geometry_msgs/msg/PoseWithCovarianceStamped": POSE,
+    "nav_msgs/msg/Odometry": POSE,
+    "foxglove.PoseInFrame": POSE,
+    "tf2_msgs/msg/TFMessage": TF,
+    "foxglove.FrameTransform": TF,
+    "foxglove.FrameTransforms": TF,
+}
+
+# Types whose CDR form starts with a std_msgs/Header: their frame id can be read without a decode.
+_HEADER_FIRST = {name for name in KIND_OF_TYPE if "/msg/" in name and name != "tf2_msgs/msg/TFMessage"}
+
+
+def normalise_type_name(name: str) -> str:
+    """``sensor_msgs/LaserScan`` and ``sensor_msgs::msg::LaserScan`` to ``sensor_msgs/msg/LaserScan``."""
+    name = name.replace("::", "/")
+    parts = name.split("/")
+    if len(parts) == 2:
+        return f"{parts[0]}/msg/{parts[1]}"
+    return name
+
+
+# ---------------------------------------------------------------------------------------------
+# Raw decoders, one per channel.
+
+
+class CdrDecoder:
+    """Decodes ROS 2 CDR with rosbags, from the schemas embedded in one file.
+
+    Falls back to rosbags' built-in ROS 2 Humble definitions for a type the file does not
+    define (a channel without schema).
+    """
+
+    def __init__(self) -> None:
+        from rosbags.typesys import Stores, get_typestore
+
+        self._store = get_typestore(Stores.EMPTY)
+        self._builtin = get_typestore(Stores.ROS2_HUMBLE)
+        self._known: set[str] = set()
+
+    def add_schema(self, name: str, encoding: str, data: bytes) -> None:
+        """Register a ``ros2msg``/``ros2idl`` schema (a concatenated definition text)."""
+        from rosbags.typesys import get_types_from_idl, get_types_from_msg
+
+        text = data.decode("utf-8")
+        typename = normalise_type_name(name)
+        if encoding == "ros2msg":
+            types = get_types_from_msg(text, typename)
+        else:
+            types = {}
+            sep = "=" * 80 + "\n"
+            for part in text.split(sep) if text.startswith(sep) else [text]:
+                if part.startswith("IDL: "):
+                    part = part.split("\n", 1)[1]
+                if part.strip():
+                    types.update(get_types_from_idl(part))
+        new = {k: v for k, v in types.items() if k not in self._known}
+        self._store.register(new)
+        self._known.update(new)
+
+    def decode(self, typename: str, data: bytes | memoryview) -> Any:
+        """Decode one message of ``typename``."""
+        store = self._store if typename in self._known else self._builtin
+        return store.deserialize_cdr(data, typename)
+
+
+class ProtobufDecoder:
+    """Decodes protobuf messages from a ``FileDescriptorSet`` schema (Foxglove's protobuf)."""
+
+    def __init__(self, name: str, data: bytes) -> None:
+        from google.protobuf import descriptor_pb2, descriptor_pool, message_factory
+
+        fds = descriptor_pb2.FileDescriptorSet.FromString(data)
+        pool = descriptor_pool.DescriptorPool()
+        for file in fds.file:
+            pool.Add(file)
+        self._cls = message_factory.GetMessageClass(pool.FindMessageTypeByName(name))
+
+    def decode(self, typename: str, data: bytes | memoryview) -> dict[str, Any]:
+        """Decode one message to a plain dict (see :func:`protobuf_to_dict`)."""
+        return protobuf_to_dict(self._cls.FromString(bytes(data)))
+
+
+def protobuf_to_dict(msg: Any) -> dict[str, Any]:
+    """A protobuf message as a dict with Foxglove JSON's shapes.
+
+    Timestamps become ``{"sec", "nsec"}``, repeated scalars numpy arrays, bytes stay bytes.
+    Fields at their default value are absent (proto3), as in Foxglove JSON.
+    """
+    out: dict[str, Any] = {}
+    for fd, value in msg.ListFields():
+        out[fd.name] = _pb_value(fd, value)
+    return out
+
+
+def _pb_value(fd: Any, value: Any) -> Any:
+    if fd.message_type is not None:
+        conv = _pb_timestamp if fd.message_type.full_name in _PB_TIME else protobuf_to_dict
+        if _is_repeated(fd):
+            return [conv(v) for v in value]
+        return conv(value)
+    if _is_repeated(fd):
+        return np.asarray(list(value))
+    return value
+
+
+def _is_repeated(fd: Any) -> bool:
+    label = getattr(fd, "is_repeated", None)
+    if label is not None:
+        return bool(label)
+    return bool(fd.label == fd.LABEL_REPEATED)
+
+
+_PB_TIME = {"google.protobuf.Timestamp", "google.protobuf.Duration"}
+
+
+def _pb_timestamp(value: Any) -> dict[str, int]:
+    return {"sec": int(value.seconds), "nsec": int(value.nanos)}
+
+
+class JsonDecoder:
+    """Decodes JSON-encoded messages (Foxglove JSON) to dicts."""
+
+    def decode(self, typename: str, data: bytes | memoryview) -> Any:
+        """Decode one message."""
+        return json.loads(bytes(data))
+
+
+# ---------------------------------------------------------------------------------------------
+# Normalisers: decoded message -> value type.
+
+
+def _stamp_ros(header: Any, log_time_ns: int) -> int:
+    ns = int(header.stamp.sec) * 1_000_000_000 + int(header.stamp.nanosec)
+    return ns if ns > 0 else log_time_ns
+
+
+def _stamp_fox(msg: Mapping[str, Any], log_time_ns: int) -> int:
+    ts = msg.get("timestamp") or {}
+    ns = int(ts.get("sec", 0)) * 1_000_000_000 + int(ts.get("nsec", 0))
+    return ns if ns > 0 else log_time_ns
+
+
+def _bytes(value: Any) -> bytes:
+    if isinstance(value, str):
+        return base64.b64decode(value)
+    if isinstance(value, np.ndarray):
+        return value.tobytes()
+    return bytes(value)
+
+
+def _xyz(d: Mapping[str, Any] | None) -> tuple[float, float, float]:
+    d = d or {}
+    return (float(d.get("x", 0.0)), float(d.get("y", 0.0)), float(d.get("z", 0.0)))
+
+
+def _quat(d: Mapping[str, Any] | None) -> tuple[float, float, float, float]:
+    d = d or {}
+    w = d.get("w", 1.0 if not d else 0.0)
+    return (float(d.get("x", 0.0)), float(d.get("y", 0.0)), float(d.get("z", 0.0)), float(w))
+
+
+def _ros_xyz(v: Any) -> tuple[float, float, float]:
+    return (float(v.x), float(v.y), float(v.z))
+
+
+def _ros_quat(q: Any) -> tuple[float, float, float, float]:
+    return (float(q.x), float(q.y), float(q.z), float(q.w))
+
+
+def _ros_laser(m: Any, t: int, topic: str) -> LaserScan:
+    ranges = np.asarray(m.ranges, dtype=np.float32)
+    intens = np.asarray(m.intensities, dtype=np.float32) if len(m.intensities) else None
+    return LaserScan(
+        _stamp_ros(m.header, t), m.header.frame_id, float(m.angle_min),
+        float(m.angle_increment), float(m.range_min), float(m.range_max), ranges, intens,
+    )
+
+
+def _fox_laser(m: Mapping[str, Any], t: int, topic: str) -> LaserScan:
+    ranges = np.asarray(m.get("ranges", []), dtype=np.float32)
+    start, end = float(m.get("start_angle", 0.0)), float(m.get("end_angle", 0.0))
+    inc = (end - start) / (ranges.shape[0] - 1) if ranges.shape[0] > 1 else 0.0
+    intens = m.get("intensities")
+    return LaserScan(
+        _stamp_fox(m, t), str(m.get("frame_id", "")), start, inc, 0.0, float("inf"), ranges,
+        None if intens is None or len(intens) == 0 else np.asarray(intens, dtype=np.float32),
+    )
+
+
+def _ros_range(m: Any, t: int, topic: str) -> RangeReading:
+    return RangeReading(
+        _stamp_ros(m.header, t), m.header.frame_id, float(m.range), float(m.min_range),
+        float(m.max_range), float(m.field_of_view), int(m.radiation_type),
+    )
+
+
+def _ros_compressed(m: Any, t: int, topic: str) -> Image:
+    fmt = m.format.lower()
+    enc = "png" if "png" in fmt else "jpeg"
+    return Image(_stamp_ros(m.header, t), m.header.frame_id, enc, _bytes(m.data))
+
+
+def _ros_raw_image(m: Any, t: int, topic: str) -> Image:
+    return Image(
+        _stamp_ros(m.header, t), m.header.frame_id, m.encoding, _bytes(m.data),
+        int(m.width), int(m.height), int(m.step),
+    )
+
+
+def _fox_compressed(m: Mapping[str, Any], t: int, topic: str) -> Image:
+    fmt = str(m.get("format", "jpeg")).lower()
+    enc = "png" if "png" in fmt else "jpeg"
+    return Image(_stamp_fox(m, t), str(m.get("frame_id", "")), enc, _bytes(m.get("data", b"")))
+
+
+def _fox_raw_image(m: Mapping[str, Any], t: int, topic: str) -> Image:
+    return Image(
+        _stamp_fox(m, t), str(m.get("frame_id", "")), str(m.get("encoding", "")),
+        _bytes(m.get("data", b"")), int(m.get("width", 0)), int(m.get("height", 0)),
+        int(m.get("step", 0)),
+    )
+
+
+def _ros_camera_info(m: Any, t: int, topic: str) -> CameraInfo:
+    return CameraInfo(
+        _stamp_ros(m.header, t), m.header.frame_id, int(m.width), int(m.height),
+        m.distortion_model, np.asarray(m.d, dtype=np.float64),
+        np.asarray(m.k, dtype=np.float64).reshape(3, 3),
+        np.asarray(m.p, dtype=np.float64).reshape(3, 4),
+    )
+
+
+def _fox_camera_info(m: Mapping[str, Any], t: int, topic: str) -> CameraInfo:
+    p = np.asarray(m.get("P", np.zeros(12)), dtype=np.float64)
+    return CameraInfo(
+        _stamp_fox(m, t), str(m.get("frame_id", "")), int(m.get("width", 0)),
+        int(m.get("height", 0)), str(m.get("distortion_model", "")),
+        np.asarray(m.get("D", []), dtype=np.float64),
+        np.asarray(m.get("K", np.zeros(9)), dtype=np.float64).reshape(3, 3),
+        p.reshape(3, 4) if p.size == 12 else None,
+    )
+
+
+def _ros_pose_stamped(m: Any, t: int, topic: str) -> PoseStamped:
+    p = m.pose
+    return PoseStamped(
+        _stamp_ros(m.header, t), m.header.frame_id, _ros_xyz(p.position),
+        _ros_quat(p.orientation),
+    )
+
+
+def _ros_pose_cov(m: Any, t: int, topic: str) -> PoseStamped:
+    p = m.pose.pose
+    return PoseStamped(
+        _stamp_ros(m.header, t), m.header.frame_id, _ros_xyz(p.position),
+        _ros_quat(p.orientation),
+    )
+
+
+def _ros_odom(m: Any, t: int, topic: str) -> PoseStamped:
+    p = m.pose.pose
+    return PoseStamped(
+        _stamp_ros(m.header, t), m.header.frame_id, _ros_xyz(p.position),
+        _ros_quat(p.orientation), m.child_frame_id,
+    )
+
+
+def _fox_pose(m: Mapping[str, Any], t: int, topic: str) -> PoseStamped:
+    p = m.get("pose") or {}
+    return PoseStamped(
+        _stamp_fox(m, t), str(m.get("frame_id", "")), _xyz(p.get("position")),
+        _quat(p.get("orientation")),
+    )
+
+
+def _is_static(topic: str) -> bool:
+    return "tf_static" in topic
+
+
+def _ros_tf(m: Any, t: int, topic: str) -> list[Transform]:
+    static = _is_static(topic)
+    return [
+        Transform(
+            _stamp_ros(tr.header, t), tr.header.frame_id, tr.child_frame_id,
+            _ros_xyz(tr.transform.translation), _ros_quat(tr.transform.rotation), static,
+        )
+        for tr in m.transforms
+    ]
+
+
+def _fox_tf_one(m: Mapping[str, Any], t: int, static: bool) -> Transform:
+    return Transform(
+        _stamp_fox(m, t), str(m.get("parent_frame_id", "")), str(m.get("child_frame_id", "")),
+        _xyz(m.get("translation")), _quat(m.get("rotation")), static,
+    )
+
+
+def _fox_tf(m: Mapping[str, Any], t: int, topic: str) -> list[Transform]:
+    return [_fox_tf_one(m, t, _is_static(topic))]
+
+
+def _fox_tfs(m: Mapping[str, Any], t: int, topic: str) -> list[Transform]:
+    return [_fox_tf_one(x, t, _is_static(topic)) for x in m.get("transforms", [])]
+
+
+NORMALISERS: dict[str, Callable[[Any, int, str], Any]] = {
+    "sensor_msgs/msg/LaserScan": _ros_laser,
+    "foxglove.LaserScan": _fox_laser,
+    "sensor_msgs/msg/Range": _ros_range,
+    "sensor_msgs/msg/CompressedImage": _ros_compressed,
+    "sensor_msgs/msg/Image": _ros_raw_image,
+    "foxglove.CompressedImage": _fox_compressed,
+    "foxglove.RawImage": _fox_raw_image,
+    "sensor_msgs/msg/CameraInfo": _ros_camera_info,
+    "foxglove.CameraCalibration": _fox_camera_info,
+    "geometry_msgs/msg/PoseStamped": _ros_pose_stamped,
+    "geometry_msgs/msg/PoseWithCovarianceStamped": _ros_pose_cov,
+    "nav_msgs/msg/Odometry": _ros_odom,
+    "foxglove.PoseInFrame": _fox_pose,
+    "tf2_msgs/msg/TFMessage": _ros_tf,
+    "foxglove.FrameTransform": _fox_tf,
+    "foxglove.FrameTransforms": _fox_tfs,
+}
+
+
+def cdr_frame_id(data: bytes | memoryview) -> str | None:
+    """The ``header.frame_id`` of a CDR message that starts with a std_msgs/Header, no decode.
+
+    Layout: 4-byte encapsulation, int32 sec, uint32 nanosec, uint32 length (with NUL), chars.
+    Returns None when the bytes do not look like that.
+    """
+    raw = bytes(data[:4096])
+    if len(raw) < 16 or raw[1] not in (0, 1):
+        return None
+    order = "little" if raw[1] == 1 else "big"
+    n = int.from_bytes(raw[12:16], order)
+    if n < 1 or 16 + n > len(raw):
+        return None
+    return raw[16 : 16 + n - 1].decode("utf-8", errors="replace")
+
+
+def header_first(typename: str) -> bool:
+    """Whether a type's CDR form starts with a std_msgs/Header (see :func:`cdr_frame_id`)."""
+    return typename in _HEADER_FIRST
+
+
+def decode_error(path: str, topic: str, log_time: int, err: Exception) -> DecodeError:
+    """A :class:`DecodeError` naming the file, the topic and the message's log time."""
+    return DecodeError(
+        f"cannot decode message on {topic} at log time {log_time} ns: "
+        f"{type(err).__name__}: {err}",
+        path,
+        "the file's schema does not match its data; --salvage skips such messages",
+    )

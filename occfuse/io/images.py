@@ -1,0 +1,56 @@
+"""Image decoding to BGR uint8 (JPEG/PNG via OpenCV; raw rgb8/bgr8/mono8/rgba8/bgra8/mono16)."""
+
+from __future__ import annotations
+
+import cv2
+import numpy as np
+
+from occfuse.errors import DecodeError
+from occfuse.types import Image
+
+_CHANNELS = {"rgb8": 3, "bgr8": 3, "mono8": 1, "8uc1": 1, "8uc3": 3, "rgba8": 4, "bgra8": 4}
+
+
+def decode_image(image: Image) -> np.ndarray:
+    """Decode ``image`` to BGR uint8, shape (height, width, 3).
+
+    Raises
+    ------
+    DecodeError
+        The bytes are not a valid image of the stated encoding.
+    """
+    if image.encoding in ("jpeg", "png"):
+        buf = np.frombuffer(image.data, dtype=np.uint8)
+        out = cv2.imdecode(buf, cv2.IMREAD_COLOR) if buf.size else None
+        if out is None:
+            raise DecodeError(f"cannot decode {image.encoding} image at {image.stamp_ns} ns")
+        return out
+    return _decode_raw(image)
+
+
+def _decode_raw(image: Image) -> np.ndarray:
+    enc = image.encoding.lower()
+    if enc == "mono16" or enc == "16uc1":
+        arr = _rows(image, 2).view("<u2")[:, : image.width]
+        gray = (arr >> 8).astype(np.uint8)
+        return cv2.cvtColor(gray, cv2.COLOR_GRAY2BGR)
+    if enc not in _CHANNELS:
+        raise DecodeError(f"unsupported raw image encoding {image.encoding!r}")
+    ch = _CHANNELS[enc]
+    arr = _rows(image, ch)[:, : image.width * ch].reshape(image.height, image.width, ch)
+    if ch == 1:
+        return cv2.cvtColor(arr, cv2.COLOR_GRAY2BGR)
+    code = {"rgb8": cv2.COLOR_RGB2BGR, "rgba8": cv2.COLOR_RGBA2BGR, "bgra8": cv2.COLOR_BGRA2BGR}
+    return cv2.cvtColor(arr, code[enc]) if enc in code else np.ascontiguousarray(arr)
+
+
+def _rows(image: Image, bytes_per_px: int) -> np.ndarray:
+    step = image.step or image.width * bytes_per_px
+    need = step * image.height
+    if image.width <= 0 or image.height <= 0 or step < image.width * bytes_per_px:
+        raise DecodeError(
+            f"raw image has bad size {image.width}x{image.height} step {image.step}"
+        )
+    if len(image.data) < need:
+        raise DecodeError(f"raw image data has {len(image.data)} bytes, needs {need}")
+    return np.frombuffer(image.data, dtype=np.uint8, count=need).reshape(image.height, step)

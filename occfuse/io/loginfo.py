@@ -1,0 +1,154 @@
+"""What a log holds: topics, types, counts, time spans, rates, frames and static transforms.
+
+The data behind ``occfuse info``. Message bytes are scanned once without decoding, except for
+transform messages; frame ids of header-first ROS 2 messages are read straight from the CDR bytes.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import re
+from collections.abc import Callable
+from dataclasses import asdict, dataclass, field
+from typing import Any
+
+from occfuse.io import decode as dec
+from occfuse.io.logs import LogReader
+
+
+@dataclass
+class TopicSummary:
+    """One topic of a log. Times are log times in ns; ``rate_hz`` is NaN below two messages."""
+
+    topic: str
+    type: str
+    encoding: str
+    kind: str | None
+    count: int = 0
+    first_ns: int | None = None
+    last_ns: int | None = None
+    frames: list[str] = field(default_factory=list)
+
+    @property
+    def rate_hz(self) -> float:
+        """Mean message rate over the topic's span."""
+        if self.count < 2 or self.first_ns is None or self.last_ns is None:
+            return math.nan
+        span = (self.last_ns - self.first_ns) / 1e9
+        return (self.count - 1) / span if span > 0 else math.nan
+
+
+@dataclass
+class LogInfo:
+    """Summary of a whole log (see :func:`log_info`)."""
+
+    path: str
+    files: list[str]
+    size_bytes: int
+    profile: str
+    library: str
+    topics: list[TopicSummary]
+    static_transforms: list[dict[str, Any]]
+    frames: list[str]
+    salvage: str | None = None
+
+    @property
+    def message_count(self) -> int:
+        """Messages in the log."""
+        return sum(t.count for t in self.topics)
+
+    @property
+    def start_ns(self) -> int | None:
+        """Log time of the first message."""
+        starts = [t.first_ns for t in self.topics if t.first_ns is not None]
+        return min(starts) if starts else None
+
+    @property
+    def end_ns(self) -> int | None:
+        """Log time of the last message."""
+        ends = [t.last_ns for t in self.topics if t.last_ns is not None]
+        return max(ends) if ends else None
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain data for ``--json``; times in ns, rates in Hz (``null`` when undefined)."""
+        start, end = self.start_ns, self.end_ns
+        topics = []
+        for t in self.topics:
+            d = asdict(t)
+            d["rate_hz"] = None if math.isnan(t.rate_hz) else round(t.rate_hz, 6)
+            topics.append(d)
+        return {
+            "path": self.path, "files": self.files, "size_bytes": self.size_bytes,
+            "profile": self.profile, "library": self.library,
+            "message_count": self.message_count, "start_ns": start, "end_ns": end,
+            "duration_s": None if start is None or end is None else (end - start) / 1e9,
+            "topics": topics, "frames": self.frames,
+            "static_transforms": self.static_transforms, "salvage": self.salvage,
+        }
+
+
+def log_info(
+    path: str | os.PathLike[str],
+    salvage: bool = False,
+    progress: Callable[[int], None] | None = None,
+) -> LogInfo:
+    """Scan a log and summarise it.
+
+    Parameters
+    ----------
+    path
+        An ``.mcap`` file or rosbag2 folder.
+    salvage
+        Summarise what is readable of a damaged file instead of failing.
+    progress
+        Called with the number of messages scanned so far, every 1,000 messages.
+    """
+    reader = LogReader(path, salvage=salvage)
+    topics = {
+        name: TopicSummary(name, t.msgtype, t.message_encoding, t.kind)
+        for name, t in reader.topics().items()
+    }
+    frames: dict[str, set[str]] = {name: set() for name in topics}
+    tf_topics = {n for n, t in topics.items() if t.kind == dec.TF}
+    static: dict[tuple[str, str], dict[str, Any]] = {}
+    for i, raw in enumerate(reader.raw_messages()):
+        t = topics[raw.topic]
+        t.count += 1
+        t.first_ns = raw.log_time if t.first_ns is None else min(t.first_ns, raw.log_time)
+        t.last_ns = raw.log_time if t.last_ns is None else max(t.last_ns, raw.log_time)
+        if dec.header_first(t.type):
+            frame = dec.cdr_frame_id(raw.data)
+            if frame is not None:
+                frames[raw.topic].add(frame)
+        if progress is not None and i % 1000 == 0:
+            progress(i)
+    if tf_topics:
+        for topic, transforms in reader.read(sorted(tf_topics)):
+            for tr in transforms:
+                frames[topic].update((tr.parent, tr.child))
+                if tr.static:
+                    static[(tr.parent, tr.child)] = _transform_dict(tr)
+    for name, t in topics.items():
+        t.frames = sorted(frames[name], key=natural_key)
+    all_frames = sorted(set().union(*frames.values()), key=natural_key) if frames else []
+    size = sum(os.path.getsize(f) for f in reader.files)
+    report = reader.salvage_report.summary() if salvage else None
+    return LogInfo(
+        str(path), [str(f) for f in reader.files], size, reader.profile, reader.library,
+        list(topics.values()), list(static.values()), all_frames, report,
+    )
+
+
+def natural_key(text: str) -> list[Any]:
+    """Sort key that orders ``sonar_2`` before ``sonar_10``."""
+    return [int(p) if p.isdigit() else p for p in re.split(r"(\d+)", text)]
+
+
+def _transform_dict(tr: Any) -> dict[str, Any]:
+    pose = tr.to_2d()
+    return {
+        "parent": tr.parent, "child": tr.child,
+        "translation": list(tr.translation), "rotation": list(tr.rotation),
+        "yaw_deg": round(math.degrees(pose.yaw), 6),
+    }

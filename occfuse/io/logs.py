@@ -1,0 +1,581 @@
+"""Reading robot logs: MCAP files and rosbag2 folders, streamed, with corruption handling.
+
+:class:`LogReader` opens a log, lists its topics, and iterates messages by topic and time window
+in log-time order, decoded and normalised into :mod:`occfuse.types`. Memory does not grow with
+the log: chunks are read one at a time from the chunk index (only chunks whose time ranges
+overlap are held together).
+
+Damage is reported, not hidden: chunk CRCs are checked, and a truncated or damaged file raises a
+one-line :class:`~occfuse.errors.LogFormatError` naming the file and the byte offset. With
+``salvage=True`` the file is read linearly, damaged chunks are skipped, reading stops at the
+truncation, and :attr:`LogReader.salvage_report` tells how many messages were recovered and lost.
+"""
+
+from __future__ import annotations
+
+import heapq
+import io
+import logging
+import os
+from collections.abc import Iterable, Iterator
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, BinaryIO
+
+import yaml
+from mcap.data_stream import ReadDataStream
+from mcap.records import Channel, Chunk, Footer, Message, Schema
+from mcap.stream_reader import MAGIC_SIZE, StreamReader, breakup_chunk
+
+from occfuse.errors import LogFormatError, TopicNotFoundError, UsageError
+from occfuse.io import decode as dec
+
+log = logging.getLogger(__name__)
+
+MCAP_MAGIC = b"\x89MCAP0\r\n"
+_FOOTER_RECORD = 1 + 8 + 8 + 8 + 4
+_OP_CHUNK, _OP_MESSAGE, _OP_SCHEMA, _OP_CHANNEL, _OP_FOOTER, _OP_DATA_END = 6, 5, 3, 4, 2, 15
+
+#: Default topic names per kind (ARCHITECTURE.md); preferred when present.
+DEFAULT_TOPICS = {
+    dec.LASER: "/scan",
+    dec.SONAR: "/sonar",
+    dec.IMAGE: "/camera/image/compressed",
+    dec.CAMERA_INFO: "/camera/camera_info",
+    dec.POSE: "/pose",
+    dec.TF: "/tf_static",
+}
+
+
+@dataclass(frozen=True)
+class TopicInfo:
+    """What a log holds on one topic. Times are log times in ns; ``count`` may be -1 (unknown)."""
+
+    topic: str
+    msgtype: str
+    message_encoding: str
+    schema_encoding: str
+    count: int
+    kind: str | None
+
+
+@dataclass(frozen=True)
+class RawMessage:
+    """One message as stored: topic, type, log time (ns) and the encoded bytes."""
+
+    topic: str
+    msgtype: str
+    log_time: int
+    publish_time: int
+    data: bytes
+
+
+@dataclass
+class SalvageReport:
+    """What a salvaging read recovered: messages read, chunks skipped, where it stopped."""
+
+    recovered: int = 0
+    expected: int | None = None
+    bad_chunks: list[tuple[int, str]] = field(default_factory=list)
+    truncated_at: int | None = None
+    undecodable: int = 0
+
+    @property
+    def lost(self) -> int | None:
+        """Messages lost, when the file's statistics tell how many there were."""
+        if self.expected is None:
+            return None
+        return max(self.expected - self.recovered, 0)
+
+    def summary(self) -> str:
+        """One line for the user."""
+        lost = "an unknown number" if self.lost is None else str(self.lost)
+        parts = [f"recovered {self.recovered} messages, lost {lost}"]
+        if self.bad_chunks:
+            parts.append(f"skipped {len(self.bad_chunks)} damaged chunk(s)")
+        if self.truncated_at is not None:
+            parts.append(f"file truncated at byte {self.truncated_at}")
+        if self.undecodable:
+            parts.append(f"{self.undecodable} undecodable message(s) skipped")
+        return "; ".join(parts)
+
+
+def _mcap_files(path: Path) -> list[Path]:
+    """The MCAP files of a log: the file itself, or a rosbag2 folder's files in order."""
+    if not path.exists():
+        raise UsageError("no such file or folder", path, "check the path")
+    if path.is_file():
+        return [path]
+    meta_path = path / "metadata.yaml"
+    if not meta_path.is_file():
+        raise LogFormatError(
+            "folder is not a rosbag2 bag (no metadata.yaml)", path, "give an .mcap file or a bag"
+        )
+    try:
+        info = yaml.safe_load(meta_path.read_text())["rosbag2_bagfile_information"]
+        storage = info.get("storage_identifier", "")
+        names = info.get("relative_file_paths") or []
+    except (yaml.YAMLError, KeyError, TypeError, AttributeError) as err:
+        raise LogFormatError(f"unreadable metadata.yaml: {err}", meta_path) from err
+    if storage != "mcap":
+        raise LogFormatError(
+            f"rosbag2 storage {storage!r} is not supported, only mcap", path,
+            "convert it with `ros2 bag convert` or rosbags-convert to MCAP storage",
+        )
+    files = [path / n for n in names] or sorted(path.glob("*.mcap"))
+    missing = [f for f in files if not f.is_file()]
+    if missing or not files:
+        raise LogFormatError(f"bag lists missing file {missing[0] if missing else '*.mcap'}", path)
+    return files
+
+
+class _McapFile:
+    """One MCAP file: its summary (when intact) and message iteration with offset-aware errors."""
+
+    def __init__(self, path: Path, salvage: bool) -> None:
+        self.path = path
+        self.salvage = salvage
+        self.size = path.stat().st_size
+        self.schemas: dict[int, Schema] = {}
+        self.channels: dict[int, Channel] = {}
+        self.chunk_indexes: list[Any] = []
+        self.stats: Any = None
+        self.report = SalvageReport()
+        self.indexed = False
+        self.profile = ""
+        self.library = ""
+        with path.open("rb") as f:
+            head = f.read(len(MCAP_MAGIC))
+            if head != MCAP_MAGIC:
+                raise LogFormatError(
+                    "not an MCAP file (bad magic bytes at offset 0)", path,
+                    "give a .mcap file or a rosbag2 folder",
+                )
+            self._read_header(f)
+            self._read_summary(f)
+
+    # -- structure ---------------------------------------------------------------------------
+
+    def _read_header(self, f: BinaryIO) -> None:
+        f.seek(len(MCAP_MAGIC))
+        try:
+            rec = next(StreamReader(f, skip_magic=True).records)
+            self.profile = getattr(rec, "profile", "")
+            self.library = getattr(rec, "library", "")
+        except Exception as err:  # noqa: BLE001 - any failure here is a damaged file
+            raise LogFormatError(f"damaged header record at byte 8: {err}", self.path) from err
+
+    def _read_summary(self, f: BinaryIO) -> None:
+        problem = self._summary_problem(f)
+        if problem is None:
+            return
+        where = self._find_damage(f)
+        if self.salvage:
+            log.warning("%s: %s; salvaging by linear read", self.path, problem)
+            return
+        raise LogFormatError(
+            f"{problem}{where}", self.path, "rerun with --salvage to read what is readable"
+        )
+
+    def _summary_problem(self, f: BinaryIO) -> str | None:
+        """Read the footer and summary; return what is wrong with them, or None."""
+        if self.size < 2 * MAGIC_SIZE + _FOOTER_RECORD:
+            return f"truncated: only {self.size} bytes"
+        f.seek(-MAGIC_SIZE, io.SEEK_END)
+        if f.read(MAGIC_SIZE) != MCAP_MAGIC:
+            return "truncated or damaged: no MCAP magic at the end of the file"
+        f.seek(-(MAGIC_SIZE + _FOOTER_RECORD), io.SEEK_END)
+        try:
+            footer = next(StreamReader(f, skip_magic=True).records)
+            if not isinstance(footer, Footer):
+                return "damaged footer record"
+            if footer.summary_start == 0:
+                return None  # a valid file without summary: read linearly
+            if not MAGIC_SIZE <= footer.summary_start < self.size:
+                return f"damaged footer (summary offset {footer.summary_start})"
+            f.seek(footer.summary_start)
+            self._load_summary(StreamReader(f, skip_magic=True).records)
+        except Exception as err:  # noqa: BLE001 - damaged bytes raise anything
+            return f"damaged summary section: {type(err).__name__}: {err}"
+        for ci in self.chunk_indexes:
+            if not MAGIC_SIZE <= ci.chunk_start_offset < self.size:
+                return f"damaged chunk index (chunk offset {ci.chunk_start_offset})"
+        self.indexed = bool(self.chunk_indexes)
+        return None
+
+    def _load_summary(self, records: Iterable[Any]) -> None:
+        for rec in records:
+            name = type(rec).__name__
+            if name == "Schema":
+                self.schemas[rec.id] = rec
+            elif name == "Channel":
+                self.channels[rec.id] = rec
+            elif name == "ChunkIndex":
+                self.chunk_indexes.append(rec)
+            elif name == "Statistics":
+                self.stats = rec
+            elif name == "Footer":
+                break
+
+    def _find_damage(self, f: BinaryIO) -> str:
+        """Walk the record headers from the start; say where the structure breaks."""
+        offset = MAGIC_SIZE
+        while offset + 9 <= self.size:
+            f.seek(offset)
+            head = f.read(9)
+            op, length = head[0], int.from_bytes(head[1:9], "little")
+            end = offset + 9 + length
+            if end > self.size:
+                self.report.truncated_at = self.size
+                return (
+                    f" (record at byte {offset} needs {length} bytes, "
+                    f"file ends at byte {self.size})"
+                )
+            if op == _OP_FOOTER:
+                return ""
+            offset = end
+        self.report.truncated_at = self.size
+        return f" (file ends inside a record header at byte {offset})"
+
+    # -- messages ----------------------------------------------------------------------------
+
+    def messages(
+        self, topics: set[str] | None, start: int | None, end: int | None
+    ) -> Iterator[tuple[Channel, Schema | None, Message]]:
+        """Messages of ``topics`` with ``start <= log_time < end``, in log-time order."""
+        if self.indexed and not self.salvage:
+            yield from self._indexed(topics, start, end)
+        else:
+            yield from self._linear(topics, start, end)
+
+    def _keep(self, msg: Message, topics: set[str] | None, start: int | None, end: int | None) -> bool:
+        if start is not None and msg.log_time < start:
+            return False
+        if end is not None and msg.log_time >= end:
+            return False
+        if topics is None:
+            return True
+        ch = self.channels.get(msg.channel_id)
+        return ch is not None and ch.topic in topics
+
+    def _indexed(
+        self, topics: set[str] | None, start: int | None, end: int | None
+    ) -> Iterator[tuple[Channel, Schema | None, Message]]:
+        wanted = None
+        if topics is not None:
+            wanted = {cid for cid, ch in self.channels.items() if ch.topic in topics}
+        chunks = [
+            ci for ci in self.chunk_indexes
+            if (wanted is None or wanted & set(ci.message_index_offsets) or not ci.message_index_offsets)
+            and (start is None or ci.message_end_time >= start)
+            and (end is None or ci.message_start_time < end)
+        ]
+        chunks.sort(key=lambda ci: (ci.message_start_time, ci.chunk_start_offset))
+        heap: list[tuple[int, int, Message]] = []
+        seq, i = 0, 0
+        with self.path.open("rb") as f:
+            while i < len(chunks) or heap:
+                while i < len(chunks) and (not heap or chunks[i].message_start_time <= heap[0][0]):
+                    for rec in self._chunk_records(f, chunks[i].chunk_start_offset):
+                        if isinstance(rec, Message) and self._keep(rec, topics, start, end):
+                            heapq.heappush(heap, (rec.log_time, seq, rec))
+                            seq += 1
+                    i += 1
+                if heap:
+                    msg = heapq.heappop(heap)[2]
+                    yield self.channels[msg.channel_id], self._schema(msg.channel_id), msg
+
+    def _chunk_records(self, f: BinaryIO, offset: int) -> list[Any]:
+        f.seek(offset)
+        try:
+            head = f.read(9)
+            if len(head) < 9 or head[0] != _OP_CHUNK:
+                raise ValueError("no chunk record at this offset")
+            chunk = Chunk.read(ReadDataStream(f))
+            return breakup_chunk(chunk, validate_crc=True)
+        except Exception as err:  # noqa: BLE001 - damaged bytes raise anything
+            raise LogFormatError(
+                f"damaged chunk at byte {offset}: {type(err).__name__}: {err}", self.path,
+                "rerun with --salvage to skip damaged chunks",
+            ) from err
+
+    def _schema(self, channel_id: int) -> Schema | None:
+        ch = self.channels.get(channel_id)
+        if ch is None or ch.schema_id == 0:
+            return None
+        return self.schemas.get(ch.schema_id)
+
+    def _linear(
+        self, topics: set[str] | None, start: int | None, end: int | None
+    ) -> Iterator[tuple[Channel, Schema | None, Message]]:
+        """Read record by record from the start (unindexed files and salvage)."""
+        report = self.report
+        report.recovered = 0
+        report.bad_chunks = []
+        if self.stats is not None:
+            report.expected = int(self.stats.message_count)
+        with self.path.open("rb") as f:
+            offset = MAGIC_SIZE
+            while offset + 9 <= self.size:
+                f.seek(offset)
+                head = f.read(9)
+                op, length = head[0], int.from_bytes(head[1:9], "little")
+                if offset + 9 + length > self.size:
+                    report.truncated_at = self.size
+                    self._damaged(f"record at byte {offset} runs past the end of the file")
+                    return
+                if op == _OP_FOOTER or op == _OP_DATA_END:
+                    return
+                for rec in self._records_at(f, offset, op, length):
+                    if isinstance(rec, Schema):
+                        self.schemas[rec.id] = rec
+                    elif isinstance(rec, Channel):
+                        self.channels[rec.id] = rec
+                    elif isinstance(rec, Message):
+                        report.recovered += 1
+                        if self._keep(rec, topics, start, end) and rec.channel_id in self.channels:
+                            yield self.channels[rec.channel_id], self._schema(rec.channel_id), rec
+                offset += 9 + length
+            if offset < self.size:
+                report.truncated_at = self.size
+                self._damaged(f"file ends inside a record header at byte {offset}")
+
+    def _records_at(self, f: BinaryIO, offset: int, op: int, length: int) -> list[Any]:
+        if op not in (_OP_CHUNK, _OP_MESSAGE, _OP_SCHEMA, _OP_CHANNEL):
+            return []
+        if op == _OP_CHUNK:
+            try:
+                return self._chunk_records(f, offset)
+            except LogFormatError as err:
+                report_err = str(err.what)
+                if not self.salvage:
+                    raise
+                self.report.bad_chunks.append((offset, report_err))
+                log.warning("%s: skipping %s", self.path, report_err)
+                return []
+        f.seek(offset + 9)
+        body = f.read(length)
+        try:
+            return list(StreamReader(io.BytesIO(bytes([op]) + length.to_bytes(8, "little") + body),
+                                     skip_magic=True).records)
+        except Exception as err:  # noqa: BLE001
+            if not self.salvage:
+                raise LogFormatError(f"damaged record at byte {offset}: {err}", self.path,
+                                     "rerun with --salvage") from err
+            self.report.bad_chunks.append((offset, str(err)))
+            return []
+
+    def _damaged(self, what: str) -> None:
+        if not self.salvage:
+            raise LogFormatError(f"truncated: {what}", self.path, "rerun with --salvage")
+        log.warning("%s: %s; stopping there", self.path, what)
+
+    # -- topics ------------------------------------------------------------------------------
+
+    def topic_counts(self) -> dict[int, int]:
+        """Messages per channel id, from the statistics record (empty when there is none)."""
+        if self.stats is None:
+            return {}
+        return dict(self.stats.channel_message_counts)
+
+    def scan_channels(self) -> None:
+        """Fill schemas/channels by a linear read when the summary did not give them."""
+        if self.channels:
+            return
+        for _ in self._linear(set(), None, None):
+            pass
+
+
+class LogReader:
+    """A robot log (an ``.mcap`` file or a rosbag2 folder), read as a stream.
+
+    Parameters
+    ----------
+    path
+        The ``.mcap`` file or rosbag2 folder.
+    salvage
+        Read damaged files as far as possible instead of raising (see :attr:`salvage_report`).
+
+    Examples
+    --------
+    >>> with LogReader("sample_logs/demo.mcap") as log:          # doctest: +SKIP
+    ...     for topic, scan in log.read(log.select_topic("laser")):
+    ...         print(scan.stamp_ns, scan.ranges.shape)
+    """
+
+    def __init__(self, path: str | os.PathLike[str], salvage: bool = False) -> None:
+        self.path = Path(path)
+        self.salvage = salvage
+        self._files = [_McapFile(p, salvage) for p in _mcap_files(self.path)]
+        for f in self._files:
+            if not f.channels:
+                f.scan_channels()
+        self._decoders: dict[tuple[int, int], Any] = {}
+        self._cdr: dict[int, dec.CdrDecoder] = {}
+        self.undecodable = 0
+
+    def __enter__(self) -> LogReader:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        return None
+
+    # -- what is in it -----------------------------------------------------------------------
+
+    @property
+    def files(self) -> list[Path]:
+        """The MCAP files read (one for an ``.mcap``, several for a split bag)."""
+        return [f.path for f in self._files]
+
+    @property
+    def profile(self) -> str:
+        """The MCAP profile of the first file (``ros2`` for ROS 2 logs)."""
+        return self._files[0].profile
+
+    @property
+    def library(self) -> str:
+        """The library that wrote the first file."""
+        return self._files[0].library
+
+    def topics(self) -> dict[str, TopicInfo]:
+        """Topics by name, with type, encodings, message count (-1 when unknown) and kind."""
+        out: dict[str, TopicInfo] = {}
+        for f in self._files:
+            counts = f.topic_counts()
+            for cid, ch in f.channels.items():
+                schema = f.schemas.get(ch.schema_id)
+                msgtype = dec.normalise_type_name(schema.name) if schema else ""
+                enc = schema.encoding if schema else ""
+                n = counts.get(cid, -1)
+                prev = out.get(ch.topic)
+                if prev is not None:
+                    n = -1 if -1 in (n, prev.count) else n + prev.count
+                out[ch.topic] = TopicInfo(
+                    ch.topic, msgtype, ch.message_encoding, enc, n, dec.KIND_OF_TYPE.get(msgtype)
+                )
+        return dict(sorted(out.items()))
+
+    def select_topic(self, kind: str, name: str | None = None) -> str:
+        """The topic to read for ``kind`` (``laser``, ``sonar``, ``image``, ``pose`` ...).
+
+        With ``name``, that topic, which must exist and be of the kind. Without, the default
+        name of ARCHITECTURE.md if present, else the first topic of the kind.
+
+        Raises
+        ------
+        TopicNotFoundError
+            Listing the topics of that kind present in the log.
+        """
+        topics = self.topics()
+        of_kind = [t for t, info in topics.items() if info.kind == kind]
+        if name is not None:
+            if name in of_kind:
+                return name
+            if name in topics:
+                raise TopicNotFoundError(
+                    f"topic {name} has type {topics[name].msgtype}, not a {kind} type",
+                    self.path, _alternatives(kind, of_kind),
+                )
+            raise TopicNotFoundError(f"topic {name} not found", self.path, _alternatives(kind, of_kind))
+        if not of_kind:
+            raise TopicNotFoundError(
+                f"no {kind} topic in the log", self.path,
+                f"topics present: {', '.join(topics) or 'none'}",
+            )
+        default = DEFAULT_TOPICS.get(kind)
+        return default if default in of_kind else of_kind[0]
+
+    # -- messages ----------------------------------------------------------------------------
+
+    def raw_messages(
+        self,
+        topics: Iterable[str] | str | None = None,
+        start_ns: int | None = None,
+        end_ns: int | None = None,
+    ) -> Iterator[RawMessage]:
+        """Messages as stored, for ``topics`` and ``start_ns <= log_time < end_ns``, in order."""
+        for _f, ch, schema, msg in self._iter(topics, start_ns, end_ns):
+            name = dec.normalise_type_name(schema.name) if schema else ""
+            yield RawMessage(ch.topic, name, msg.log_time, msg.publish_time, msg.data)
+
+    def read(
+        self,
+        topics: Iterable[str] | str | None = None,
+        start_ns: int | None = None,
+        end_ns: int | None = None,
+    ) -> Iterator[tuple[str, Any]]:
+        """Decoded, normalised messages as ``(topic, value)`` in log-time order.
+
+        Values are :mod:`occfuse.types` objects for the known types (a list of
+        :class:`~occfuse.types.Transform` for TF messages) and the decoded message otherwise.
+        """
+        for fi, ch, schema, msg in self._iter(topics, start_ns, end_ns):
+            try:
+                yield ch.topic, self._decode(fi, ch, schema, msg)
+            except LogFormatError:
+                raise
+            except Exception as err:  # noqa: BLE001 - damaged data raises anything
+                if not self.salvage:
+                    raise dec.decode_error(str(self._files[fi].path), ch.topic, msg.log_time, err) from err
+                self.undecodable += 1
+                self._files[fi].report.undecodable += 1
+
+    def _iter(
+        self, topics: Iterable[str] | str | None, start: int | None, end: int | None
+    ) -> Iterator[tuple[int, Channel, Schema | None, Message]]:
+        wanted = {topics} if isinstance(topics, str) else (None if topics is None else set(topics))
+        for fi, f in enumerate(self._files):
+            for ch, schema, msg in f.messages(wanted, start, end):
+                yield fi, ch, schema, msg
+
+    def _decode(self, fi: int, ch: Channel, schema: Schema | None, msg: Message) -> Any:
+        key = (fi, ch.id)
+        decoder = self._decoders.get(key)
+        if decoder is None:
+            decoder = self._decoders[key] = self._make_decoder(fi, ch, schema)
+        typename = dec.normalise_type_name(schema.name) if schema else ""
+        value = decoder.decode(typename, msg.data)
+        norm = dec.NORMALISERS.get(typename)
+        return norm(value, msg.log_time, ch.topic) if norm else value
+
+    def _make_decoder(self, fi: int, ch: Channel, schema: Schema | None) -> Any:
+        enc = ch.message_encoding
+        if enc == "cdr":
+            cdr = self._cdr.get(fi)
+            if cdr is None:
+                cdr = self._cdr[fi] = dec.CdrDecoder()
+                for s in self._files[fi].schemas.values():
+                    if s.encoding in ("ros2msg", "ros2idl", "omgidl"):
+                        cdr.add_schema(s.name, s.encoding, s.data)
+            return cdr
+        if enc == "protobuf" and schema is not None:
+            return dec.ProtobufDecoder(schema.name, schema.data)
+        if enc == "json":
+            return dec.JsonDecoder()
+        raise LogFormatError(
+            f"topic {ch.topic}: message encoding {enc!r} is not supported", self._files[fi].path,
+            "occfuse reads ROS 2 CDR, Foxglove protobuf and JSON",
+        )
+
+    # -- salvage -----------------------------------------------------------------------------
+
+    @property
+    def salvage_report(self) -> SalvageReport:
+        """What the last full read recovered (summed over the files)."""
+        total = SalvageReport()
+        expected = 0
+        for f in self._files:
+            r = f.report
+            total.recovered += r.recovered
+            total.bad_chunks += r.bad_chunks
+            total.undecodable += r.undecodable
+            total.truncated_at = r.truncated_at if r.truncated_at is not None else total.truncated_at
+            expected = -1 if r.expected is None or expected < 0 else expected + r.expected
+        total.expected = None if expected < 0 else expected
+        return total
+
+
+def _alternatives(kind: str, of_kind: list[str]) -> str:
+    if of_kind:
+        return f"{kind} topics in the log: {', '.join(of_kind)}"
+    return f"the log has no {kind} topic"

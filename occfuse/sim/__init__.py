@@ -1,0 +1,1 @@
+"""Simulation: logs a robot would write, with their ground truth."""

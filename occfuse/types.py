@@ -1,0 +1,140 @@
+"""Small frozen value types shared by all layers.
+
+Time is integer nanoseconds; lengths are metres, angles radians, frames REP-103. Arrays are
+documented with shape, dtype and unit.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from functools import cached_property
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class Pose2D:
+    """A planar pose: position (m) and yaw (rad, counter-clockwise from +x) in ``map``."""
+
+    x: float
+    y: float
+    yaw: float
+
+
+@dataclass(frozen=True)
+class PoseStamped:
+    """A 3-D pose at a time, as read from a pose, odometry or transform message.
+
+    ``position`` is (x, y, z) in metres; ``orientation`` the quaternion (x, y, z, w).
+    """
+
+    stamp_ns: int
+    frame_id: str
+    position: tuple[float, float, float]
+    orientation: tuple[float, float, float, float]
+    child_frame_id: str = ""
+
+    def to_2d(self) -> Pose2D:
+        """The planar pose: x, y and the yaw of the orientation."""
+        qx, qy, qz, qw = self.orientation
+        yaw = math.atan2(2.0 * (qw * qz + qx * qy), 1.0 - 2.0 * (qy * qy + qz * qz))
+        return Pose2D(self.position[0], self.position[1], yaw)
+
+
+@dataclass(frozen=True)
+class Transform:
+    """A transform from ``parent`` to ``child`` (child pose in parent frame) at a time."""
+
+    stamp_ns: int
+    parent: str
+    child: str
+    translation: tuple[float, float, float]
+    rotation: tuple[float, float, float, float]
+    static: bool = False
+
+    def to_2d(self) -> Pose2D:
+        """The planar part: x, y and yaw of the rotation."""
+        return PoseStamped(self.stamp_ns, self.parent, self.translation, self.rotation).to_2d()
+
+
+@dataclass(frozen=True, eq=False)
+class LaserScan:
+    """One planar laser scan.
+
+    ``ranges`` is float32, shape (n,), metres; ``inf`` and ``nan`` are kept as the sensor gave
+    them (the sensor model decides what they mean). Beam ``i`` points at
+    ``angle_min + i * angle_increment`` in the sensor frame.
+    """
+
+    stamp_ns: int
+    frame_id: str
+    angle_min: float
+    angle_increment: float
+    range_min: float
+    range_max: float
+    ranges: np.ndarray = field(repr=False)
+    intensities: np.ndarray | None = field(default=None, repr=False)
+
+    @property
+    def angles(self) -> np.ndarray:
+        """Beam angles in the sensor frame, float64, shape (n,), radians."""
+        return self.angle_min + self.angle_increment * np.arange(self.ranges.shape[0])
+
+
+RADIATION_ULTRASOUND = 0
+RADIATION_INFRARED = 1
+
+
+@dataclass(frozen=True)
+class RangeReading:
+    """One range reading of a single-beam sensor (a sonar transducer), ``sensor_msgs/Range``.
+
+    ``range_m`` may be ``inf`` (nothing seen) or ``nan`` as the sensor gave it.
+    """
+
+    stamp_ns: int
+    frame_id: str
+    range_m: float
+    min_range: float
+    max_range: float
+    field_of_view: float
+    radiation_type: int = RADIATION_ULTRASOUND
+
+
+@dataclass(frozen=True, eq=False)
+class Image:
+    """A camera image, decoded lazily to BGR uint8.
+
+    ``encoding`` is ``jpeg``/``png`` for compressed images, or the raw encoding (``rgb8``,
+    ``bgr8``, ``mono8``, ...) with ``width``, ``height`` and ``step`` for raw ones.
+    """
+
+    stamp_ns: int
+    frame_id: str
+    encoding: str
+    data: bytes = field(repr=False)
+    width: int = 0
+    height: int = 0
+    step: int = 0
+
+    @cached_property
+    def bgr(self) -> np.ndarray:
+        """The image as BGR uint8, shape (height, width, 3); decoded on first access."""
+        from occfuse.io.images import decode_image  # local: keep types free of I/O imports
+
+        return decode_image(self)
+
+
+@dataclass(frozen=True, eq=False)
+class CameraInfo:
+    """Camera intrinsics, ``sensor_msgs/CameraInfo``: ``k`` 3x3, ``d`` distortion coefficients."""
+
+    stamp_ns: int
+    frame_id: str
+    width: int
+    height: int
+    distortion_model: str
+    d: np.ndarray
+    k: np.ndarray
+    p: np.ndarray | None = None

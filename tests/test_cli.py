@@ -1,0 +1,118 @@
+"""The command line: info on the sample log, the error boundary and exit codes."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+from click.testing import CliRunner
+
+from occfuse.cli.main import cli
+from occfuse.errors import EXIT_DATA, EXIT_USAGE
+
+DEMO = Path(__file__).resolve().parents[1] / "sample_logs" / "demo.mcap"
+
+
+def run(*args: str) -> tuple[int, str, str]:
+    result = CliRunner().invoke(cli, list(args))
+    return result.exit_code, result.stdout, result.stderr
+
+
+def test_info_json_on_sample_log() -> None:
+    code, out, _ = run("info", str(DEMO), "--json")
+    assert code == 0
+    info = json.loads(out)
+    topics = {t["topic"]: t for t in info["topics"]}
+    # The demo log writes 20 Hz poses for 20 s, a scan every 2nd pose, a ring every 4th.
+    assert topics["/pose"]["count"] == 400
+    assert topics["/scan"]["count"] == 200
+    assert topics["/sonar"]["count"] == 100 * 16
+    assert topics["/scan"]["rate_hz"] == pytest.approx(10.0, rel=1e-6)
+    assert topics["/scan"]["type"] == "sensor_msgs/msg/LaserScan"
+    assert topics["/scan"]["kind"] == "laser"
+    assert topics["/sonar"]["frames"] == [f"sonar_{k}" for k in range(16)]
+    assert info["duration_s"] == pytest.approx(19.95)
+    assert info["message_count"] == sum(t["count"] for t in info["topics"])
+    static = {(s["parent"], s["child"]): s for s in info["static_transforms"]}
+    assert static[("base_link", "laser")]["translation"] == pytest.approx([0.15, 0.0, 0.3])
+    assert static[("base_link", "sonar_4")]["yaw_deg"] == pytest.approx(90.0)
+    assert info["profile"] == "ros2"
+
+
+def test_info_table_names_topics() -> None:
+    code, out, _ = run("info", str(DEMO))
+    assert code == 0
+    for topic in ("/scan", "/sonar", "/pose", "/camera/image/compressed", "/tf_static"):
+        assert topic in out
+    assert "static transforms" in out
+
+
+def test_missing_log_is_a_one_line_usage_error(tmp_path: Path) -> None:
+    missing = tmp_path / "nope.mcap"
+    code, _, err = run("info", str(missing))
+    assert code == EXIT_USAGE
+    assert err.strip().count("\n") == 0
+    assert err.startswith("error: ") and str(missing) in err
+
+
+def test_not_an_mcap_is_a_data_error(tmp_path: Path) -> None:
+    bad = tmp_path / "bad.mcap"
+    bad.write_text("hello, I am not a log\n")
+    code, _, err = run("info", str(bad))
+    assert code == EXIT_DATA
+    assert err.strip().count("\n") == 0
+    assert "not an MCAP file" in err and str(bad) in err
+    assert "Traceback" not in err
+
+
+def test_truncated_log_says_salvage(tmp_path: Path) -> None:
+    cut = tmp_path / "cut.mcap"
+    data = DEMO.read_bytes()
+    cut.write_bytes(data[: len(data) // 2])
+    code, _, err = run("info", str(cut))
+    assert code == EXIT_DATA
+    assert "--salvage" in err and "byte" in err
+    code, out, _ = run("info", str(cut), "--salvage", "--json")
+    assert code == 0
+    info = json.loads(out)
+    assert 0 < info["message_count"] < 2681
+    assert "recovered" in info["salvage"]
+
+
+def test_version_and_help() -> None:
+    code, out, _ = run("--version")
+    assert code == 0 and "occfuse" in out
+    code, out, _ = run("info", "--help")
+    assert code == 0 and "Examples" in out
+
+
+def test_unknown_option_is_usage_error() -> None:
+    code, _, _ = run("info", str(DEMO), "--no-such-option")
+    assert code == EXIT_USAGE
+
+
+def test_internal_error_is_one_line_without_traceback(monkeypatch: pytest.MonkeyPatch) -> None:
+    import occfuse.cli.info as info_mod
+
+    def boom(*a: object, **k: object) -> None:
+        raise RuntimeError("kaboom")
+
+    monkeypatch.setattr(info_mod, "log_info", boom)
+    code, _, err = run("info", str(DEMO))
+    assert code == EXIT_DATA
+    assert "internal error" in err and "kaboom" in err and "Traceback" not in err
+    code, _, err = run("-v", "info", str(DEMO))
+    assert "Traceback" in err
+
+
+def test_interrupt_exits_130(monkeypatch: pytest.MonkeyPatch) -> None:
+    import occfuse.cli.info as info_mod
+
+    def interrupted(*a: object, **k: object) -> None:
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(info_mod, "log_info", interrupted)
+    code, _, err = run("info", str(DEMO))
+    assert code == 130
+    assert "interrupted" in err
