@@ -92,9 +92,10 @@ def cli(ctx: click.Context, verbose: int, quiet: int) -> None:
 
 
 def _register() -> None:
-    from occfuse.cli import info
+    from occfuse.cli import info, simulate
 
     cli.add_command(info.info)
+    cli.add_command(simulate.simulate)
 
 
 _register()
