@@ -47,11 +47,13 @@ KIND_OF_TYPE: dict[str, str] = {
 }
 
 # Types whose CDR form starts with a std_msgs/Header: their frame id can be read without a decode.
-_HEADER_FIRST = {name for name in KIND_OF_TYPE if "/msg/" in name and name != "tf2_msgs/msg/TFMessage"}
+_HEADER_FIRST = {
+    name for name in KIND_OF_TYPE if "/msg/" in name and name != "tf2_msgs/msg/TFMessage"
+}
 
 
 def normalise_type_name(name: str) -> str:
-    """``sensor_msgs/LaserScan`` and ``sensor_msgs::msg::LaserScan`` to ``sensor_msgs/msg/LaserScan``."""
+    """A ROS type name in ROS 2 form: ``pkg/Name`` and ``pkg::msg::Name`` to ``pkg/msg/Name``."""
     name = name.replace("::", "/")
     parts = name.split("/")
     if len(parts) == 2:
@@ -91,6 +93,9 @@ class CdrDecoder:
             for part in text.split(sep) if text.startswith(sep) else [text]:
                 if part.startswith("IDL: "):
                     part = part.split("\n", 1)[1]
+                # rosbag2 embeds whole rosidl .idl files, whose `#include` lines rosbags'
+                # parser rejects; the included types are embedded as their own sections.
+                part = "\n".join(ln for ln in part.splitlines() if not ln.lstrip().startswith("#"))
                 if part.strip():
                     types.update(get_types_from_idl(part))
         new = {k: v for k, v in types.items() if k not in self._known}
@@ -113,7 +118,12 @@ class ProtobufDecoder:
         pool = descriptor_pool.DescriptorPool()
         for file in fds.file:
             pool.Add(file)
-        self._cls = message_factory.GetMessageClass(pool.FindMessageTypeByName(name))
+        desc = pool.FindMessageTypeByName(name)
+        get_class = getattr(message_factory, "GetMessageClass", None)  # protobuf >= 4.21
+        if get_class is not None:
+            self._cls = get_class(desc)
+        else:  # pragma: no cover - older protobuf
+            self._cls = message_factory.MessageFactory(pool).GetPrototype(desc)
 
     def decode(self, typename: str, data: bytes | memoryview) -> dict[str, Any]:
         """Decode one message to a plain dict (see :func:`protobuf_to_dict`)."""

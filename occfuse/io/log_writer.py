@@ -147,9 +147,11 @@ class LogWriter:
                          data=data)
             self.write(topic, "sensor_msgs/msg/CompressedImage", m, _t(log_time_ns, img.stamp_ns))
             return
+        # ROS readers need the row length; an Image made without one has unpadded rows
+        step = img.step or (len(img.data) // img.height if img.height > 0 else 0)
         m = self.msg(
             "sensor_msgs/msg/Image", header=hdr, height=img.height, width=img.width,
-            encoding=img.encoding, is_bigendian=0, step=img.step, data=data,
+            encoding=img.encoding, is_bigendian=0, step=step, data=data,
         )
         self.write(topic, "sensor_msgs/msg/Image", m, _t(log_time_ns, img.stamp_ns))
 

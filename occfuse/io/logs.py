@@ -5,10 +5,11 @@ in log-time order, decoded and normalised into :mod:`occfuse.types`. Memory does
 the log: chunks are read one at a time from the chunk index (only chunks whose time ranges
 overlap are held together).
 
-Damage is reported, not hidden: chunk CRCs are checked, and a truncated or damaged file raises a
-one-line :class:`~occfuse.errors.LogFormatError` naming the file and the byte offset. With
-``salvage=True`` the file is read linearly, damaged chunks are skipped, reading stops at the
-truncation, and :attr:`LogReader.salvage_report` tells how many messages were recovered and lost.
+Damage is reported, not hidden: chunk and summary CRCs are checked (where the writer set them),
+and a truncated or damaged file raises a one-line :class:`~occfuse.errors.LogFormatError` naming
+the file and the byte offset. With ``salvage=True`` the file is read linearly, damaged chunks
+are skipped, reading stops at the truncation, and :attr:`LogReader.salvage_report` tells how
+many messages were recovered and lost.
 """
 
 from __future__ import annotations
@@ -17,6 +18,7 @@ import heapq
 import io
 import logging
 import os
+import zlib
 from collections.abc import Iterable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -115,12 +117,21 @@ def _mcap_files(path: Path) -> list[Path]:
         info = yaml.safe_load(meta_path.read_text())["rosbag2_bagfile_information"]
         storage = info.get("storage_identifier", "")
         names = info.get("relative_file_paths") or []
+        compression = info.get("compression_mode") or ""
     except (yaml.YAMLError, KeyError, TypeError, AttributeError) as err:
         raise LogFormatError(f"unreadable metadata.yaml: {err}", meta_path) from err
     if storage != "mcap":
         raise LogFormatError(
             f"rosbag2 storage {storage!r} is not supported, only mcap", path,
             "convert it with `ros2 bag convert` or rosbags-convert to MCAP storage",
+        )
+    # rosbag2's own compression (whole .mcap.zstd files, or each message zstd'ed) would
+    # otherwise show as "not an MCAP file" or as undecodable messages; MCAP's chunk
+    # compression is another thing and is read as usual.
+    if str(compression).lower() in ("file", "message"):
+        raise LogFormatError(
+            f"rosbag2 {compression}-compressed bags are not supported", path,
+            "convert it to an uncompressed MCAP bag with `ros2 bag convert`",
         )
     files = [path / n for n in names] or sorted(path.glob("*.mcap"))
     missing = [f for f in files if not f.is_file()]
@@ -162,13 +173,23 @@ class _McapFile:
             rec = next(StreamReader(f, skip_magic=True).records)
             self.profile = getattr(rec, "profile", "")
             self.library = getattr(rec, "library", "")
-        except Exception as err:  # noqa: BLE001 - any failure here is a damaged file
-            raise LogFormatError(f"damaged header record at byte 8: {err}", self.path) from err
+        except Exception as err:  # any failure here is a damaged file
+            # mcap's EndOfFile has an empty message: name the type and where the file ends
+            detail = f"{type(err).__name__}: {err}" if str(err) else type(err).__name__
+            raise LogFormatError(
+                f"damaged or truncated header record at byte {MAGIC_SIZE} "
+                f"(file ends at byte {self.size}): {detail}", self.path,
+                "the file is damaged at its start, where --salvage cannot help",
+            ) from err
 
     def _read_summary(self, f: BinaryIO) -> None:
         problem = self._summary_problem(f)
         if problem is None:
             return
+        # A damaged summary may have been half loaded (a channel with a flipped id, a chunk
+        # index with wrong times): trust none of it; the linear read rebuilds what it can.
+        self.schemas, self.channels, self.chunk_indexes = {}, {}, []
+        self.stats, self.indexed = None, False
         where = self._find_damage(f)
         if self.salvage:
             log.warning("%s: %s; salvaging by linear read", self.path, problem)
@@ -193,6 +214,9 @@ class _McapFile:
                 return None  # a valid file without summary: read linearly
             if not MAGIC_SIZE <= footer.summary_start < self.size:
                 return f"damaged footer (summary offset {footer.summary_start})"
+            crc_problem = self._summary_crc_problem(f, footer)
+            if crc_problem:
+                return crc_problem
             f.seek(footer.summary_start)
             self._load_summary(StreamReader(f, skip_magic=True).records)
         except Exception as err:  # noqa: BLE001 - damaged bytes raise anything
@@ -201,6 +225,30 @@ class _McapFile:
             if not MAGIC_SIZE <= ci.chunk_start_offset < self.size:
                 return f"damaged chunk index (chunk offset {ci.chunk_start_offset})"
         self.indexed = bool(self.chunk_indexes)
+        return None
+
+    def _summary_crc_problem(self, f: BinaryIO, footer: Footer) -> str | None:
+        """Check the footer's summary CRC (when the writer set one; rosbags writes 0).
+
+        The CRC covers the summary section and the footer up to the CRC field. Without this
+        check a flipped byte in a chunk index or channel record goes unnoticed (wrong times,
+        lost channels), as nothing else protects the summary.
+        """
+        if footer.summary_crc == 0:
+            return None
+        end = self.size - MAGIC_SIZE - 4  # the footer's last field is the 4-byte CRC
+        f.seek(footer.summary_start)
+        crc, left = 0, end - footer.summary_start
+        while left > 0:
+            block = f.read(min(left, 1 << 20))
+            if not block:
+                break
+            crc, left = zlib.crc32(block, crc), left - len(block)
+        if crc != footer.summary_crc:
+            return (
+                f"damaged summary section (bytes {footer.summary_start} to {end} fail their "
+                f"CRC check)"
+            )
         return None
 
     def _load_summary(self, records: Iterable[Any]) -> None:
@@ -232,9 +280,18 @@ class _McapFile:
                     f"file ends at byte {self.size})"
                 )
             if op == _OP_FOOTER:
-                return ""
+                if end + MAGIC_SIZE != self.size:  # the closing magic is cut or damaged
+                    self.report.truncated_at = self.size
+                    return (
+                        f" (the footer record at byte {offset} is followed by "
+                        f"{self.size - end} bytes, not the {MAGIC_SIZE}-byte closing magic; "
+                        f"file ends at byte {self.size})"
+                    )
+                return f" (the records up to the footer at byte {offset} are intact)"
             offset = end
         self.report.truncated_at = self.size
+        if offset == self.size:
+            return f" (file ends at byte {offset}, after a complete record, without a footer)"
         return f" (file ends inside a record header at byte {offset})"
 
     # -- messages ----------------------------------------------------------------------------
@@ -248,7 +305,9 @@ class _McapFile:
         else:
             yield from self._linear(topics, start, end)
 
-    def _keep(self, msg: Message, topics: set[str] | None, start: int | None, end: int | None) -> bool:
+    def _keep(
+        self, msg: Message, topics: set[str] | None, start: int | None, end: int | None
+    ) -> bool:
         if start is not None and msg.log_time < start:
             return False
         if end is not None and msg.log_time >= end:
@@ -266,7 +325,8 @@ class _McapFile:
             wanted = {cid for cid, ch in self.channels.items() if ch.topic in topics}
         chunks = [
             ci for ci in self.chunk_indexes
-            if (wanted is None or wanted & set(ci.message_index_offsets) or not ci.message_index_offsets)
+            if (wanted is None or not ci.message_index_offsets
+                or wanted & set(ci.message_index_offsets))
             and (start is None or ci.message_end_time >= start)
             and (end is None or ci.message_start_time < end)
         ]
@@ -283,7 +343,13 @@ class _McapFile:
                     i += 1
                 if heap:
                     msg = heapq.heappop(heap)[2]
-                    yield self.channels[msg.channel_id], self._schema(msg.channel_id), msg
+                    ch = self.channels.get(msg.channel_id)
+                    if ch is None:  # _keep() drops these for topic reads; a full read gets here
+                        raise LogFormatError(
+                            f"message at log time {msg.log_time} ns has unknown channel id "
+                            f"{msg.channel_id}", self.path, "rerun with --salvage",
+                        )
+                    yield ch, self._schema(msg.channel_id), msg
 
     def _chunk_records(self, f: BinaryIO, offset: int) -> list[Any]:
         f.seek(offset)
@@ -293,7 +359,7 @@ class _McapFile:
                 raise ValueError("no chunk record at this offset")
             chunk = Chunk.read(ReadDataStream(f))
             return breakup_chunk(chunk, validate_crc=True)
-        except Exception as err:  # noqa: BLE001 - damaged bytes raise anything
+        except Exception as err:  # damaged bytes raise anything
             raise LogFormatError(
                 f"damaged chunk at byte {offset}: {type(err).__name__}: {err}", self.path,
                 "rerun with --salvage to skip damaged chunks",
@@ -324,7 +390,7 @@ class _McapFile:
                     report.truncated_at = self.size
                     self._damaged(f"record at byte {offset} runs past the end of the file")
                     return
-                if op == _OP_FOOTER or op == _OP_DATA_END:
+                if op in (_OP_FOOTER, _OP_DATA_END):
                     return
                 for rec in self._records_at(f, offset, op, length):
                     if isinstance(rec, Schema):
@@ -356,11 +422,14 @@ class _McapFile:
         f.seek(offset + 9)
         body = f.read(length)
         try:
-            return list(StreamReader(io.BytesIO(bytes([op]) + length.to_bytes(8, "little") + body),
-                                     skip_magic=True).records)
-        except Exception as err:  # noqa: BLE001
+            # Exactly one record: draining the reader with list() ran on past the record
+            # into the end of the buffer and raised EndOfFile, so every unchunked file failed.
+            stream = io.BytesIO(bytes([op]) + length.to_bytes(8, "little") + body)
+            return [next(iter(StreamReader(stream, skip_magic=True).records))]
+        except Exception as err:  # damaged bytes raise anything
             if not self.salvage:
-                raise LogFormatError(f"damaged record at byte {offset}: {err}", self.path,
+                detail = f"{type(err).__name__}: {err}" if str(err) else type(err).__name__
+                raise LogFormatError(f"damaged record at byte {offset}: {detail}", self.path,
                                      "rerun with --salvage") from err
             self.report.bad_chunks.append((offset, str(err)))
             return []
@@ -476,7 +545,9 @@ class LogReader:
                     f"topic {name} has type {topics[name].msgtype}, not a {kind} type",
                     self.path, _alternatives(kind, of_kind),
                 )
-            raise TopicNotFoundError(f"topic {name} not found", self.path, _alternatives(kind, of_kind))
+            raise TopicNotFoundError(
+                f"topic {name} not found", self.path, _alternatives(kind, of_kind)
+            )
         if not of_kind:
             raise TopicNotFoundError(
                 f"no {kind} topic in the log", self.path,
@@ -508,15 +579,18 @@ class LogReader:
 
         Values are :mod:`occfuse.types` objects for the known types (a list of
         :class:`~occfuse.types.Transform` for TF messages) and the decoded message otherwise.
+        A file without a chunk index, and any file read with ``salvage``, is read linearly:
+        its messages come in file order, which recorders write in log-time order.
         """
         for fi, ch, schema, msg in self._iter(topics, start_ns, end_ns):
             try:
                 yield ch.topic, self._decode(fi, ch, schema, msg)
             except LogFormatError:
                 raise
-            except Exception as err:  # noqa: BLE001 - damaged data raises anything
+            except Exception as err:  # damaged data raises anything
                 if not self.salvage:
-                    raise dec.decode_error(str(self._files[fi].path), ch.topic, msg.log_time, err) from err
+                    path = str(self._files[fi].path)
+                    raise dec.decode_error(path, ch.topic, msg.log_time, err) from err
                 self.undecodable += 1
                 self._files[fi].report.undecodable += 1
 
@@ -569,7 +643,8 @@ class LogReader:
             total.recovered += r.recovered
             total.bad_chunks += r.bad_chunks
             total.undecodable += r.undecodable
-            total.truncated_at = r.truncated_at if r.truncated_at is not None else total.truncated_at
+            if r.truncated_at is not None:
+                total.truncated_at = r.truncated_at
             expected = -1 if r.expected is None or expected < 0 else expected + r.expected
         total.expected = None if expected < 0 else expected
         return total
