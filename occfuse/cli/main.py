@@ -92,10 +92,11 @@ def cli(ctx: click.Context, verbose: int, quiet: int) -> None:
 
 
 def _register() -> None:
-    from occfuse.cli import info, simulate
+    from occfuse.cli import build_grid, info, simulate
 
     cli.add_command(info.info)
     cli.add_command(simulate.simulate)
+    cli.add_command(build_grid.build_grid)
 
 
 _register()

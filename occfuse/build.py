@@ -1,0 +1,438 @@
+"""The ``build-grid`` stage: a log's range readings into one occupancy grid.
+
+Joins the log reader, the pose track, the sensor mountings and the inverse sensor models of
+:mod:`occfuse.core.sensors`. Several sensors go into the same grid (the paper's "one grid",
+Section III-A); with ``filter_sonar`` the sonar readings are first filtered against the laser map
+built so far (:mod:`occfuse.core.sensors.sonar_filter`). Messages are streamed in log-time order.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import logging
+import math
+import os
+from collections.abc import Callable, Iterable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from occfuse import __version__
+from occfuse.config import load_yaml, parse_section, to_dict
+from occfuse.core.grid import Grid, GridSpec
+from occfuse.core.mapping import LogOddsMap
+from occfuse.core.poses import PoseTrack
+from occfuse.core.sensors.laser import LaserModel, ReadingStats, integrate_scan
+from occfuse.core.sensors.sonar import SonarModel, classify_ranges, integrate_readings
+from occfuse.core.sensors.sonar_filter import (
+    DECISIONS,
+    FREE_ONLY,
+    REMOVE,
+    SonarFilter,
+    classify_reading,
+)
+from occfuse.errors import ConfigError, LogFormatError, UsageError
+from occfuse.io.logs import LogReader
+from occfuse.types import LaserScan, PoseStamped, RangeReading, Transform
+
+log = logging.getLogger(__name__)
+
+RANGE_SENSORS = ("laser", "sonar")
+
+
+@dataclass(frozen=True)
+class GridSection:
+    """Where the grid lies: ``origin`` and ``size`` (m), or from the trajectory.
+
+    Without ``origin``/``size`` the grid covers the trajectory plus ``extent_range`` metres,
+    with its origin on a multiple of ``resolution`` (so grids of one log align for fusion).
+    """
+
+    resolution: float = 0.05
+    origin: tuple[float, float] | None = None
+    size: tuple[float, float] | None = None
+    extent_range: float = 8.0
+
+    def __post_init__(self) -> None:
+        if self.resolution <= 0 or self.extent_range < 0:
+            raise ValueError("resolution must be > 0 and extent_range >= 0")
+        if (self.origin is None) != (self.size is None):
+            raise ValueError("give grid origin and size together, or neither")
+        if self.size is not None and min(self.size) <= 0:
+            raise ValueError("grid size must be positive")
+
+
+@dataclass(frozen=True)
+class PoseSection:
+    """The pose topic (default: ``/pose`` if present, else the first pose topic)."""
+
+    topic: str | None = None
+    max_gap: float = 0.2  # s: readings farther than this from every pose are skipped
+
+
+@dataclass(frozen=True)
+class MountSection:
+    """A sensor mounting on ``base_link`` (x, y in m, yaw in rad)."""
+
+    x: float = 0.0
+    y: float = 0.0
+    yaw: float = 0.0
+
+
+@dataclass(frozen=True)
+class LaserSection:
+    """The laser: topic, mounting (default: from ``/tf_static``) and model."""
+
+    topic: str | None = None
+    mount: MountSection | None = None
+    model: LaserModel = field(default_factory=LaserModel)
+
+
+@dataclass(frozen=True)
+class SonarSection:
+    """The sonar: topic, mountings per frame id (default: from ``/tf_static``) and model."""
+
+    topic: str | None = None
+    mounts: dict[str, MountSection] = field(default_factory=dict)
+    model: SonarModel = field(default_factory=SonarModel)
+
+
+@dataclass(frozen=True)
+class MappingSection:
+    """The probabilities cells are clamped between (no absorbing states)."""
+
+    clamp_min: float = 0.02
+    clamp_max: float = 0.98
+
+    def __post_init__(self) -> None:
+        if not 0 < self.clamp_min < 0.5 < self.clamp_max < 1:
+            raise ValueError("need 0 < clamp_min < 0.5 < clamp_max < 1")
+
+
+@dataclass(frozen=True)
+class BuildConfig:
+    """Everything ``build-grid`` can be told; a config file overrides what it names."""
+
+    grid: GridSection = field(default_factory=GridSection)
+    poses: PoseSection = field(default_factory=PoseSection)
+    mapping: MappingSection = field(default_factory=MappingSection)
+    laser: LaserSection = field(default_factory=LaserSection)
+    sonar: SonarSection = field(default_factory=SonarSection)
+    filter: SonarFilter = field(default_factory=SonarFilter)
+
+
+def load_build_config(path: str | os.PathLike[str] | None) -> BuildConfig:
+    """A :class:`BuildConfig` from a YAML file (all defaults without one)."""
+    if path is None:
+        return BuildConfig()
+    return parse_section(BuildConfig, load_yaml(path), "", str(path))
+
+
+@dataclass
+class SensorHealth:
+    """What happened to one sensor's readings."""
+
+    messages: int = 0
+    readings: ReadingStats = field(default_factory=ReadingStats)
+    pose_gap: int = 0
+    filter: dict[str, int] = field(default_factory=dict)
+
+    def as_dict(self) -> dict[str, Any]:
+        """Plain data for meta and reports."""
+        total = self.readings.used + self.readings.max_range + self.readings.invalid
+        total += self.pose_gap + self.filter.get("removed", 0)
+        d: dict[str, Any] = {
+            "messages": self.messages, "readings": total, "used": self.readings.used,
+            "max_range": self.readings.max_range, "invalid": self.readings.invalid,
+            "pose_gap": self.pose_gap,
+        }
+        if self.filter:
+            d["filter"] = dict(self.filter)
+        return d
+
+
+@dataclass
+class BuildResult:
+    """The grid built, per-sensor health and the effective configuration."""
+
+    grid: Grid
+    health: dict[str, SensorHealth]
+    config: BuildConfig
+
+
+def file_sha256(path: str | os.PathLike[str]) -> str:
+    """SHA-256 of a file or of a folder's files (sorted by name), hex."""
+    p = Path(path)
+    h = hashlib.sha256()
+    files = sorted(f for f in p.rglob("*") if f.is_file()) if p.is_dir() else [p]
+    for f in files:
+        with f.open("rb") as fh:
+            for block in iter(lambda fh=fh: fh.read(1 << 20), b""):
+                h.update(block)
+    return h.hexdigest()
+
+
+def _read_poses(reader: LogReader, topic: str) -> PoseTrack:
+    stamps, xs, ys, yaws = [], [], [], []
+    for _, msg in reader.read(topic):
+        if not isinstance(msg, PoseStamped):
+            continue
+        p = msg.to_2d()
+        stamps.append(msg.stamp_ns)
+        xs.append(p.x)
+        ys.append(p.y)
+        yaws.append(p.yaw)
+    if not stamps:
+        raise LogFormatError(f"pose topic {topic} has no messages", reader.path,
+                             "choose another pose topic with poses.topic in the config")
+    try:
+        return PoseTrack.from_arrays(np.array(stamps), np.array(xs), np.array(ys), np.array(yaws))
+    except Exception as err:
+        raise LogFormatError(f"poses on {topic}: {err}", reader.path) from err
+
+
+def _static_mounts(reader: LogReader) -> dict[str, Transform]:
+    tf_topics = [t for t, info in reader.topics().items() if info.kind == "tf"]
+    mounts: dict[str, Transform] = {}
+    for _, transforms in reader.read(tf_topics):
+        for tr in transforms:
+            if tr.static:
+                mounts[tr.child] = tr
+    return mounts
+
+
+class _Mounts:
+    """Sensor frame -> (x, y, yaw) on base_link, from the config or ``/tf_static``."""
+
+    def __init__(self, static: dict[str, Transform], config: dict[str, MountSection],
+                 path: Path) -> None:
+        self.static, self.config, self.path = static, config, path
+        self.cache: dict[str, tuple[float, float, float]] = {}
+
+    def get(self, frame: str, sensor: str) -> tuple[float, float, float]:
+        hit = self.cache.get(frame)
+        if hit is not None:
+            return hit
+        tf = self.static.get(frame)
+        conf = self.config.get(frame) or self.config.get("*")
+        if conf is not None:
+            mount = (conf.x, conf.y, conf.yaw)
+            if tf is not None:
+                p = tf.to_2d()
+                if max(abs(p.x - conf.x), abs(p.y - conf.y), abs(p.yaw - conf.yaw)) > 1e-3:
+                    log.warning("%s: the config's mount of %s (%s) differs from /tf_static "
+                                "(%.3f, %.3f, %.3f); using the config",
+                                self.path, frame, mount, p.x, p.y, p.yaw)
+        elif tf is not None:
+            if tf.parent not in ("base_link", "base_footprint"):
+                log.warning("%s: %s is mounted on %s, taken as base_link", self.path, frame,
+                            tf.parent)
+            p = tf.to_2d()
+            mount = (p.x, p.y, p.yaw)
+        else:
+            key = f"{sensor}.mount" if sensor == "laser" else f"{sensor}.mounts.{frame}"
+            raise LogFormatError(
+                f"no static transform base_link -> {frame} for the {sensor}", self.path,
+                f"give {key} (x, y, yaw) in the config",
+            )
+        self.cache[frame] = mount
+        return mount
+
+
+def compose(robot: np.ndarray, mount: tuple[float, float, float]) -> np.ndarray:
+    """Sensor poses (n, 3) in the world from robot poses (n, 3) and a mounting."""
+    c, s = np.cos(robot[:, 2]), np.sin(robot[:, 2])
+    return np.stack([robot[:, 0] + c * mount[0] - s * mount[1],
+                     robot[:, 1] + s * mount[0] + c * mount[1], robot[:, 2] + mount[2]], axis=1)
+
+
+def grid_spec_for(track: PoseTrack, conf: GridSection) -> GridSpec:
+    """The grid's spec: the config's, or the trajectory plus ``extent_range``, cell-aligned."""
+    res = conf.resolution
+    if conf.origin is not None and conf.size is not None:
+        shape = (max(1, math.ceil(conf.size[1] / res - 1e-9)),
+                 max(1, math.ceil(conf.size[0] / res - 1e-9)))
+        return GridSpec(conf.origin, res, shape)
+    lo = track.xy.min(axis=0) - conf.extent_range
+    hi = track.xy.max(axis=0) + conf.extent_range
+    origin = np.floor(lo / res) * res
+    shape = np.ceil((hi - origin) / res - 1e-9).astype(int)
+    if int(shape[0]) * int(shape[1]) > 400_000_000:
+        raise UsageError(f"the grid would have {int(shape[0]) * int(shape[1])} cells",
+                         hint="set grid.origin and grid.size, or a coarser grid.resolution")
+    return GridSpec((float(origin[0]), float(origin[1])), res, (int(shape[1]), int(shape[0])))
+
+
+def build_grid(
+    log_path: str | os.PathLike[str],
+    sensors: Iterable[str],
+    config: BuildConfig | None = None,
+    filter_sonar: bool = False,
+    salvage: bool = False,
+    progress: Callable[[float], None] | None = None,
+) -> BuildResult:
+    """Build one occupancy grid from the range sensors of a log.
+
+    Parameters
+    ----------
+    log_path
+        An ``.mcap`` file or rosbag2 folder.
+    sensors
+        Any of ``laser``, ``sonar``: all go into the same grid.
+    config
+        Models, topics, grid extent (defaults where ``None``).
+    filter_sonar
+        Filter the sonar readings with the laser before integrating them.
+    progress
+        Called with the fraction of the log's time span done.
+    """
+    config = config or BuildConfig()
+    sensors = tuple(dict.fromkeys(sensors))
+    for s in sensors:
+        if s not in RANGE_SENSORS:
+            raise UsageError(f"unknown range sensor {s!r}", hint="use laser and/or sonar")
+    if not sensors:
+        raise UsageError("no sensor given", hint="pass --sensor laser and/or --sensor sonar")
+    if filter_sonar and "sonar" not in sensors:
+        raise UsageError("--filter-sonar-with-laser needs --sensor sonar")
+    reader = LogReader(log_path, salvage=salvage)
+    need_laser = "laser" in sensors or filter_sonar
+    topics = {
+        "pose": reader.select_topic("pose", config.poses.topic),
+        "laser": reader.select_topic("laser", config.laser.topic) if need_laser else None,
+        "sonar": reader.select_topic("sonar", config.sonar.topic) if "sonar" in sensors else None,
+    }
+    track = _read_poses(reader, topics["pose"])
+    static = _static_mounts(reader)
+    laser_mounts = {"*": config.laser.mount} if config.laser.mount else {}
+    mounts = {"laser": _Mounts(static, laser_mounts, reader.path),
+              "sonar": _Mounts(static, dict(config.sonar.mounts), reader.path)}
+    spec = grid_spec_for(track, config.grid)
+    clamp = (config.mapping.clamp_min, config.mapping.clamp_max)
+    out = LogOddsMap(spec, *clamp)
+    laser_only = out if sensors == ("laser",) else LogOddsMap(spec, *clamp)
+    builder = _Builder(out, laser_only if filter_sonar else None, track, mounts, config,
+                       sensors, int(config.poses.max_gap * 1e9))
+    wanted = [t for t in (topics["laser"], topics["sonar"]) if t is not None]
+    t_start, t_end = int(track.stamps_ns[0]), int(track.stamps_ns[-1])
+    for i, (topic, msg) in enumerate(reader.read(wanted)):
+        if topic == topics["laser"] and isinstance(msg, LaserScan):
+            builder.scan(msg)
+        elif topic == topics["sonar"] and isinstance(msg, RangeReading):
+            builder.sonar(msg)
+        if progress is not None and i % 200 == 0 and t_end > t_start:
+            progress(min(max((msg_stamp(msg) - t_start) / (t_end - t_start), 0.0), 1.0))
+    builder.flush()
+    meta = {
+        "occfuse_version": __version__, "stage": "build-grid", "sensors": list(sensors),
+        "method": "one-grid-filtered" if filter_sonar else "one-grid",
+        "filter_sonar_with_laser": filter_sonar, "topics": topics,
+        "config": to_dict(config),
+        "inputs": [{"path": str(log_path), "sha256": file_sha256(log_path)}],
+        "health": {k: v.as_dict() for k, v in builder.health.items()},
+    }
+    if salvage:
+        meta["salvage"] = reader.salvage_report.summary()
+    return BuildResult(out.to_grid(meta), builder.health, config)
+
+
+def msg_stamp(msg: Any) -> int:
+    """A message's stamp (ns), 0 when it has none."""
+    return int(getattr(msg, "stamp_ns", 0))
+
+
+class _Builder:
+    """Integrates scans and sonar rings as they stream by."""
+
+    def __init__(self, out: LogOddsMap, laser_map: LogOddsMap | None, track: PoseTrack,
+                 mounts: dict[str, _Mounts], config: BuildConfig, sensors: tuple[str, ...],
+                 max_gap: int) -> None:
+        self.out, self.laser_map, self.track = out, laser_map, track
+        self.mounts, self.config, self.sensors, self.max_gap = mounts, config, sensors, max_gap
+        self.health = {s: SensorHealth() for s in sensors}
+        self.ring: list[RangeReading] = []
+
+    def scan(self, scan: LaserScan) -> None:
+        pose, ok = self.track.lookup(np.array([scan.stamp_ns]), self.max_gap)
+        in_out = "laser" in self.sensors
+        if in_out:
+            self.health["laser"].messages += 1
+        if not ok[0]:
+            if in_out:
+                self.health["laser"].pose_gap += scan.ranges.shape[0]
+            return
+        sensor = compose(pose, self.mounts["laser"].get(scan.frame_id, "laser"))[0]
+        args = ((sensor[0], sensor[1], sensor[2]), scan.angles, scan.ranges, scan.range_min,
+                scan.range_max, self.config.laser.model)
+        if in_out:
+            self.health["laser"].readings.add(integrate_scan(self.out, *args))
+        if self.laser_map is not None and self.laser_map is not self.out:
+            integrate_scan(self.laser_map, *args)
+
+    def sonar(self, reading: RangeReading) -> None:
+        if self.ring and self.ring[0].stamp_ns != reading.stamp_ns:
+            self.flush()
+        self.ring.append(reading)
+
+    def flush(self) -> None:
+        ring, self.ring = self.ring, []
+        if not ring:
+            return
+        h = self.health["sonar"]
+        h.messages += len(ring)
+        stamps = np.array([r.stamp_ns for r in ring])
+        robot, ok = self.track.lookup(stamps, self.max_gap)
+        h.pose_gap += int((~ok).sum())
+        ring = [r for r, good in zip(ring, ok, strict=True) if good]
+        if not ring:
+            return
+        robot = robot[ok]
+        poses = np.concatenate([
+            compose(robot[i : i + 1], self.mounts["sonar"].get(r.frame_id, "sonar"))
+            for i, r in enumerate(ring)
+        ])
+        ranges = np.array([r.range_m for r in ring])
+        fov = np.array([r.field_of_view for r in ring])
+        rmin = np.array([r.min_range for r in ring])
+        rmax = np.array([r.max_range for r in ring])
+        model = self.config.sonar.model
+        use = np.ones(len(ring), bool)
+        mark = np.ones(len(ring), bool)
+        if self.laser_map is not None:
+            use, mark = self._filter(poses, ranges, fov, rmin, rmax, h)
+        stats = integrate_readings(self.out, poses[use], ranges[use], fov[use], rmin[use],
+                                   rmax[use], model, mark[use])
+        h.readings.add(stats)
+        if self.laser_map is not None:
+            h.filter["removed"] = h.filter.get("removed", 0) + int((~use).sum())
+
+    def _filter(self, poses: np.ndarray, ranges: np.ndarray, fov: np.ndarray, rmin: np.ndarray,
+                rmax: np.ndarray, h: SensorHealth) -> tuple[np.ndarray, np.ndarray]:
+        assert self.laser_map is not None
+        model, params = self.config.sonar.model, self.config.filter
+        echo, maxr = classify_ranges(ranges, rmin, rmax, model.max_range_margin)
+        use = np.ones(ranges.shape, bool)
+        mark = np.ones(ranges.shape, bool)
+        width = fov
+        if model.beam_width_deg is not None:
+            width = np.full(fov.shape, math.radians(model.beam_width_deg))
+        lmap = self.laser_map
+        for k in np.flatnonzero(echo | maxr):
+            d = classify_reading(lmap.logodds, lmap.spec, poses[k], float(ranges[k]),
+                                 float(width[k]), float(rmin[k]), float(rmax[k]),
+                                 bool(maxr[k]), params)
+            name = DECISIONS[d]
+            if d != REMOVE:
+                h.filter[name] = h.filter.get(name, 0) + 1
+            use[k] = d != REMOVE
+            mark[k] = d != FREE_ONLY
+        return use, mark
+
+
+def check_sensors(sensors: Iterable[str]) -> None:
+    """Raise a :class:`ConfigError` for a sensor name ``build-grid`` does not know."""
+    for s in sensors:
+        if s not in RANGE_SENSORS:
+            raise ConfigError(f"unknown sensor {s!r}", hint="use laser or sonar")

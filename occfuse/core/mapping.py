@@ -1,0 +1,77 @@
+"""Occupancy mapping in log-odds: the Bayes update of eq. 8 with clamping.
+
+With ``l = log(P / (1 - P))`` the paper's Bayes update of a cell by a reading (eq. 8-10) is the
+sum ``l(c | R) = l(c) + log(p(R|c) / (1 - p(R|c)))`` from the unknown prior ``P = 0.5``. Sums are
+clamped to ``[l_min, l_max]`` (as OctoMap does), so no reading, however certain, makes a cell
+absorbing: later evidence can always change it.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from occfuse.core.grid import Grid, GridSpec, logodds_to_prob
+
+
+def logit(p: float) -> float:
+    """``log(p / (1 - p))``."""
+    return float(np.log(p / (1.0 - p)))
+
+
+@dataclass
+class LogOddsMap:
+    """A grid of log-odds being built; ``spec`` fixes its cells.
+
+    ``clamp_min`` / ``clamp_max`` are the probabilities the cells are held between (defaults:
+    0.02 and 0.98, |l| <= 3.89).
+    """
+
+    spec: GridSpec
+    clamp_min: float = 0.02
+    clamp_max: float = 0.98
+    logodds: np.ndarray = field(init=False)
+
+    def __post_init__(self) -> None:
+        self.logodds = np.zeros(self.spec.shape, np.float32)
+        self._lo, self._hi = logit(self.clamp_min), logit(self.clamp_max)
+
+    def add(self, r0: int, c0: int, delta: np.ndarray) -> None:
+        """Add ``delta`` (a window whose cell (0, 0) is grid cell (r0, c0)) and clamp.
+
+        Parts of the window outside the grid are dropped.
+        """
+        rows, cols = self.spec.shape
+        h, w = delta.shape
+        ra, ca = max(r0, 0), max(c0, 0)
+        rb, cb = min(r0 + h, rows), min(c0 + w, cols)
+        if ra >= rb or ca >= cb:
+            return
+        view = self.logodds[ra:rb, ca:cb]
+        view += delta[ra - r0 : rb - r0, ca - c0 : cb - c0]
+        np.clip(view, self._lo, self._hi, out=view)
+
+    def probability(self) -> np.ndarray:
+        """Occupancy probabilities, float32; exactly 0.5 where nothing was observed."""
+        p = logodds_to_prob(self.logodds.astype(np.float64), clamp=1e-6).astype(np.float32)
+        p[self.logodds == 0.0] = 0.5
+        return p
+
+    def to_grid(self, meta: dict | None = None, frame_id: str = "map") -> Grid:
+        """The map as a :class:`~occfuse.core.grid.Grid` of probabilities."""
+        return Grid(self.probability(), self.spec, frame_id, dict(meta or {}))
+
+
+def window_of(spec: GridSpec, xs: np.ndarray, ys: np.ndarray, pad: int = 1) -> tuple[int, int,
+                                                                                    int, int]:
+    """The cell window (r0, c0, rows, cols) covering world points, padded, clipped to the grid.
+
+    ``rows`` or ``cols`` is 0 when the points lie wholly outside the grid.
+    """
+    r, c = spec.world_to_cell(np.asarray(xs, float), np.asarray(ys, float))
+    r0 = max(int(r.min()) - pad, 0)
+    c0 = max(int(c.min()) - pad, 0)
+    r1 = min(int(r.max()) + pad, spec.shape[0] - 1)
+    c1 = min(int(c.max()) + pad, spec.shape[1] - 1)
+    return r0, c0, max(r1 - r0 + 1, 0), max(c1 - c0 + 1, 0)

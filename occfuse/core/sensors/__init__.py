@@ -1,0 +1,1 @@
+"""Inverse sensor models: readings to log-odds evidence on grid cells."""

@@ -1,0 +1,162 @@
+"""The sonar's inverse model: a wide cone with angular and radial fall-off (Elfes, 1987).
+
+A transducer at sensor pose (x, y, θ) with beam width ω reads a range R with uncertainty ε
+(``max(range_noise_abs, range_noise_rel·R)``). For a cell at distance δ and bearing φ off the
+axis (A. Elfes, "Sonar-based real-world mapping and navigation", IEEE J. Robotics and
+Automation 3(3), 1987, after Moravec and Elfes, ICRA 1985):
+
+    E_a(φ) = 1 - (2φ/ω)^2                                 for |φ| <= ω/2
+    empty:     E_r(δ) = 1 - ((δ - R_min) / (R - ε - R_min))^2   for R_min <= δ < R - ε
+    occupied:  O_r(δ) = 1 - ((δ - R) / ε)^2                     for R - ε <= δ <= R + ε
+
+and the log-odds evidence is ``l_free·E_r·E_a`` (negative) in the empty region and
+``l_occ·O_r·E_a`` on the occupied band, with ``l = log(p/(1-p))`` of the model's ``p_free`` and
+``p_occ``. Cells beyond ``R + ε`` and nearer than ``R_min`` are not touched. A reading at or
+beyond the maximum range (a specular dropout more often than open space) follows an explicit
+policy: ``ignore`` it (default) or ``clear`` the cone to ``clear_range`` without marking
+anything. Readings below ``R_min``, NaN or negative are skipped and counted. Clamping in
+:class:`~occfuse.core.mapping.LogOddsMap` keeps every cell changeable (no absorbing states).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Literal
+
+import numpy as np
+
+from occfuse.core.grid import GridSpec
+from occfuse.core.mapping import LogOddsMap, logit, window_of
+from occfuse.core.sensors.laser import ReadingStats
+
+
+@dataclass(frozen=True)
+class SonarModel:
+    """Parameters of the sonar model; beam width and range limits in physical units."""
+
+    beam_width_deg: float | None = None  # None: the reading's own field_of_view
+    range_noise_abs: float = 0.05  # m
+    range_noise_rel: float = 0.02  # fraction of the range
+    p_occ: float = 0.7
+    p_free: float = 0.45  # weak: a wide cone says little about any one cell being empty
+    max_range_policy: Literal["ignore", "clear"] = "ignore"
+    clear_range: float = 3.0  # m, with max_range_policy "clear"
+    max_range_margin: float = 0.05  # m: readings within this of max_range count as max range
+    weight: float = 1.0
+
+    def __post_init__(self) -> None:
+        if not 0.5 < self.p_occ < 1.0 or not 0.0 < self.p_free < 0.5:
+            raise ValueError("sonar needs 0.5 < p_occ < 1 and 0 < p_free < 0.5")
+        if self.beam_width_deg is not None and not 0 < self.beam_width_deg < 180:
+            raise ValueError("sonar beam_width_deg must lie in (0, 180)")
+        if self.range_noise_abs <= 0 or self.range_noise_rel < 0 or self.weight <= 0:
+            raise ValueError("sonar range noise must be > 0 and weight > 0")
+
+
+def classify_ranges(
+    r: np.ndarray, min_range: np.ndarray, max_range: np.ndarray, margin: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """Masks of usable echoes and of max-range readings; the rest is invalid."""
+    with np.errstate(invalid="ignore"):
+        maxr = (r == np.inf) | (np.isfinite(r) & (r >= max_range - margin))
+        echo = np.isfinite(r) & (r >= min_range) & (r > 0) & ~maxr
+    return echo, maxr
+
+
+def integrate_readings(
+    grid: LogOddsMap,
+    poses: np.ndarray,
+    ranges: np.ndarray,
+    fov: np.ndarray,
+    min_range: np.ndarray,
+    max_range: np.ndarray,
+    model: SonarModel,
+    mark: np.ndarray | None = None,
+) -> ReadingStats:
+    """Update ``grid`` with sonar readings.
+
+    ``poses`` (k, 3) sensor poses (x, y, θ) in the world; ``ranges``, ``fov`` (rad),
+    ``min_range``, ``max_range`` (k,). ``mark`` (k,) bool: False integrates a reading's free
+    cone only (used by the sonar filter for readings that the laser already maps).
+    """
+    r = np.asarray(ranges, np.float64)
+    echo, maxr = classify_ranges(r, np.asarray(min_range), np.asarray(max_range),
+                                 model.max_range_margin)
+    stats = ReadingStats(int(echo.sum()), int(maxr.sum()), int((~echo & ~maxr).sum()))
+    clear = maxr if model.max_range_policy == "clear" else np.zeros_like(maxr)
+    if mark is None:
+        mark = np.ones(r.shape, bool)
+    width = (np.full(r.shape, math.radians(model.beam_width_deg))
+             if model.beam_width_deg is not None else np.asarray(fov, np.float64))
+    lf, lo = logit(model.p_free) * model.weight, logit(model.p_occ) * model.weight
+    for k in np.flatnonzero(echo | clear):
+        rk = r[k] if echo[k] else min(model.clear_range, float(max_range[k]))
+        _cone(grid, poses[k], rk, float(width[k]), float(min_range[k]), model, lf,
+              lo if (echo[k] and mark[k]) else 0.0)
+    return stats
+
+
+@dataclass(frozen=True, eq=False)
+class Cone:
+    """The cells of a window around one reading's cone.
+
+    ``r0``, ``c0``: grid cell of the window's (0, 0); ``inside`` (h, w) bool: cells whose centre
+    lies in the cone between ``r_min`` and ``reach``; ``d`` and ``phi``: distance (m) and bearing
+    off the axis (rad) of the inside cells, in ``inside``'s flat order.
+    """
+
+    r0: int
+    c0: int
+    inside: np.ndarray
+    d: np.ndarray
+    phi: np.ndarray
+
+
+def cone_cells(
+    spec: GridSpec, pose: np.ndarray, reach: float, width: float, r_min: float
+) -> Cone | None:
+    """The cells of ``spec`` inside a cone of ``width`` (rad) out to ``reach`` from ``pose``."""
+    half = width / 2.0
+    ang = pose[2] + np.linspace(-half, half, 7)
+    xs = np.append(pose[0] + reach * np.cos(ang), pose[0])
+    ys = np.append(pose[1] + reach * np.sin(ang), pose[1])
+    r0, c0, h, w = window_of(spec, xs, ys)
+    if h == 0 or w == 0:
+        return None
+    res, (ox, oy) = spec.resolution_m, spec.origin_m
+    dx = (ox + (c0 + np.arange(w) + 0.5) * res - pose[0])[None, :]
+    dy = (oy + (r0 + np.arange(h) + 0.5) * res - pose[1])[:, None]
+    c, s = math.cos(pose[2]), math.sin(pose[2])
+    along = dx * c + dy * s
+    across = -dx * s + dy * c
+    d = np.hypot(along, across)
+    inside = (along > d * math.cos(half)) & (d <= reach) & (d >= r_min)
+    if not inside.any():
+        return None
+    return Cone(r0, c0, inside, d[inside], np.arctan2(across[inside], along[inside]))
+
+
+def _cone(
+    grid: LogOddsMap, pose: np.ndarray, r: float, width: float, r_min: float,
+    model: SonarModel, lf: float, lo: float,
+) -> None:
+    """Add one reading's evidence (Elfes' model) on the window around its cone."""
+    eps = max(model.range_noise_abs, model.range_noise_rel * r)
+    cone = cone_cells(grid.spec, pose, r + eps, width, r_min)
+    if cone is None:
+        return
+    di = cone.d
+    e_a = 1.0 - (cone.phi / (width / 2.0)) ** 2
+    empty_end = r - eps
+    val = np.zeros(di.shape)
+    empty = di < empty_end
+    if empty_end > r_min:
+        e_r = 1.0 - ((di - r_min) / (empty_end - r_min)) ** 2
+        val = np.where(empty, lf * e_r * e_a, val)
+    if lo != 0.0:
+        o_r = 1.0 - ((di - r) / eps) ** 2
+        val = np.where(~empty, lo * np.clip(o_r, 0.0, 1.0) * e_a, val)
+    delta = np.zeros(cone.inside.shape, np.float32)
+    delta[cone.inside] = val
+    grid.add(cone.r0, cone.c0, delta)

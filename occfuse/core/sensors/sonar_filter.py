@@ -1,0 +1,99 @@
+"""Sonar filtration by laser: drop the sonar readings the laser contradicts, keep the ones it
+cannot see.
+
+The paper uses such a filter ("one grid and filtration", its ref. [8]) without giving it. This
+one compares each sonar reading with the laser map built so far (the laser's own log-odds grid,
+which includes the latest scan). In the reading's cone, ``r_L`` is the distance to the nearest
+cell the laser holds occupied (``P > occupied``) and ``seen`` the share of the cone's cells
+nearer than the sonar range that the laser has observed at all. With the tolerance
+``τ = max(tau_abs, tau_rel·r)``:
+
+=============================================  ==========  =====================================
+case                                           decision    why
+=============================================  ==========  =====================================
+``r_s > r_L + τ``                              remove      the laser sees a nearer surface that
+                                                           the sonar missed (specular reflection,
+                                                           or an echo from beside a doorway the
+                                                           laser sees through)
+max-range reading, laser surface in the cone   remove      specular dropout
+``|r_s - r_L| <= τ``                           free only   the laser maps that surface already:
+                                                           keep the free cone, do not mark the
+                                                           arc again (no double counting; the arc
+                                                           of a wide beam is what closes doors)
+``r_s < r_L - τ`` (or no laser surface) and    keep        an obstacle outside the laser's
+the laser has seen the space (``seen >=``                  plane (a low box) or glass
+``min_seen``)
+the laser has not seen the cone                unverified  kept as it is, counted
+=============================================  ==========  =====================================
+
+Crosstalk (a spurious short reading) looks like a low obstacle to this test; it is left to the
+Bayes update, where later readings outvote it.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from occfuse.core.grid import GridSpec
+from occfuse.core.mapping import logit
+from occfuse.core.sensors.sonar import cone_cells
+
+KEEP, FREE_ONLY, REMOVE, UNVERIFIED = 0, 1, 2, 3
+DECISIONS = {KEEP: "kept", FREE_ONLY: "free_only", REMOVE: "removed", UNVERIFIED: "unverified"}
+
+
+@dataclass(frozen=True)
+class SonarFilter:
+    """Thresholds of the sonar filtration."""
+
+    tau_abs: float = 0.15  # m
+    tau_rel: float = 0.05  # fraction of the sonar range
+    occupied: float = 0.65  # laser map probability that counts as a surface
+    min_seen: float = 0.5  # share of the cone the laser must have observed
+
+    def __post_init__(self) -> None:
+        if self.tau_abs <= 0 or self.tau_rel < 0 or not 0.5 < self.occupied < 1:
+            raise ValueError("filter needs tau_abs > 0, tau_rel >= 0, 0.5 < occupied < 1")
+        if not 0 <= self.min_seen <= 1:
+            raise ValueError("filter min_seen must lie in [0, 1]")
+
+
+def classify_reading(
+    laser_logodds: np.ndarray,
+    spec: GridSpec,
+    pose: np.ndarray,
+    r: float,
+    width: float,
+    r_min: float,
+    max_range: float,
+    is_max: bool,
+    params: SonarFilter,
+) -> int:
+    """The decision (KEEP, FREE_ONLY, REMOVE, UNVERIFIED) for one sonar reading.
+
+    ``laser_logodds`` is the laser map's log-odds array on ``spec`` (0 where unobserved);
+    ``pose`` the transducer's (x, y, θ); ``r`` the range (ignored when ``is_max``); ``width``
+    the beam width (rad).
+    """
+    look = max_range if is_max else r
+    tau = max(params.tau_abs, params.tau_rel * look)
+    cone = cone_cells(spec, pose, look + tau, width, r_min)
+    if cone is None:
+        return UNVERIFIED
+    window = laser_logodds[cone.r0 : cone.r0 + cone.inside.shape[0],
+                        cone.c0 : cone.c0 + cone.inside.shape[1]]
+    p = window[cone.inside]
+    surface = p > logit(params.occupied)
+    r_laser = float(cone.d[surface].min()) if surface.any() else math.inf
+    if is_max:
+        return REMOVE if math.isfinite(r_laser) else UNVERIFIED
+    if r > r_laser + tau:
+        return REMOVE
+    if abs(r - r_laser) <= tau:
+        return FREE_ONLY
+    near = cone.d < r - tau
+    seen = float((p[near] != 0.0).mean()) if near.any() else 1.0
+    return KEEP if seen >= params.min_seen else UNVERIFIED

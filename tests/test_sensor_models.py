@@ -1,0 +1,173 @@
+"""Inverse sensor models on hand-made scans with known answers."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from occfuse.core.grid import GridSpec
+from occfuse.core.mapping import LogOddsMap, logit
+from occfuse.core.sensors.laser import LaserModel, integrate_scan
+from occfuse.core.sensors.sonar import SonarModel, integrate_readings
+from occfuse.core.sensors.sonar_filter import (
+    FREE_ONLY,
+    KEEP,
+    REMOVE,
+    UNVERIFIED,
+    SonarFilter,
+    classify_reading,
+)
+
+SPEC = GridSpec((-1.0, -2.0), 0.05, (80, 100))  # x in [-1, 4), y in [-2, 2)
+
+
+def cell(x: float, y: float) -> tuple[int, int]:
+    r, c = SPEC.world_to_cell(np.array([x]), np.array([y]))
+    return int(r[0]), int(c[0])
+
+
+def wall_scan(dist: float = 2.0, fov_deg: float = 60.0) -> tuple[np.ndarray, np.ndarray]:
+    angles = np.radians(np.arange(-fov_deg / 2, fov_deg / 2 + 0.1, 1.0))
+    return angles, dist / np.cos(angles)
+
+
+def test_scan_of_a_wall_frees_up_to_it_and_marks_it() -> None:
+    m = LogOddsMap(SPEC)
+    angles, ranges = wall_scan(2.02)
+    integrate_scan(m, (0.0, 0.0, 0.0), angles, ranges, 0.05, 8.0, LaserModel())
+    lo, lf = logit(0.75), logit(0.35)
+    # every end point's cell is a hit
+    ex, ey = ranges * np.cos(angles), ranges * np.sin(angles)
+    r, c = SPEC.world_to_cell(ex, ey)
+    assert np.allclose(m.logodds[r, c], lo)
+    # along the axis every cell from the sensor to the one before the wall is free
+    for x in np.arange(0.025, 1.99, 0.05):
+        assert m.logodds[cell(x, 0.0)] == pytest.approx(lf), x
+    # nothing behind the wall is touched, nothing outside the field of view either
+    rows, cols = np.nonzero(m.logodds != 0)
+    xs, ys = SPEC.cell_to_world(rows, cols)
+    assert xs.max() < 2.02 + 0.05
+    bearing = np.degrees(np.arctan2(ys, xs))
+    slack = np.degrees(np.arcsin(np.minimum(1.0, 0.75 * 0.05 / np.hypot(xs, ys))))
+    assert (np.abs(bearing) <= 30.0 + slack + 1e-9).all()
+    # free cells lie in front of the wall
+    assert (m.logodds[(rows, cols)][xs > 2.02 - 0.025] >= 0).all()
+
+
+def test_a_hit_is_not_erased_by_a_neighbouring_beam_in_the_same_scan() -> None:
+    m = LogOddsMap(SPEC)
+    # beam 0 ends at (1.0, 0.0); beam 1 passes through that cell to 3 m
+    angles = np.array([0.0, 0.0])
+    ranges = np.array([1.0, 3.0])
+    integrate_scan(m, (0.0, 0.0, 0.0), angles, ranges, 0.05, 8.0, LaserModel())
+    assert m.logodds[cell(1.0, 0.0)] == pytest.approx(logit(0.75))
+
+
+def test_max_range_clears_without_marking_and_bad_readings_are_counted() -> None:
+    m = LogOddsMap(SPEC)
+    angles = np.radians([-10.0, -5.0, 0.0, 5.0, 10.0, 15.0, 20.0])
+    ranges = np.array([np.inf, 8.0, np.nan, -1.0, 0.01, -np.inf, 9.0])
+    stats = integrate_scan(m, (0.0, 0.0, 0.0), angles, ranges, 0.05, 8.0,
+                           LaserModel(clear_range=1.5))
+    assert (stats.used, stats.max_range, stats.invalid) == (0, 3, 4)
+    assert (m.logodds <= 0).all()
+    rows, cols = np.nonzero(m.logodds)
+    xs, ys = SPEC.cell_to_world(rows, cols)
+    dist, bearing = np.hypot(xs, ys), np.degrees(np.arctan2(ys, xs))
+    assert dist.max() <= 1.5 + 0.05  # cleared to clear_range, not to the 8 m max range
+    assert ((dist > 1.4) & (np.abs(bearing + 10.0) < 2.0)).any()  # the inf beam
+    assert ((dist > 1.4) & (np.abs(bearing - 20.0) < 2.0)).any()  # the 9 m >= range_max beam
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.lists(st.one_of(st.floats(allow_nan=True, allow_infinity=True),
+                          st.floats(0.0, 10.0)), min_size=1, max_size=40),
+       st.floats(-1.0, 4.0), st.floats(-2.0, 2.0), st.floats(-4.0, 4.0))
+def test_any_ranges_never_raise_and_twice_is_never_less_certain(
+    ranges: list[float], x: float, y: float, yaw: float
+) -> None:
+    m = LogOddsMap(SPEC)
+    r = np.array(ranges)
+    angles = np.linspace(-1.0, 1.0, r.size)
+    integrate_scan(m, (x, y, yaw), angles, r, 0.05, 8.0, LaserModel())
+    once = np.abs(m.logodds).copy()
+    integrate_scan(m, (x, y, yaw), angles, r, 0.05, 8.0, LaserModel())
+    assert (np.abs(m.logodds) >= once - 1e-6).all()
+    assert np.isfinite(m.logodds).all()
+
+
+def test_clamping_keeps_every_cell_changeable() -> None:
+    m = LogOddsMap(SPEC, clamp_min=0.1, clamp_max=0.9)
+    angles, ranges = wall_scan()
+    for _ in range(50):
+        integrate_scan(m, (0.0, 0.0, 0.0), angles, ranges, 0.05, 8.0, LaserModel())
+    assert m.logodds.max() == pytest.approx(logit(0.9))
+    assert m.logodds.min() == pytest.approx(logit(0.1))
+
+
+def sonar_once(r: float, model: SonarModel | None = None, pose: tuple = (0.0, 0.0, 0.0),
+               mark: bool = True) -> LogOddsMap:
+    m = LogOddsMap(SPEC)
+    integrate_readings(m, np.array([pose]), np.array([r]), np.array([math.radians(30.0)]),
+                       np.array([0.15]), np.array([10.0]), model or SonarModel(),
+                       np.array([mark]))
+    return m
+
+
+def test_sonar_cone_follows_elfes() -> None:
+    model = SonarModel(beam_width_deg=30.0, range_noise_abs=0.05, range_noise_rel=0.0)
+    m = sonar_once(2.0, model)
+    lo, lf = logit(model.p_occ), logit(model.p_free)
+    # the arc at r on the axis: O_r(R) E_a(0) = 1 at the cell centre nearest R
+    r_axis, c_axis = cell(2.0, 0.0)
+    x_c, y_c = SPEC.cell_to_world(r_axis, c_axis)
+    o_r = 1 - ((math.hypot(x_c, y_c) - 2.0) / 0.05) ** 2
+    e_a0 = 1 - (math.atan2(y_c, x_c) / math.radians(15.0)) ** 2
+    assert m.logodds[r_axis, c_axis] == pytest.approx(lo * o_r * e_a0, rel=1e-5)
+    # free on the axis at 1 m: E_r = 1 - ((d - Rmin) / (R - eps - Rmin))^2
+    r1, c1 = cell(1.0, 0.0)
+    x1, y1 = SPEC.cell_to_world(r1, c1)
+    d = math.hypot(x1, y1)
+    e_r = 1 - ((d - 0.15) / (2.0 - 0.05 - 0.15)) ** 2
+    e_a = 1 - (math.atan2(y1, x1) / math.radians(15.0)) ** 2
+    assert m.logodds[r1, c1] == pytest.approx(lf * e_r * e_a, rel=1e-5)
+    # untouched: beyond R + eps, inside R_min, outside the cone
+    assert m.logodds[cell(2.1, 0.0)] == 0
+    assert m.logodds[cell(0.1, 0.0)] == 0
+    assert m.logodds[cell(1.0, 0.35)] == 0  # 19 degrees off the axis
+    assert m.logodds[cell(1.0, 0.22)] < 0  # 12 degrees off the axis
+    # symmetric about the axis
+    assert m.logodds[cell(1.5, 0.225)] == pytest.approx(m.logodds[cell(1.5, -0.225)], rel=1e-4)
+
+
+def test_sonar_max_range_policy_and_free_only() -> None:
+    assert not sonar_once(10.0).logodds.any()  # ignore
+    clear = sonar_once(10.0, SonarModel(max_range_policy="clear", clear_range=1.0)).logodds
+    assert clear.min() < 0 and clear.max() == 0
+    assert clear[cell(1.2, 0.0)] == 0
+    free_only = sonar_once(2.0, mark=False).logodds
+    assert free_only.max() == 0 and free_only.min() < 0
+    assert not sonar_once(0.1).logodds.any()  # below min range
+    assert not sonar_once(float("nan")).logodds.any()
+
+
+def test_sonar_filter_decisions_against_a_laser_wall() -> None:
+    laser = LogOddsMap(SPEC)
+    angles = np.radians(np.arange(-40, 41, 0.5))
+    integrate_scan(laser, (0.0, 0.0, 0.0), angles, 2.0 / np.cos(angles), 0.05, 8.0,
+                   LaserModel())
+    f = SonarFilter()
+    w = math.radians(27.0)
+
+    def decide(r: float, is_max: bool = False, pose: tuple = (0.0, 0.0, 0.0)) -> int:
+        return classify_reading(laser.logodds, SPEC, np.array(pose), r, w, 0.15, 10.0, is_max, f)
+
+    assert decide(2.0) == FREE_ONLY  # agrees with the laser's wall
+    assert decide(2.6) == REMOVE  # longer than the laser's wall: specular artefact
+    assert decide(10.0, is_max=True) == REMOVE  # dropout where the laser sees a wall
+    assert decide(1.0) == KEEP  # shorter than the laser, laser saw the space: low obstacle
+    assert decide(1.0, pose=(0.0, 0.0, math.pi)) == UNVERIFIED  # the laser never looked there
