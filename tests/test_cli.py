@@ -11,7 +11,8 @@ from click.testing import CliRunner
 from occfuse.cli.main import cli
 from occfuse.errors import EXIT_DATA, EXIT_USAGE
 
-DEMO = Path(__file__).resolve().parents[1] / "sample_logs" / "demo.mcap"
+SAMPLES = Path(__file__).resolve().parents[1] / "sample_logs"
+DEMO = SAMPLES / "normal.mcap"
 
 
 def run(*args: str) -> tuple[int, str, str]:
@@ -20,22 +21,29 @@ def run(*args: str) -> tuple[int, str, str]:
 
 
 def test_info_json_on_sample_log() -> None:
+    import math
+
+    import yaml
+
+    truth = yaml.safe_load((SAMPLES / "normal.truth.yaml").read_text())
+    duration = truth["duration_s"]
     code, out, _ = run("info", str(DEMO), "--json")
     assert code == 0
     info = json.loads(out)
     topics = {t["topic"]: t for t in info["topics"]}
-    # The demo log writes 20 Hz poses for 20 s, a scan every 2nd pose, a ring every 4th.
-    assert topics["/pose"]["count"] == 400
-    assert topics["/scan"]["count"] == 200
-    assert topics["/sonar"]["count"] == 100 * 16
+    # the world's rates: poses 20 Hz from t = 0; laser 10 Hz, sonar rings 5 Hz x 16, camera 5 Hz
+    assert topics["/pose"]["count"] == math.floor(duration * 20 + 1e-9) + 1
+    assert topics["/scan"]["count"] == math.floor((duration - 0.05) * 10 + 1e-9) + 1
+    assert topics["/sonar"]["count"] == 16 * (math.floor((duration - 0.05) * 5 + 1e-9) + 1)
     assert topics["/scan"]["rate_hz"] == pytest.approx(10.0, rel=1e-6)
     assert topics["/scan"]["type"] == "sensor_msgs/msg/LaserScan"
     assert topics["/scan"]["kind"] == "laser"
+    assert topics["/camera/image/compressed"]["kind"] == "image"
     assert topics["/sonar"]["frames"] == [f"sonar_{k}" for k in range(16)]
-    assert info["duration_s"] == pytest.approx(19.95)
+    assert info["duration_s"] == pytest.approx(duration, abs=0.06)
     assert info["message_count"] == sum(t["count"] for t in info["topics"])
     static = {(s["parent"], s["child"]): s for s in info["static_transforms"]}
-    assert static[("base_link", "laser")]["translation"] == pytest.approx([0.15, 0.0, 0.3])
+    assert static[("base_link", "laser")]["translation"] == pytest.approx([0.1, 0.0, 0.3])
     assert static[("base_link", "sonar_4")]["yaw_deg"] == pytest.approx(90.0)
     assert info["profile"] == "ros2"
 
@@ -76,7 +84,8 @@ def test_truncated_log_says_salvage(tmp_path: Path) -> None:
     code, out, _ = run("info", str(cut), "--salvage", "--json")
     assert code == 0
     info = json.loads(out)
-    assert 0 < info["message_count"] < 2681
+    full = json.loads(run("info", str(DEMO), "--json")[1])["message_count"]
+    assert 0 < info["message_count"] < full
     assert "recovered" in info["salvage"]
 
 

@@ -84,7 +84,7 @@ sensors:
     fy: 260.0
     mount: {x: 0.1, y: 0.0, z: 0.75}
     pitch_deg: 30.0
-    distortion: {p1: -3.0e-7}
+    distortion: {p1: 8.0e-7}      # barrel: the paper's eq. 1-3 in the undistorting direction
     jpeg_quality: 90
   pose:
     rate: 20.0

@@ -17,7 +17,7 @@ from occfuse.io.loginfo import LogInfo, log_info
 @click.command(
     epilog="""\b
 Examples:
-  occfuse info sample_logs/demo.mcap
+  occfuse info sample_logs/normal.mcap
   occfuse info my_bag/ --json | jq '.topics[].topic'
   occfuse info damaged.mcap --salvage
 """

@@ -20,8 +20,10 @@ from occfuse.errors import EXIT_DATA, EXIT_INTERRUPTED, OccfuseError
 
 EPILOG = """\b
 Examples:
-  occfuse info sample_logs/demo.mcap
-  occfuse info sample_logs/demo.mcap --json
+  occfuse info sample_logs/normal.mcap
+  occfuse simulate configs/worlds/doorway.yaml -o doorway.mcap --preview doorway.png
+  occfuse build-grid sample_logs/low_obstacles.mcap --sensor sonar --sensor laser \\
+      --filter-sonar-with-laser -o grid.npz --png grid.png
 
 Exit codes: 0 success, 1 data or processing error, 2 usage or configuration error,
 3 no path found (plan), 130 interrupted.

@@ -467,7 +467,7 @@ class LogReader:
 
     Examples
     --------
-    >>> with LogReader("sample_logs/demo.mcap") as log:          # doctest: +SKIP
+    >>> with LogReader("sample_logs/normal.mcap") as log:          # doctest: +SKIP
     ...     for topic, scan in log.read(log.select_topic("laser")):
     ...         print(scan.stamp_ns, scan.ranges.shape)
     """

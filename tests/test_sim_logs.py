@@ -1,0 +1,182 @@
+"""The shipped sample logs show the paper's sensor failure modes, measured on the cells.
+
+Each test reads a committed sample log, places every reading with the logged pose and the
+logged static transforms, and checks it against the world geometry it was simulated from.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+
+from occfuse.core.poses import PoseTrack
+from occfuse.io.logs import LogReader
+from occfuse.sim.camera import CameraModel
+from occfuse.sim.rangers import ray_face_distances
+from occfuse.sim.samples import LOGS, ROOT, write_samples
+from occfuse.sim.world import faces, load_world
+
+SAMPLES = ROOT / "sample_logs"
+WORLDS = ROOT / "configs" / "worlds"
+
+
+def poses_and_mounts(reader: LogReader) -> tuple[PoseTrack, dict[str, tuple[float, float, float]]]:
+    stamps, xyz = [], []
+    for _, p in reader.read("/pose"):
+        q = p.to_2d()
+        stamps.append(p.stamp_ns)
+        xyz.append((q.x, q.y, q.yaw))
+    arr = np.array(xyz)
+    track = PoseTrack.from_arrays(np.array(stamps), arr[:, 0], arr[:, 1], arr[:, 2])
+    mounts = {}
+    for _, trs in reader.read("/tf_static"):
+        for tr in trs:
+            q = tr.to_2d()
+            mounts[tr.child] = (q.x, q.y, q.yaw)
+    return track, mounts
+
+
+def sensor_pose(robot: np.ndarray, mount: tuple[float, float, float]) -> np.ndarray:
+    c, s = math.cos(robot[2]), math.sin(robot[2])
+    return np.array([robot[0] + c * mount[0] - s * mount[1],
+                     robot[1] + s * mount[0] + c * mount[1], robot[2] + mount[2]])
+
+
+def box_polygons(name: str) -> list[np.ndarray]:
+    w = load_world(WORLDS / f"{name}.yaml")
+    return [np.array(o.polygon) for o in w.obstacles if o.name.startswith("low_box")]
+
+
+def distance_to_polygon(pts: np.ndarray, poly: np.ndarray) -> np.ndarray:
+    a, b = poly, np.roll(poly, -1, axis=0)
+    e = b - a
+    w = pts[:, None, :] - a[None]
+    t = np.clip((w * e).sum(-1) / (e * e).sum(-1), 0, 1)
+    d = np.hypot(*(w - t[..., None] * e).transpose(2, 0, 1))
+    return d.min(axis=1)
+
+
+def test_laser_never_hits_the_low_boxes() -> None:
+    reader = LogReader(SAMPLES / "low_obstacles.mcap")
+    track, mounts = poses_and_mounts(reader)
+    boxes = box_polygons("low_obstacles")
+    points = []
+    for _, scan in reader.read("/scan"):
+        p = sensor_pose(track.at(scan.stamp_ns), mounts["laser"])
+        ok = np.isfinite(scan.ranges)
+        a = scan.angles[ok] + p[2]
+        r = scan.ranges[ok]
+        points.append(np.stack([p[0] + r * np.cos(a), p[1] + r * np.sin(a)], 1))
+    pts = np.concatenate(points)
+    assert pts.shape[0] > 50_000
+    for poly in boxes:
+        assert distance_to_polygon(pts, poly).min() > 0.15  # none near, let alone on, a box
+    # and the laser does see the rest of the world: its hits lie on the faces
+    f = faces(load_world(WORLDS / "low_obstacles.yaml"))
+    tall = f.seg[f.height > 0.3]
+    d = np.min([distance_to_polygon(pts, s.reshape(2, 2)) for s in tall], axis=0)
+    assert np.quantile(d, 0.99) < 0.04  # 1 cm noise
+
+
+def test_sonar_sees_the_low_boxes() -> None:
+    reader = LogReader(SAMPLES / "low_obstacles.mcap")
+    track, mounts = poses_and_mounts(reader)
+    boxes = box_polygons("low_obstacles")
+    near_box = 0
+    for _, rng in reader.read("/sonar"):
+        if rng.range_m >= rng.max_range:
+            continue
+        p = sensor_pose(track.at(rng.stamp_ns), mounts[rng.frame_id])
+        end = p[:2] + rng.range_m * np.array([math.cos(p[2]), math.sin(p[2])])
+        if min(distance_to_polygon(end[None], b)[0] for b in boxes) < 0.3:
+            near_box += 1
+    assert near_box > 100
+
+
+def test_sonar_through_the_doorway_reads_shorter_than_the_free_distance() -> None:
+    reader = LogReader(SAMPLES / "doorway.mcap")
+    track, mounts = poses_and_mounts(reader)
+    world = load_world(WORLDS / "doorway.yaml")
+    f = faces(world)
+    short = total = 0
+    for _, rng in reader.read("/sonar"):
+        p = sensor_pose(track.at(rng.stamp_ns), mounts[rng.frame_id])
+        # the transducer's axis crosses the wall line y = 4.5 inside the door (x in 2.5..3.5)
+        dy = math.sin(p[2])
+        if abs(dy) < 0.5 or abs(p[1] - 4.5) < 0.3:
+            continue
+        t = (4.5 - p[1]) / dy
+        if t <= 0:
+            continue
+        x_cross = p[0] + t * math.cos(p[2])
+        if not 2.6 <= x_cross <= 3.4:
+            continue
+        free = ray_face_distances(p[None, :2], np.array([p[2]]), f.seg)[0].min()
+        total += 1
+        short += rng.range_m < free - 0.3
+    assert total > 100
+    assert short / total > 0.3  # the door frame echoes in a large share of the passes
+
+
+def test_smooth_wall_seen_obliquely_gives_sonar_dropouts() -> None:
+    reader = LogReader(SAMPLES / "normal.mcap")
+    track, mounts = poses_and_mounts(reader)
+    f = faces(load_world(WORLDS / "normal.yaml"))
+    walls = f.seg[f.surface == 1]
+    dropouts = oblique = 0
+    for _, rng in reader.read("/sonar"):
+        p = sensor_pose(track.at(rng.stamp_ns), mounts[rng.frame_id])
+        t = ray_face_distances(p[None, :2], np.array([p[2]]), walls)[0]
+        k = int(np.argmin(t))
+        if not np.isfinite(t[k]) or t[k] > 4.0:
+            continue
+        e = walls[k, 2:] - walls[k, :2]
+        incidence = math.degrees(math.acos(abs(math.cos(p[2]) * -e[1] + math.sin(p[2]) * e[0])
+                                           / math.hypot(*e)))
+        if incidence > 35.0:  # far beyond the half beam width
+            oblique += 1
+            dropouts += rng.range_m >= rng.max_range
+    assert oblique > 200
+    assert dropouts / oblique > 0.3
+
+
+def test_camera_images_show_the_low_boxes() -> None:
+    world = load_world(WORLDS / "low_obstacles.yaml")
+    cam = CameraModel(world.sensors.camera)
+    reader = LogReader(SAMPLES / "low_obstacles.mcap")
+    track, _ = poses_and_mounts(reader)
+    boxes = box_polygons("low_obstacles")
+    seen = 0
+    for _, img in reader.read("/camera/image/compressed"):
+        robot = track.at(img.stamp_ns)
+        for poly in boxes:
+            top = np.array([[*poly.mean(axis=0), 0.15]])  # centre of the box's top
+            uv, valid = cam.project(top, robot)
+            if not valid[0]:
+                continue
+            u, v = np.round(uv[0]).astype(int)
+            if not (3 <= u < 317 and 3 <= v < 237):
+                continue
+            patch = img.bgr[v - 2 : v + 3, u - 2 : u + 3].reshape(-1, 3).mean(axis=0)
+            b, _, r = patch
+            assert r > b + 40, (img.stamp_ns, patch)  # the brown box, not the blue-grey floor
+            seen += 1
+    assert seen >= 20
+
+
+def test_committed_sample_logs_are_what_the_worlds_make(tmp_path: Path) -> None:
+    # messages, not file bytes: the MCAP header names the occfuse version that wrote it
+    write_samples(tmp_path, previews=False)
+    for log in LOGS:
+        fresh = [(m.topic, m.log_time, m.data) for m in LogReader(tmp_path / f"{log}.mcap")
+                 .raw_messages()]
+        shipped = [(m.topic, m.log_time, m.data) for m in LogReader(SAMPLES / f"{log}.mcap")
+                   .raw_messages()]
+        assert fresh == shipped, log
+        for suffix in (".pattern.npz", ".pattern.pgm", ".pattern.yaml", ".truth.yaml"):
+            assert (tmp_path / f"{log}{suffix}").read_bytes() == (
+                SAMPLES / f"{log}{suffix}").read_bytes(), log + suffix
+    assert (tmp_path / "calib_pattern.png").read_bytes() == (
+        SAMPLES / "calib_pattern.png").read_bytes()
