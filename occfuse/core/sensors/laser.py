@@ -10,21 +10,21 @@ For a scan taken at sensor pose (x, y, θ) with beams at angles ``a_i`` and rang
 
 Each cell is updated at most once per scan, and a cell that one beam hits and another passes
 ends as a hit, so thin obstacles are not erased by neighbouring beams. Free space is rasterised
-per scan with OpenCV on a window around the scan: every beam as a line, plus the fan between
-neighbouring beams as one polygon out to the shortest of three neighbouring ranges less one cell
-(so no free cell is set behind a surface). No per-beam Python loop.
+per scan with OpenCV on a window around the scan: the fan between neighbouring beams as one
+polygon out to the shortest of three neighbouring ranges less one cell (so no free cell is set
+behind a surface), plus each beam's line from that polygon's edge to its end. No per-beam
+Python loop.
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
 from dataclasses import dataclass
 
 import cv2
 import numpy as np
 
-from occfuse.core.mapping import LogOddsMap, logit
+from occfuse.core.mapping import LogOddsMap, logit, window_of
 
 SHIFT = 4  # OpenCV sub-pixel bits
 _ONE = 1 << SHIFT
@@ -89,53 +89,62 @@ def integrate_scan(
     use = hit | maxr
     if not use.any():
         return stats
-    r = np.where(hit, np.asarray(ranges, np.float64), min(model.clear_range, range_max))
-    r = np.where(use, r, 0.0)
-    a = np.asarray(angles, np.float64) + pose[2]
-    ex, ey = pose[0] + r * np.cos(a), pose[1] + r * np.sin(a)
     spec = grid.spec
-    from occfuse.core.mapping import window_of
-
+    res, (ox, oy) = spec.resolution_m, spec.origin_m
+    r = np.where(hit, np.nan_to_num(np.asarray(ranges, np.float64)),
+                 np.where(use, min(model.clear_range, range_max), 0.0))
+    a = np.asarray(angles, np.float64) + pose[2]
+    ca, sa = np.cos(a), np.sin(a)
+    ex, ey = pose[0] + r * ca, pose[1] + r * sa
     r0, c0, h, w = window_of(spec, np.append(ex[use], pose[0]), np.append(ey[use], pose[1]))
     if h == 0 or w == 0:
         return stats
-    res, (ox, oy) = spec.resolution_m, spec.origin_m
-
-    def px(x: np.ndarray, y: np.ndarray) -> np.ndarray:
-        cx = (x - ox) / res - c0 - 0.5
-        cy = (y - oy) / res - r0 - 0.5
-        return np.round(np.stack([cx, cy], -1) * _ONE).astype(np.int32)
-
-    canvas = np.zeros((h, w), np.uint8)  # 0 untouched, 1 free, 2 hit
-    origin = px(np.array(pose[0]), np.array(pose[1]))
-    ends = px(ex[use], ey[use])
-    lines = np.stack([np.broadcast_to(origin, ends.shape), ends], axis=1)
-    cv2.polylines(canvas, list(lines), False, 1, thickness=1, lineType=cv2.LINE_8, shift=SHIFT)
-    _fill_fan(canvas, pose, a, r, use, res, px)
-    hr, hc = spec.world_to_cell(ex[hit], ey[hit])
-    inside = (hr >= r0) & (hr < r0 + h) & (hc >= c0) & (hc < c0 + w)
-    canvas[hr[inside] - r0, hc[inside] - c0] = 2
-    lut = np.array([0.0, logit(model.p_free), logit(model.p_occ)], np.float32) * model.weight
-    grid.add(r0, c0, lut[canvas])
+    rho = _fan_radii(a, r, use, res)
+    # canvas coordinates, OpenCV fixed point: cell (0, 0)'s centre is (0, 0)
+    kx, ky = _ONE / res, (ox / res + c0 + 0.5) * _ONE
+    ly = (oy / res + r0 + 0.5) * _ONE
+    back = np.maximum(rho - res, 0.0)  # the beam line starts a cell inside the fan
+    sx, sy = (pose[0] + back * ca) * kx - ky, (pose[1] + back * sa) * kx - ly
+    tx, ty = ex * kx - ky, ey * kx - ly
+    lines = np.rint(np.stack([sx, sy, tx, ty], 1)[use]).astype(np.int32).reshape(-1, 2, 2)
+    # draw the evidence itself on a float canvas: free first, then hits over it (hits win)
+    lf = logit(model.p_free) * model.weight
+    lo = logit(model.p_occ) * model.weight
+    canvas = np.zeros((h, w), np.float32)
+    cv2.polylines(canvas, list(lines), False, lf, thickness=1, lineType=cv2.LINE_8, shift=SHIFT)
+    fx, fy = (pose[0] + rho * ca) * kx - ky, (pose[1] + rho * sa) * kx - ly
+    if not _is_full_circle(a):
+        fx = np.append(fx, pose[0] * kx - ky)
+        fy = np.append(fy, pose[1] * kx - ly)
+    fan = np.rint(np.stack([fx, fy], 1)).astype(np.int32)
+    cv2.fillPoly(canvas, [fan], lf, lineType=cv2.LINE_8, shift=SHIFT)
+    hc = np.floor((ex[hit] - ox) / res).astype(np.int64) - c0
+    hr = np.floor((ey[hit] - oy) / res).astype(np.int64) - r0
+    inside = (hr >= 0) & (hr < h) & (hc >= 0) & (hc < w)
+    canvas[hr[inside], hc[inside]] = lo
+    grid.add(r0, c0, canvas)
     return stats
 
 
-def _fill_fan(
-    canvas: np.ndarray, pose: tuple[float, float, float], a: np.ndarray, r: np.ndarray,
-    use: np.ndarray, res: float, px: Callable[[np.ndarray, np.ndarray], np.ndarray],
-) -> None:
-    """Fill the fan between beams as one star-shaped polygon.
+def _is_full_circle(a: np.ndarray) -> bool:
+    """Whether the beams go all the way round (the fan then closes on itself)."""
+    if a.size < 3:
+        return False
+    step = a[1] - a[0]
+    return abs((a[-1] - a[0]) + step - 2 * math.pi) < 1e-6
+
+
+def _fan_radii(a: np.ndarray, r: np.ndarray, use: np.ndarray, res: float) -> np.ndarray:
+    """Radius of the fan polygon's vertex on each beam.
 
     Beam ``i``'s vertex lies at ``min(r[i-1], r[i], r[i+1]) - res`` along it (0 for an unusable
     beam), so each edge between neighbouring vertices stays inside both beams' free range: no
     cell behind a surface is freed. A scan under 360 degrees closes through the sensor.
     """
     rr = np.where(use, r, 0.0)
-    full = a.size > 2 and abs(((a[-1] - a[0]) + (a[1] - a[0])) - 2 * math.pi) < 1e-6
-    left = np.roll(rr, 1) if full else np.concatenate([[0.0], rr[:-1]])
-    right = np.roll(rr, -1) if full else np.concatenate([rr[1:], [0.0]])
-    rho = np.maximum(np.minimum(np.minimum(left, rr), right) - res, 0.0)
-    xs, ys = pose[0] + rho * np.cos(a), pose[1] + rho * np.sin(a)
-    if not full:
-        xs, ys = np.append(xs, pose[0]), np.append(ys, pose[1])
-    cv2.fillPoly(canvas, [px(xs, ys)], 1, lineType=cv2.LINE_8, shift=SHIFT)
+    if _is_full_circle(a):
+        left, right = np.roll(rr, 1), np.roll(rr, -1)
+    else:
+        left = np.concatenate([[0.0], rr[:-1]])
+        right = np.concatenate([rr[1:], [0.0]])
+    return np.maximum(np.minimum(np.minimum(left, rr), right) - res, 0.0)

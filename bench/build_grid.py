@@ -1,0 +1,103 @@
+"""Sensor model throughput: laser scans/s and sonar rings/s into a 5 cm grid.
+
+Targets (issue: Range-sensor grids): 360-beam 8 m laser scans >= 1,000 scans/s and >= 50x a
+straightforward per-beam Bresenham loop in plain Python (run here, in the same process);
+a 16-transducer sonar ring >= 500 rings/s. Prints figures; never fails on time.
+
+    python bench/build_grid.py
+"""
+
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+
+from occfuse.core.grid import GridSpec
+from occfuse.core.mapping import LogOddsMap, logit
+from occfuse.core.sensors.laser import LaserModel, integrate_scan
+from occfuse.core.sensors.sonar import SonarModel, integrate_readings
+
+SPEC = GridSpec((-20.0, -20.0), 0.05, (800, 800))
+RNG = np.random.default_rng(0)
+
+
+def scans(n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """n poses wandering a room, and ranges of 360 beams (0.5-8 m, some max range)."""
+    poses = np.column_stack([RNG.uniform(-2, 2, n), RNG.uniform(-2, 2, n),
+                             RNG.uniform(-math.pi, math.pi, n)])
+    ranges = RNG.uniform(0.5, 8.0, (n, 360)).astype(np.float32)
+    ranges[RNG.random((n, 360)) < 0.05] = np.inf
+    return poses, np.radians(np.arange(-180.0, 180.0, 1.0)), ranges
+
+
+def bresenham_loop(grid: np.ndarray, pose: np.ndarray, angles: np.ndarray, ranges: np.ndarray,
+                   lf: float, lo: float, lmin: float = logit(0.02), lmax: float = logit(0.98),
+                   ) -> None:
+    """The straightforward way: per beam, per cell, in Python, with the same clamped update."""
+    res, (ox, oy) = SPEC.resolution_m, SPEC.origin_m
+    c0, r0 = int((pose[0] - ox) / res), int((pose[1] - oy) / res)
+    for a, r in zip(angles, ranges, strict=True):
+        hit = math.isfinite(r)
+        d = r if hit else 4.0
+        c1 = int((pose[0] + d * math.cos(pose[2] + a) - ox) / res)
+        r1 = int((pose[1] + d * math.sin(pose[2] + a) - oy) / res)
+        dc, dr = abs(c1 - c0), -abs(r1 - r0)
+        sc, sr = (1 if c0 < c1 else -1), (1 if r0 < r1 else -1)
+        err, c, rr = dc + dr, c0, r0
+        while (c, rr) != (c1, r1):
+            grid[rr, c] = max(lmin, grid[rr, c] + lf)
+            e2 = 2 * err
+            if e2 >= dr:
+                err += dr
+                c += sc
+            if e2 <= dc:
+                err += dc
+                rr += sr
+        if hit:
+            grid[r1, c1] = min(lmax, grid[r1, c1] + lo)
+
+
+def main() -> None:
+    model = LaserModel()
+    poses, angles, ranges = scans(2000)
+    grid = LogOddsMap(SPEC)
+    integrate_scan(grid, tuple(poses[0]), angles, ranges[0], 0.05, 8.0, model)  # warm up
+    t0 = time.perf_counter()
+    for p, r in zip(poses, ranges, strict=True):
+        integrate_scan(grid, (p[0], p[1], p[2]), angles, r, 0.05, 8.0, model)
+    ours = len(poses) / (time.perf_counter() - t0)
+    plain = np.zeros(SPEC.shape, np.float32)
+    n_loop = 40
+    t0 = time.perf_counter()
+    for p, r in zip(poses[:n_loop], ranges[:n_loop], strict=True):
+        bresenham_loop(plain, p, angles, r, logit(0.35), logit(0.75))
+    loop = n_loop / (time.perf_counter() - t0)
+    print("laser, 360 beams, 8 m, 5 cm cells")
+    print(f"  occfuse (OpenCV fan + lines) {ours:10.0f} scans/s   target >= 1000")
+    print(f"  per-beam Bresenham in Python {loop:10.1f} scans/s")
+    print(f"  ratio                        {ours / loop:10.1f} x       target >= 50")
+
+    sonar = SonarModel()
+    n_rings = 1000
+    axes = 2 * math.pi * np.arange(16) / 16
+    fov = np.full(16, math.radians(27.0))
+    rmin, rmax = np.full(16, 0.15), np.full(16, 10.7)
+    grid = LogOddsMap(SPEC)
+    rings = RNG.uniform(0.3, 5.0, (n_rings, 16))
+    rings[RNG.random((n_rings, 16)) < 0.2] = 10.7
+    robots = poses[:n_rings]
+    t0 = time.perf_counter()
+    for robot, r in zip(robots, rings, strict=True):
+        ang = robot[2] + axes
+        ring = np.column_stack([robot[0] + 0.2 * np.cos(ang), robot[1] + 0.2 * np.sin(ang), ang])
+        integrate_readings(grid, ring, r, fov, rmin, rmax, sonar)
+    rate = n_rings / (time.perf_counter() - t0)
+    print("sonar ring, 16 transducers, 27 degrees, 0.3-5 m (20 % max range)")
+    print(f"  occfuse (Elfes cone)         {rate:10.0f} rings/s   target >= 500")
+    print(f"                               {rate * 16:10.0f} readings/s")
+
+
+if __name__ == "__main__":
+    main()

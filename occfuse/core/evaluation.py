@@ -1,0 +1,99 @@
+"""Grid quality against a pattern (ground-truth) grid, beyond the paper's path safety.
+
+All functions take probability arrays on the same cells. A cell is *occupied* above
+``occupied`` (0.65), *free* below ``free`` (0.35), *unknown* in between; the pattern grid holds
+only occupied and free cells (anything else counts as free there).
+
+Occupied-cell matching allows a tolerance of ``tol`` cells (Euclidean): a grid obstacle within
+``tol`` of a pattern obstacle is a true positive, and a pattern obstacle with a grid obstacle
+within ``tol`` is recalled. Recall counts only the pattern obstacles the grid could have seen
+(``observed_only``): those within ``tol + 1`` cells of a cell the grid knows (the far faces of
+walls and rooms the sensors never looked into are not misses).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass
+
+import numpy as np
+from scipy import ndimage
+
+OCCUPIED = 0.65
+FREE = 0.35
+
+
+@dataclass(frozen=True)
+class GridQuality:
+    """Agreement of a grid with a pattern grid (see the module docstring for definitions)."""
+
+    tp: int  # grid occupied, pattern occupied (within tol)
+    fp: int  # grid occupied, no pattern obstacle within tol
+    fn: int  # visible pattern obstacle with no grid obstacle within tol
+    precision: float
+    recall: float
+    f1: float
+    iou: float
+    kappa: float  # Cohen's kappa over known cells, occupied vs free, no tolerance
+    coverage: float  # share of the pattern's cells the grid knows
+    free_agreement: float  # share of observed pattern-free cells the grid calls free
+    obstacles_called_free: float  # share of pattern obstacles the grid calls free
+    cross_entropy: float  # mean -log p(pattern class) over known cells, p clamped to [1e-3, 1)
+    tolerance: int
+
+    def as_dict(self) -> dict[str, float | int]:
+        """Plain data."""
+        return asdict(self)
+
+
+def _within(mask: np.ndarray, tol: int) -> np.ndarray:
+    """Cells within ``tol`` cells (Euclidean) of a True cell of ``mask``."""
+    if not mask.any():
+        return np.zeros_like(mask)
+    return ndimage.distance_transform_edt(~mask) <= tol + 1e-9
+
+
+def grid_quality(
+    grid: np.ndarray, pattern: np.ndarray, tol: int = 1, observed_only: bool = True,
+    occupied: float = OCCUPIED, free: float = FREE,
+) -> GridQuality:
+    """Compare ``grid`` with ``pattern`` (same shape, probabilities)."""
+    if grid.shape != pattern.shape:
+        raise ValueError(f"grid {grid.shape} and pattern {pattern.shape} differ in shape")
+    g_occ, g_free = grid > occupied, grid < free
+    known = g_occ | g_free
+    p_occ = pattern > 0.5
+    near_p = _within(p_occ, tol)
+    near_g = _within(g_occ, tol)
+    tp = int((g_occ & near_p).sum())
+    fp = int((g_occ & ~near_p).sum())
+    visible = p_occ & _within(known, tol + 1) if observed_only else p_occ
+    recalled = int((visible & near_g).sum())
+    fn = int(visible.sum()) - recalled
+    precision = tp / (tp + fp) if tp + fp else math.nan
+    recall = recalled / (recalled + fn) if recalled + fn else math.nan
+    if math.isnan(precision) or math.isnan(recall):
+        f1 = math.nan
+    else:
+        f1 = 2 * precision * recall / (precision + recall) if precision + recall else 0.0
+    iou = tp / (tp + fp + fn) if tp + fp + fn else math.nan
+    free_seen = ~p_occ & known
+    free_ok = float((g_free & free_seen).sum() / free_seen.sum()) if free_seen.any() else math.nan
+    called_free = float((g_free & p_occ).sum() / p_occ.sum()) if p_occ.any() else math.nan
+    p = np.clip(np.where(p_occ, grid, 1.0 - grid), 1e-3, 1.0)
+    ce = float(-np.log(p[known]).mean()) if known.any() else math.nan
+    return GridQuality(
+        tp, fp, fn, precision, recall, f1, iou, _kappa(g_occ[known], p_occ[known]),
+        float(known.mean()), free_ok, called_free, ce, tol,
+    )
+
+
+def _kappa(pred: np.ndarray, truth: np.ndarray) -> float:
+    """Cohen's kappa of two boolean labelings."""
+    n = pred.size
+    if n == 0:
+        return math.nan
+    po = float((pred == truth).mean())
+    pa, pb = float(pred.mean()), float(truth.mean())
+    pe = pa * pb + (1 - pa) * (1 - pb)
+    return (po - pe) / (1 - pe) if pe < 1 else math.nan

@@ -1,0 +1,164 @@
+"""build-grid on the sample logs, measured on the cells against the pattern grids."""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+from click.testing import CliRunner
+
+from occfuse.build import BuildConfig, build_grid
+from occfuse.cli.main import cli
+from occfuse.core.evaluation import grid_quality
+from occfuse.core.grid import Grid, align_to
+from occfuse.io.grids import load_grid
+from occfuse.io.log_writer import LogWriter, yaw_quaternion
+from occfuse.types import LaserScan, PoseStamped, RangeReading, Transform
+
+SAMPLES = Path(__file__).resolve().parents[1] / "sample_logs"
+BOXES = [(1.5, 1.8, 2.0, 2.2), (3.8, 1.4, 4.2, 1.8)]
+
+
+@pytest.fixture(scope="module")
+def grids() -> dict[str, Grid]:
+    out = {}
+    for name, log, sensors, filt in [
+        ("normal_laser", "normal", ["laser"], False),
+        ("low_laser", "low_obstacles", ["laser"], False),
+        ("low_sonar", "low_obstacles", ["sonar"], False),
+        ("low_one_filtered", "low_obstacles", ["sonar", "laser"], True),
+        ("door_sonar", "doorway", ["sonar"], False),
+        ("door_one_filtered", "doorway", ["sonar", "laser"], True),
+    ]:
+        grid = build_grid(SAMPLES / f"{log}.mcap", sensors, filter_sonar=filt).grid
+        pattern = load_grid(SAMPLES / f"{log}.pattern.npz")
+        out[name] = align_to(grid, pattern.spec)
+    return out
+
+
+def region(grid: Grid, x0: float, y0: float, x1: float, y1: float) -> np.ndarray:
+    xs = np.arange(x0 + 0.025, x1, 0.05)
+    ys = np.arange(y0 + 0.025, y1, 0.05)
+    gx, gy = np.meshgrid(xs, ys)
+    r, c = grid.spec.world_to_cell(gx.ravel(), gy.ravel())
+    return grid.occupancy[r, c].reshape(gx.shape)
+
+
+def passable_door_columns(grid: Grid) -> int:
+    """Columns across the 1 m door (x 2.55..3.45) free of obstacles from y 4.3 to 4.7."""
+    door = region(grid, 2.55, 4.3, 3.45, 4.7)
+    return int((door < 0.5).all(axis=0).sum())
+
+
+def test_laser_grid_matches_the_pattern_on_normal(grids: dict[str, Grid]) -> None:
+    pattern = load_grid(SAMPLES / "normal.pattern.npz")
+    q = grid_quality(grids["normal_laser"].occupancy, pattern.occupancy, tol=1)
+    assert q.f1 >= 0.9
+    assert q.free_agreement >= 0.95  # pattern-free cells the laser saw are free
+    assert q.precision >= 0.98
+
+
+def test_laser_misses_the_low_boxes_and_the_sonar_has_them(grids: dict[str, Grid]) -> None:
+    for x0, y0, x1, y1 in BOXES:
+        around = (x0 - 0.1, y0 - 0.1, x1 + 0.1, y1 + 0.1)
+        assert (region(grids["low_laser"], *around) > 0.65).sum() == 0
+        assert (region(grids["low_laser"], *around) < 0.35).mean() > 0.8  # it calls them free
+        assert (region(grids["low_sonar"], *around) > 0.65).sum() >= 20
+
+
+def test_filtered_one_grid_keeps_the_low_boxes(grids: dict[str, Grid]) -> None:
+    for x0, y0, x1, y1 in BOXES:
+        around = (x0 - 0.05, y0 - 0.05, x1 + 0.05, y1 + 0.05)
+        assert (region(grids["low_one_filtered"], *around) > 0.65).sum() >= 3
+
+
+def test_raw_sonar_closes_the_door_and_filtered_sonar_laser_opens_it(
+    grids: dict[str, Grid],
+) -> None:
+    assert passable_door_columns(grids["door_sonar"]) == 0
+    assert passable_door_columns(grids["door_one_filtered"]) >= 15  # of 18
+
+
+def test_build_grid_cli_writes_every_format_with_provenance(tmp_path: Path) -> None:
+    out = tmp_path / "g.npz"
+    args = ["build-grid", str(SAMPLES / "normal.mcap"), "--sensor", "laser", "-o", str(out),
+            "--png", str(tmp_path / "g.png"), "--map-yaml", str(tmp_path / "map.yaml"),
+            "--mcap-out", str(tmp_path / "g.mcap"), "--resolution", "0.1", "--json"]
+    result = CliRunner().invoke(cli, args)
+    assert result.exit_code == 0, result.output
+    health = json.loads(result.stdout)["health"]["laser"]
+    assert health["used"] > 0 and health["pose_gap"] == 0
+    names = sorted(p.name for p in tmp_path.iterdir())
+    assert names == ["g.mcap", "g.npz", "g.png", "g.yaml", "map.pgm", "map.yaml"]
+    grid = load_grid(out)
+    assert grid.spec.resolution_m == pytest.approx(0.1)
+    meta = grid.meta
+    assert meta["sensors"] == ["laser"] and meta["method"] == "one-grid"
+    assert len(meta["inputs"][0]["sha256"]) == 64
+    assert meta["config"]["grid"]["resolution"] == 0.1
+    again = CliRunner().invoke(cli, args)
+    assert again.exit_code == 2 and "--overwrite" in again.stderr
+
+
+@pytest.mark.parametrize(
+    ("extra", "config", "message"),
+    [
+        (["--sensor", "sonar", "--sensor", "laser"], "laser: {modle: {}}\n",
+         "unknown key laser.modle"),
+        (["--sensor", "laser"], "laser: {topic: /nope}\n", "topic /nope not found"),
+        (["--sensor", "laser"], "grid: {resolution: fine}\n", "grid.resolution: expected float"),
+        (["--sensor", "laser", "--filter-sonar-with-laser"], None, "needs --sensor sonar"),
+    ],
+)
+def test_build_grid_usage_errors_are_one_line(tmp_path: Path, extra: list[str],
+                                              config: str | None, message: str) -> None:
+    args = ["build-grid", str(SAMPLES / "normal.mcap"), *extra, "-o", str(tmp_path / "g.npz")]
+    if config is not None:
+        (tmp_path / "c.yaml").write_text(config)
+        args += ["-c", str(tmp_path / "c.yaml")]
+    result = CliRunner().invoke(cli, args)
+    assert result.exit_code == 2
+    assert message in result.stderr and result.stderr.count("\n") == 1
+    assert not (tmp_path / "g.npz").exists()
+
+
+def write_bad_log(path: Path) -> None:
+    """A log whose laser ranges hold NaN, inf, negative values, with a gap in the poses."""
+    s = 1_000_000_000
+    with LogWriter(path) as w:
+        w.write_transforms("/tf_static", [
+            Transform(0, "base_link", "laser", (0.0, 0.0, 0.3), yaw_quaternion(0.0), True),
+            Transform(0, "base_link", "sonar_0", (0.0, 0.0, 0.2), yaw_quaternion(0.0), True),
+        ], 0)
+        for i in range(20):
+            if 8 <= i < 14:
+                continue  # the pose gap
+            w.write_pose("/pose", PoseStamped(i * s // 10, "map", (0.1 * i, 0.0, 0.0),
+                                              yaw_quaternion(0.0)))
+        for i in range(20):
+            r = np.array([2.0, np.nan, np.inf, -1.0, 0.0, 30.0, -np.inf, 1.0], np.float32)
+            w.write_scan("/scan", LaserScan(i * s // 10, "laser", -0.4, 0.1, 0.05, 8.0, r))
+            for value in (1.5, math.nan, -2.0, math.inf, 10.0):
+                w.write_range("/sonar", RangeReading(i * s // 10, "sonar_0", value, 0.15,
+                                                     10.0, math.radians(27.0)))
+
+
+def test_bad_readings_and_pose_gaps_are_counted_not_raised(tmp_path: Path) -> None:
+    log = tmp_path / "bad.mcap"
+    write_bad_log(log)
+    result = build_grid(log, ["laser", "sonar"], BuildConfig())
+    laser = result.health["laser"].as_dict()
+    sonar = result.health["sonar"].as_dict()
+    # poses at 0.0-0.7 and 1.4-1.9 s: of the readings at 0.8-1.3 s only those at 1.0 and 1.1 s
+    # lie farther than the 0.2 s gap from every pose
+    placed = 18
+    assert laser["messages"] == 20 and laser["pose_gap"] == 2 * 8
+    assert laser["used"] == placed * 2  # 2.0 and 1.0
+    assert laser["max_range"] == placed * 2  # inf and 30.0
+    assert laser["invalid"] == placed * 4  # nan, -1, 0, -inf
+    assert sonar["pose_gap"] == 2 * 5 and sonar["used"] == placed
+    assert sonar["max_range"] == placed * 2 and sonar["invalid"] == placed * 2
+    assert np.isfinite(result.grid.occupancy).all()
