@@ -257,7 +257,7 @@ def grid_spec_for(track: PoseTrack, conf: GridSection) -> GridSpec:
         return GridSpec(conf.origin, res, shape)
     lo = track.xy.min(axis=0) - conf.extent_range
     hi = track.xy.max(axis=0) + conf.extent_range
-    origin = np.floor(lo / res) * res
+    origin = np.round(np.floor(lo / res) * res, 9)  # 9 decimals: no 0.150000000000002
     shape = np.ceil((hi - origin) / res - 1e-9).astype(int)
     if int(shape[0]) * int(shape[1]) > 400_000_000:
         raise UsageError(f"the grid would have {int(shape[0]) * int(shape[1])} cells",

@@ -1,0 +1,46 @@
+"""``occfuse import``: other log formats to ROS 2 MCAP."""
+
+from __future__ import annotations
+
+import click
+
+from occfuse.cli.options import overwrite_opt
+from occfuse.cli.progress import progress
+
+
+@click.group("import")
+def import_group() -> None:
+    """Convert logs of other formats to ROS 2 MCAP (the topics of ARCHITECTURE.md)."""
+
+
+@import_group.command(
+    "carmen",
+    epilog="""\b
+Examples:
+  occfuse import carmen intel.clf.bz2 -o intel.mcap
+  occfuse import carmen intel-corrected.log.gz -o intel.mcap --max-range 50
+
+\b
+Reads FLASER, RLASER, ROBOTLASER1, ODOM, TRUEPOS and PARAM lines (plain, .gz or .bz2) and
+writes /scan (/scan_rear), /pose (the robot pose from the laser pose), /odom, /truepos and
+/tf_static. Malformed lines are skipped and reported with their line numbers.
+""",
+)
+@click.argument("log", type=click.Path(dir_okay=False), metavar="LOG")
+@click.option("-o", "--output", required=True, type=click.Path(dir_okay=False),
+              help="The .mcap file to write.")
+@click.option("--max-range", type=click.FloatRange(min=0, min_open=True),
+              help="Readings at or beyond this (m) become inf (no return). Default: the log's "
+              "PARAM, else 80 m (SICK LMS no-return readings are 81.83 m).")
+@overwrite_opt
+def carmen(log: str, output: str, max_range: float | None, overwrite: bool) -> None:
+    """Convert the CARMEN text log LOG to a ROS 2 MCAP log."""
+    from occfuse.io.atomic import check_outputs
+    from occfuse.io.carmen import import_carmen
+
+    check_outputs([output], overwrite)
+    with progress("importing") as update:
+        report = import_carmen(log, output, overwrite, max_range, update)
+    if report.malformed:
+        click.echo(f"warning: {log}: {report.malformed} malformed line(s) skipped", err=True)
+    click.echo(f"wrote {output}: {report.summary()}", err=True)

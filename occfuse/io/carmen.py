@@ -1,0 +1,280 @@
+"""CARMEN text logs (the Radish / Freiburg SLAM benchmark format) to ROS 2 MCAP.
+
+One message per line, fields separated by white space, ``#`` starts a comment. Understood:
+
+- ``FLASER n r1..rn x y theta odom_x odom_y odom_theta ipc_timestamp host logger_timestamp``
+  (and ``RLASER``, the rear laser): ``x y theta`` is the laser's pose in the world (corrected by
+  SLAM in corrected logs). 180 readings span 180 degrees unless ``PARAM`` says otherwise; beam
+  ``i`` points at ``-fov/2 + i * fov/n`` (the convention of ``ROBOTLASER1`` with start angle
+  ``-fov/2`` and resolution ``fov/n``).
+- ``ROBOTLASER1 type start_angle fov angular_res max_range accuracy remission_mode n r1..rn m
+  i1..im laser_x laser_y laser_theta robot_x robot_y robot_theta tv rv forward_safety
+  side_safety turn_axis timestamp host logger_timestamp``.
+- ``ODOM x y theta tv rv accel ipc_timestamp host logger_timestamp``.
+- ``TRUEPOS true_x true_y true_theta odom_x odom_y odom_theta ipc_timestamp host logger_ts``.
+- ``PARAM name value ...``: ``robot_frontlaser_offset`` / ``robot_rearlaser_offset`` (the
+  laser's offset along the robot's x axis, m), ``laser_front_laser_fov`` /
+  ``laser_rear_laser_fov`` (degrees), ``robot_front_laser_max`` / ``laser_front_laser_max``
+  (max range, m).
+- ``NEFF``, ``SYNC``, ``NMEA-*`` and other known-but-unused types are skipped silently.
+
+Output topics (ARCHITECTURE.md): ``/scan`` (front laser; ``/scan_rear`` for the rear one),
+``/pose`` (the robot pose: the laser pose less the laser's offset, or ROBOTLASER1's robot pose),
+``/odom`` (ODOM), ``/truepos`` (TRUEPOS), ``/tf_static`` (base_link -> laser mountings).
+Readings at or beyond the max range become ``inf`` (REP 117: no return). Malformed lines are
+skipped and counted, with the first line numbers reported; a file with no CARMEN message is an
+error. Input is streamed (plain, ``.gz`` or ``.bz2``, detected by magic bytes).
+"""
+
+from __future__ import annotations
+
+import bz2
+import gzip
+import io
+import math
+import os
+from collections.abc import Callable, Iterator
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import IO
+
+import numpy as np
+
+from occfuse.errors import LogFormatError, UsageError
+from occfuse.io.log_writer import LogWriter, yaw_quaternion
+from occfuse.types import LaserScan, PoseStamped, Transform
+
+KNOWN_SKIPPED = {"NEFF", "SYNC", "NMEA-GGA", "NMEA-RMC", "GPS", "SONAR", "BUMPER", "IMU"}
+LASER_TYPES = {"FLASER": "front", "RLASER": "rear"}
+
+
+@dataclass
+class ImportReport:
+    """What an import read, wrote and skipped."""
+
+    lines: int = 0
+    messages: dict[str, int] = field(default_factory=dict)
+    written: dict[str, int] = field(default_factory=dict)
+    malformed: int = 0
+    malformed_lines: list[tuple[int, str]] = field(default_factory=list)
+    unknown: dict[str, int] = field(default_factory=dict)
+    params: dict[str, str] = field(default_factory=dict)
+
+    def bad(self, lineno: int, why: str) -> None:
+        """Count a malformed line (the first five are kept with their reason)."""
+        self.malformed += 1
+        if len(self.malformed_lines) < 5:
+            self.malformed_lines.append((lineno, why))
+
+    def summary(self) -> str:
+        """One paragraph for the user."""
+        written = ", ".join(f"{n} {k}" for k, n in sorted(self.written.items())) or "nothing"
+        text = f"{self.lines} lines; wrote {written}"
+        if self.malformed:
+            where = "; ".join(f"line {n}: {why}" for n, why in self.malformed_lines)
+            text += f"; skipped {self.malformed} malformed line(s) ({where})"
+        if self.unknown:
+            text += "; ignored unknown types " + ", ".join(
+                f"{k} x{n}" for k, n in sorted(self.unknown.items()))
+        return text
+
+
+def open_text(path: Path) -> IO[str]:
+    """Open a plain, gzip or bzip2 text file by its magic bytes, streaming."""
+    with path.open("rb") as f:
+        head = f.read(3)
+    if head[:2] == b"\x1f\x8b":
+        return io.TextIOWrapper(gzip.open(path, "rb"), encoding="utf-8", errors="replace")
+    if head == b"BZh":
+        return io.TextIOWrapper(bz2.open(path, "rb"), encoding="utf-8", errors="replace")
+    return path.open("r", encoding="utf-8", errors="replace")
+
+
+@dataclass
+class _Config:
+    offsets: dict[str, float] = field(default_factory=lambda: {"front": 0.0, "rear": 0.0})
+    fov_deg: dict[str, float] = field(default_factory=lambda: {"front": 180.0, "rear": 180.0})
+    max_range: dict[str, float] = field(default_factory=lambda: {"front": 80.0, "rear": 80.0})
+
+
+def _floats(tokens: list[str]) -> np.ndarray:
+    arr = np.array(tokens, dtype=np.float64)
+    if not np.isfinite(arr).all():
+        raise ValueError("non-finite number")
+    return arr
+
+
+class _Converter:
+    """Turns parsed CARMEN records into messages on the writer."""
+
+    def __init__(self, writer: LogWriter, report: ImportReport, max_range: float | None) -> None:
+        self.w, self.report = writer, report
+        self.conf = _Config()
+        if max_range is not None:
+            self.conf.max_range = {"front": max_range, "rear": max_range}
+        self.user_max = max_range
+        self.mounts_written: set[str] = set()
+
+    def count(self, topic: str) -> None:
+        self.report.written[topic] = self.report.written.get(topic, 0) + 1
+
+    def param(self, tokens: list[str]) -> None:
+        if len(tokens) < 3:
+            raise ValueError("PARAM needs a name and a value")
+        name, value = tokens[1], tokens[2]
+        self.report.params[name] = value
+        side = "front" if "front" in name else "rear" if "rear" in name else None
+        if side is None:
+            return
+        if name.endswith("laser_offset"):
+            self.conf.offsets[side] = float(value)
+        elif name.endswith("laser_fov"):
+            self.conf.fov_deg[side] = float(value)
+        elif name.endswith("laser_max") and self.user_max is None:
+            self.conf.max_range[side] = float(value)
+
+    def _mount(self, side: str, stamp: int, offset: tuple[float, float, float]) -> None:
+        frame = "laser" if side == "front" else "laser_rear"
+        if frame in self.mounts_written:
+            return
+        self.mounts_written.add(frame)
+        self.w.write_transforms("/tf_static", [Transform(
+            stamp, "base_link", frame, (offset[0], offset[1], 0.0), yaw_quaternion(offset[2]),
+            True)], stamp)
+        self.count("/tf_static")
+
+    def _scan(self, side: str, stamp: int, ranges: np.ndarray, start: float, inc: float,
+              max_range: float) -> None:
+        r = ranges.astype(np.float32)
+        r[r >= max_range] = np.inf
+        frame = "laser" if side == "front" else "laser_rear"
+        topic = "/scan" if side == "front" else "/scan_rear"
+        self.w.write_scan(topic, LaserScan(stamp, frame, start, inc, 0.0, max_range, r))
+        self.count(topic)
+
+    def _pose(self, topic: str, stamp: int, x: float, y: float, yaw: float,
+              frame: str = "map") -> None:
+        pose = PoseStamped(stamp, frame, (x, y, 0.0), yaw_quaternion(yaw), "base_link")
+        if topic == "/odom":
+            self.w.write_odometry(topic, pose)
+        else:
+            self.w.write_pose(topic, pose)
+        self.count(topic)
+
+    def laser(self, tokens: list[str]) -> None:
+        side = LASER_TYPES[tokens[0]]
+        n = int(tokens[1])
+        if n < 1 or len(tokens) != n + 11:
+            raise ValueError(f"{tokens[0]} with {n} readings needs {n + 11} fields, "
+                             f"has {len(tokens)}")
+        vals = _floats(tokens[2 : n + 8])
+        stamp = _stamp(tokens[n + 8])
+        ranges, (lx, ly, lth) = vals[:n], vals[n : n + 3]
+        fov = math.radians(self.conf.fov_deg[side])
+        off = self.conf.offsets[side]
+        self._mount(side, stamp, (off, 0.0, 0.0))
+        self._scan(side, stamp, ranges, -fov / 2.0, fov / n, self.conf.max_range[side])
+        if side == "front":
+            self._pose("/pose", stamp, lx - off * math.cos(lth), ly - off * math.sin(lth), lth)
+
+    def robotlaser(self, tokens: list[str]) -> None:
+        n = int(tokens[8])
+        m_index = 9 + n
+        m = int(tokens[m_index])
+        tail = m_index + 1 + m
+        if n < 1 or m < 0 or len(tokens) != tail + 14:
+            raise ValueError(f"ROBOTLASER1 with {n} readings and {m} remissions needs "
+                             f"{tail + 14} fields, has {len(tokens)}")
+        start, _fov, res, max_range = _floats(tokens[2:6])
+        ranges = _floats(tokens[9 : 9 + n])
+        lx, ly, lth, rx, ry, rth = _floats(tokens[tail : tail + 6])
+        stamp = _stamp(tokens[tail + 11])
+        c, s = math.cos(rth), math.sin(rth)
+        dx, dy = lx - rx, ly - ry
+        offset = (c * dx + s * dy, -s * dx + c * dy, _wrap(lth - rth))
+        self._mount("front", stamp, offset)
+        limit = self.user_max if self.user_max is not None else max_range
+        self._scan("front", stamp, ranges, float(start), float(res), float(limit))
+        self._pose("/pose", stamp, rx, ry, rth)
+
+    def odom(self, tokens: list[str]) -> None:
+        if len(tokens) != 10:
+            raise ValueError(f"ODOM needs 10 fields, has {len(tokens)}")
+        x, y, th = _floats(tokens[1:4])
+        self._pose("/odom", _stamp(tokens[7]), x, y, th, "odom")
+
+    def truepos(self, tokens: list[str]) -> None:
+        if len(tokens) != 10:
+            raise ValueError(f"TRUEPOS needs 10 fields, has {len(tokens)}")
+        x, y, th = _floats(tokens[1:4])
+        self._pose("/truepos", _stamp(tokens[7]), x, y, th)
+
+
+def _wrap(a: float) -> float:
+    return (a + math.pi) % (2.0 * math.pi) - math.pi
+
+
+def _stamp(token: str) -> int:
+    t = float(token)
+    if not math.isfinite(t) or t < 0:
+        raise ValueError(f"bad timestamp {token!r}")
+    return round(t * 1e9)
+
+
+def _records(f: IO[str]) -> Iterator[tuple[int, list[str]]]:
+    for lineno, line in enumerate(f, start=1):
+        tokens = line.split()
+        if tokens and not tokens[0].startswith("#"):
+            yield lineno, tokens
+
+
+def import_carmen(
+    src: str | os.PathLike[str],
+    out: str | os.PathLike[str],
+    overwrite: bool = False,
+    max_range: float | None = None,
+    progress: Callable[[int], None] | None = None,
+) -> ImportReport:
+    """Convert the CARMEN log ``src`` to the ROS 2 MCAP ``out``.
+
+    Raises
+    ------
+    LogFormatError
+        The file holds no CARMEN message (or cannot be decompressed); nothing is written.
+    """
+    path = Path(src)
+    if not path.is_file():
+        raise UsageError("no such file", path, "check the path")
+    report = ImportReport()
+    try:
+        with open_text(path) as f, LogWriter(out, overwrite=overwrite) as writer:
+            conv = _Converter(writer, report, max_range)
+            handlers: dict[str, Callable[[list[str]], None]] = {
+                "FLASER": conv.laser, "RLASER": conv.laser, "ROBOTLASER1": conv.robotlaser,
+                "ODOM": conv.odom, "TRUEPOS": conv.truepos, "PARAM": conv.param,
+            }
+            for lineno, tokens in _records(f):
+                report.lines = lineno
+                kind = tokens[0]
+                handler = handlers.get(kind)
+                if handler is None:
+                    if kind not in KNOWN_SKIPPED:
+                        report.unknown[kind] = report.unknown.get(kind, 0) + 1
+                        if not report.messages and sum(report.unknown.values()) > 50:
+                            raise LogFormatError("not a CARMEN log (no known message in its "
+                                                 "first lines)", path)
+                    continue
+                try:
+                    handler(tokens)
+                except (ValueError, IndexError) as err:
+                    report.bad(lineno, str(err))
+                    continue
+                report.messages[kind] = report.messages.get(kind, 0) + 1
+                if progress is not None and lineno % 5000 == 0:
+                    progress(lineno)
+            if not report.written:
+                raise LogFormatError("not a CARMEN log: no FLASER, RLASER, ROBOTLASER1, ODOM "
+                                     "or TRUEPOS line could be read", path)
+    except (OSError, EOFError, UnicodeError, gzip.BadGzipFile) as err:
+        raise LogFormatError(f"cannot read: {err}", path) from err
+    return report
