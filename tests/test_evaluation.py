@@ -55,3 +55,36 @@ def test_cross_entropy_is_clamped_and_nothing_known_is_nan() -> None:
     assert q.cross_entropy == pytest.approx(-math.log(1e-3))
     blank = grid_quality(np.full((10, 10), 0.5, np.float32), pattern())
     assert math.isnan(blank.precision) and blank.coverage == 0.0
+
+
+def test_path_safety_on_a_corridor() -> None:
+    from occfuse.core.evaluation import clearance_map, path_safety
+
+    occ = np.zeros((20, 40), bool)
+    occ[0, :] = occ[-1, :] = True  # walls at rows 0 and 19 of a 5 cm grid
+    clear = clearance_map(occ, 0.05)
+    # along the middle (row 9.5 -> y = 0.475 m): 9 and 10 cells from the walls
+    path = np.array([[0.3, 0.475], [1.5, 0.475]])
+    s = path_safety(path, clear, (0.0, 0.0), 0.05, robot_radius=0.2, cell_size=0.05)
+    assert s.found and s.min_cells == pytest.approx(9.0) and s.min_m == pytest.approx(0.45)
+    assert s.length_m == pytest.approx(1.2) and not s.collision
+    # a path that cuts through the wall has safety 0 and collides
+    bad = np.array([[0.3, 0.475], [0.3, 0.0], [1.0, 0.0]])
+    s = path_safety(bad, clear, (0.0, 0.0), 0.05, robot_radius=0.2)
+    assert s.min_m == 0.0 and s.collision and s.below_diameter
+    # in 10 cm cells the same clearance is half as many cells
+    s = path_safety(path, clear, (0.0, 0.0), 0.05, robot_radius=0.2, cell_size=0.1)
+    assert s.min_cells == pytest.approx(4.5)
+
+
+def test_path_safety_samples_between_waypoints() -> None:
+    from occfuse.core.evaluation import clearance_map, densify, path_safety
+
+    occ = np.zeros((20, 20), bool)
+    occ[:, 10] = True  # a one-cell wall at x = 0.5..0.55
+    clear = clearance_map(occ, 0.05)
+    hop = np.array([[0.2, 0.5], [0.9, 0.5]])  # two waypoints either side of the wall
+    s = path_safety(hop, clear, (0.0, 0.0), 0.05, robot_radius=0.2)
+    assert s.min_m == 0.0
+    pts = densify(hop, 0.025)
+    assert np.hypot(*np.diff(pts, axis=0).T).max() <= 0.025 + 1e-12

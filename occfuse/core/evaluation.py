@@ -97,3 +97,75 @@ def _kappa(pred: np.ndarray, truth: np.ndarray) -> float:
     pa, pb = float(pred.mean()), float(truth.mean())
     pe = pa * pb + (1 - pa) * (1 - pb)
     return (po - pe) / (1 - pe) if pe < 1 else math.nan
+
+
+@dataclass(frozen=True)
+class PathSafety:
+    """The paper's path safety (eq. 28-29) against a pattern grid, in metres and in cells.
+
+    ``min_cells`` / ``avg_cells`` are in cells of ``cell_size`` (the paper's 10 cm).
+    """
+
+    found: bool
+    min_m: float
+    avg_m: float
+    min_cells: float
+    avg_cells: float
+    length_m: float
+    samples: int
+    collision: bool  # min_m below the robot radius
+    below_diameter: bool  # the paper's criterion: min below the robot's diameter
+    cell_size: float
+
+    def as_dict(self) -> dict[str, float | int | bool]:
+        """Plain data."""
+        return asdict(self)
+
+
+def clearance_map(pattern_occupied: np.ndarray, resolution: float) -> np.ndarray:
+    """Distance (m) from each cell centre to the nearest pattern obstacle's centre; 0 on one."""
+    if not pattern_occupied.any():
+        return np.full(pattern_occupied.shape, np.inf)
+    return ndimage.distance_transform_edt(~pattern_occupied) * resolution
+
+
+def densify(points: np.ndarray, step: float) -> np.ndarray:
+    """Points along the polyline ``points`` (n, 2) at most ``step`` apart, ends included."""
+    if len(points) < 2:
+        return np.asarray(points, float)
+    seg = np.diff(points, axis=0)
+    n = np.maximum(np.ceil(np.hypot(seg[:, 0], seg[:, 1]) / step).astype(int), 1)
+    parts = [points[i] + seg[i] * (np.arange(n[i])[:, None] / n[i]) for i in range(len(seg))]
+    return np.vstack([*parts, points[-1:]])
+
+
+def path_safety(
+    points: np.ndarray,
+    clearance: np.ndarray,
+    origin: tuple[float, float],
+    resolution: float,
+    robot_radius: float,
+    cell_size: float = 0.1,
+) -> PathSafety:
+    """Safety of a path (eq. 28: minimum, eq. 29: average clearance) on a pattern grid.
+
+    ``points`` (n, 2) are the path's waypoints in the world (m); the path is sampled every half
+    pattern cell between them so that it cannot step over a thin obstacle. ``clearance`` is
+    :func:`clearance_map` of the pattern. A sample outside the pattern has clearance 0. The
+    average is the mean over the samples (the printed eq. 29 divides a sum of n + 1 terms by n).
+    """
+    pts = np.asarray(points, float).reshape(-1, 2)
+    if pts.shape[0] == 0:
+        nan = math.nan
+        return PathSafety(False, nan, nan, nan, nan, 0.0, 0, False, False, cell_size)
+    samples = densify(pts, resolution / 2.0)
+    cols = np.floor((samples[:, 0] - origin[0]) / resolution).astype(int)
+    rows = np.floor((samples[:, 1] - origin[1]) / resolution).astype(int)
+    inside = (rows >= 0) & (rows < clearance.shape[0]) & (cols >= 0) & (cols < clearance.shape[1])
+    d = np.zeros(samples.shape[0])
+    d[inside] = clearance[rows[inside], cols[inside]]
+    seg = np.diff(pts, axis=0)
+    length = float(np.hypot(seg[:, 0], seg[:, 1]).sum()) if len(pts) > 1 else 0.0
+    lo, avg = float(d.min()), float(d.mean())
+    return PathSafety(True, lo, avg, lo / cell_size, avg / cell_size, length, int(d.size),
+                      lo < robot_radius, lo < 2 * robot_radius, cell_size)
