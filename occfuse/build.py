@@ -21,6 +21,8 @@ import numpy as np
 
 from occfuse import __version__
 from occfuse.config import load_yaml, parse_section, to_dict
+from occfuse.core.camera.model import CameraRangeModel
+from occfuse.core.camera.visibility import VisibilityParams
 from occfuse.core.grid import Grid, GridSpec
 from occfuse.core.mapping import LogOddsMap
 from occfuse.core.poses import PoseTrack
@@ -33,13 +35,14 @@ from occfuse.core.sensors.sonar_filter import (
     SonarFilter,
     classify_reading,
 )
-from occfuse.errors import ConfigError, LogFormatError, UsageError
+from occfuse.errors import LogFormatError, UsageError
 from occfuse.io.logs import LogReader
-from occfuse.types import LaserScan, PoseStamped, RangeReading, Transform
+from occfuse.types import Image, LaserScan, PoseStamped, RangeReading, Transform
 
 log = logging.getLogger(__name__)
 
 RANGE_SENSORS = ("laser", "sonar")
+SENSORS = ("laser", "sonar", "camera")
 
 
 @dataclass(frozen=True)
@@ -100,6 +103,17 @@ class SonarSection:
 
 
 @dataclass(frozen=True)
+class CameraOptions:
+    """The camera part of ``build-grid``: topic, range, visibility (eq. 14-15), model (eq. 17)."""
+
+    topic: str | None = None
+    max_range: float = 5.0
+    every: int = 1  # use every n-th image
+    visibility: VisibilityParams = field(default_factory=VisibilityParams)
+    model: CameraRangeModel = field(default_factory=CameraRangeModel)
+
+
+@dataclass(frozen=True)
 class MappingSection:
     """The probabilities cells are clamped between (no absorbing states)."""
 
@@ -121,6 +135,7 @@ class BuildConfig:
     laser: LaserSection = field(default_factory=LaserSection)
     sonar: SonarSection = field(default_factory=SonarSection)
     filter: SonarFilter = field(default_factory=SonarFilter)
+    camera: CameraOptions = field(default_factory=CameraOptions)
 
 
 def load_build_config(path: str | os.PathLike[str] | None) -> BuildConfig:
@@ -158,7 +173,7 @@ class BuildResult:
     """The grid built, per-sensor health and the effective configuration."""
 
     grid: Grid
-    health: dict[str, SensorHealth]
+    health: dict[str, Any]  # SensorHealth per range sensor, the camera's health for the camera
     config: BuildConfig
 
 
@@ -174,7 +189,8 @@ def file_sha256(path: str | os.PathLike[str]) -> str:
     return h.hexdigest()
 
 
-def _read_poses(reader: LogReader, topic: str) -> PoseTrack:
+def read_poses(reader: LogReader, topic: str) -> PoseTrack:
+    """The pose track of ``topic`` (PoseStamped-like messages), sorted by stamp."""
     stamps, xs, ys, yaws = [], [], [], []
     for _, msg in reader.read(topic):
         if not isinstance(msg, PoseStamped):
@@ -272,29 +288,41 @@ def build_grid(
     filter_sonar: bool = False,
     salvage: bool = False,
     progress: Callable[[float], None] | None = None,
+    camera: str | os.PathLike[str] | Any = None,
+    profile: Any = "gaussian",
+    debug_dir: str | os.PathLike[str] | None = None,
+    debug_frame: int = 0,
 ) -> BuildResult:
-    """Build one occupancy grid from the range sensors of a log.
+    """Build one occupancy grid from the sensors of a log.
 
     Parameters
     ----------
     log_path
         An ``.mcap`` file or rosbag2 folder.
     sensors
-        Any of ``laser``, ``sonar``: all go into the same grid.
+        Any of ``laser``, ``sonar``, ``camera``: all go into the same grid.
     config
         Models, topics, grid extent (defaults where ``None``).
     filter_sonar
         Filter the sonar readings with the laser before integrating them.
     progress
         Called with the fraction of the log's time span done.
+    camera, profile
+        With ``camera`` among the sensors: the camera file (``camera.yaml`` or a
+        ``*.truth.yaml``) and the colour profile (``gaussian`` or ``profile.npz``).
+    debug_dir, debug_frame
+        Write the paper's Figs. 3-7 for camera frame ``debug_frame`` into ``debug_dir``.
     """
     config = config or BuildConfig()
     sensors = tuple(dict.fromkeys(sensors))
     for s in sensors:
-        if s not in RANGE_SENSORS:
-            raise UsageError(f"unknown range sensor {s!r}", hint="use laser and/or sonar")
+        if s not in SENSORS:
+            raise UsageError(f"unknown sensor {s!r}", hint="use laser, sonar and/or camera")
     if not sensors:
-        raise UsageError("no sensor given", hint="pass --sensor laser and/or --sensor sonar")
+        raise UsageError("no sensor given", hint="pass --sensor laser, sonar or camera")
+    if "camera" in sensors and camera is None:
+        raise UsageError("--sensor camera needs --camera CAMERA.yaml",
+                         hint="make one with occfuse calibrate, or give a *.truth.yaml")
     if filter_sonar and "sonar" not in sensors:
         raise UsageError("--filter-sonar-with-laser needs --sensor sonar")
     reader = LogReader(log_path, salvage=salvage)
@@ -304,7 +332,7 @@ def build_grid(
         "laser": reader.select_topic("laser", config.laser.topic) if need_laser else None,
         "sonar": reader.select_topic("sonar", config.sonar.topic) if "sonar" in sensors else None,
     }
-    track = _read_poses(reader, topics["pose"])
+    track = read_poses(reader, topics["pose"])
     static = _static_mounts(reader)
     laser_mounts = {"*": config.laser.mount} if config.laser.mount else {}
     mounts = {"laser": _Mounts(static, laser_mounts, reader.path),
@@ -314,14 +342,27 @@ def build_grid(
     out = LogOddsMap(spec, *clamp)
     laser_only = out if sensors == ("laser",) else LogOddsMap(spec, *clamp)
     builder = _Builder(out, laser_only if filter_sonar else None, track, mounts, config,
-                       sensors, int(config.poses.max_gap * 1e9))
+                       tuple(s for s in sensors if s in RANGE_SENSORS),
+                       int(config.poses.max_gap * 1e9))
     wanted = [t for t in (topics["laser"], topics["sonar"]) if t is not None]
+    cam = None
+    if "camera" in sensors:
+        from occfuse.camera_stage import integrate_camera
+
+        cam = integrate_camera(reader, track, out, camera, profile, config.camera,
+                               int(config.poses.max_gap * 1e9))
+        if debug_dir is not None:
+            cam.debug_index = debug_frame
+        topics["camera"] = cam.topic
+        wanted.append(cam.topic)
     t_start, t_end = int(track.stamps_ns[0]), int(track.stamps_ns[-1])
     for i, (topic, msg) in enumerate(reader.read(wanted)):
         if topic == topics["laser"] and isinstance(msg, LaserScan):
             builder.scan(msg)
         elif topic == topics["sonar"] and isinstance(msg, RangeReading):
             builder.sonar(msg)
+        elif cam is not None and topic == cam.topic and isinstance(msg, Image):
+            cam.image(msg)
         if progress is not None and i % 200 == 0 and t_end > t_start:
             progress(min(max((msg_stamp(msg) - t_start) / (t_end - t_start), 0.0), 1.0))
     builder.flush()
@@ -333,9 +374,18 @@ def build_grid(
         "inputs": [{"path": str(log_path), "sha256": file_sha256(log_path)}],
         "health": {k: v.as_dict() for k, v in builder.health.items()},
     }
+    health: dict[str, Any] = dict(builder.health)
+    if cam is not None:
+        meta["health"]["camera"] = cam.health.as_dict()
+        meta["camera"] = {"camera": str(camera), "profile": str(profile)}
+        health["camera"] = cam.health
+        if debug_dir is not None and cam.debug:
+            from occfuse.camera_stage import write_debug_images
+
+            write_debug_images(debug_dir, cam.pipeline, *cam.debug)
     if salvage:
         meta["salvage"] = reader.salvage_report.summary()
-    return BuildResult(out.to_grid(meta), builder.health, config)
+    return BuildResult(out.to_grid(meta), health, config)
 
 
 def msg_stamp(msg: Any) -> int:
@@ -429,10 +479,3 @@ class _Builder:
             use[k] = d != REMOVE
             mark[k] = d != FREE_ONLY
         return use, mark
-
-
-def check_sensors(sensors: Iterable[str]) -> None:
-    """Raise a :class:`ConfigError` for a sensor name ``build-grid`` does not know."""
-    for s in sensors:
-        if s not in RANGE_SENSORS:
-            raise ConfigError(f"unknown sensor {s!r}", hint="use laser or sonar")

@@ -69,6 +69,10 @@ def build_grid_to_files(
     salvage: bool = False,
     overwrite: bool = False,
     progress: Callable[[float], None] | None = None,
+    camera: PathLike | None = None,
+    profile: str = "gaussian",
+    debug_dir: PathLike | None = None,
+    debug_frame: int = 0,
 ) -> BuildResult:
     """``occfuse build-grid``: build the grid of ``sensors`` from ``log`` and write it."""
     check_outputs(grid_output_paths(output, png, map_yaml, mcap_out), overwrite)
@@ -76,6 +80,11 @@ def build_grid_to_files(
     if resolution is not None:
         config = dataclasses.replace(
             config, grid=dataclasses.replace(config.grid, resolution=resolution))
-    result = build_grid(log, sensors, config, filter_sonar, salvage, progress)
+    if debug_dir is not None:
+        from pathlib import Path
+
+        Path(debug_dir).mkdir(parents=True, exist_ok=True)
+    result = build_grid(log, sensors, config, filter_sonar, salvage, progress, camera, profile,
+                        debug_dir, debug_frame)
     write_grid_outputs(result.grid, output, png, map_yaml, mcap_out, overwrite)
     return result

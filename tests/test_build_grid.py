@@ -162,3 +162,18 @@ def test_bad_readings_and_pose_gaps_are_counted_not_raised(tmp_path: Path) -> No
     assert sonar["pose_gap"] == 2 * 5 and sonar["used"] == placed
     assert sonar["max_range"] == placed * 2 and sonar["invalid"] == placed * 2
     assert np.isfinite(result.grid.occupancy).all()
+
+
+def test_camera_in_one_grid_with_sonar_keeps_the_low_boxes(tmp_path: Path) -> None:
+    out = tmp_path / "cs.npz"
+    args = ["build-grid", str(SAMPLES / "low_obstacles.mcap"), "--sensor", "camera",
+            "--sensor", "sonar", "--camera", str(SAMPLES / "low_obstacles.truth.yaml"),
+            "-o", str(out)]
+    result = CliRunner().invoke(cli, args)
+    assert result.exit_code == 0, result.output
+    grid = align_to(load_grid(out), load_grid(SAMPLES / "low_obstacles.pattern.npz").spec)
+    assert set(grid.meta["health"]) == {"camera", "sonar"}
+    for x0, y0, x1, y1 in BOXES:  # 10 x 8 and 8 x 8 cells; their borders at least
+        assert (region(grid, x0 - 0.05, y0 - 0.05, x1 + 0.05, y1 + 0.05) > 0.65).sum() >= 25
+    missing = CliRunner().invoke(cli, args[:6] + ["-o", str(tmp_path / "x.npz")])
+    assert missing.exit_code == 2 and "needs --camera" in missing.stderr

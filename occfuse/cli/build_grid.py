@@ -18,17 +18,30 @@ Examples:
   occfuse build-grid doorway.mcap --sensor sonar --sensor laser --filter-sonar-with-laser \\
       -o one_grid_filtered.npz --map-yaml one_grid_filtered.yaml
   occfuse build-grid my_bag/ --sensor laser -c build.yaml -o map.npz --mcap-out map.mcap
+  occfuse build-grid low_obstacles.mcap --sensor camera --camera camera.yaml \\
+      --profile profile.npz -o camera.npz --debug-dir debug/
 
 \b
 Several --sensor flags put all those sensors' readings into one grid (the paper's "one grid").
 The config file (YAML) may set: grid (resolution, origin, size, extent_range), poses (topic,
 max_gap), mapping (clamp_min, clamp_max), laser (topic, mount, model), sonar (topic, mounts,
-model) and filter (tau_abs, tau_rel, occupied, min_seen); see README.md.
+model), filter (tau_abs, tau_rel, occupied, min_seen) and camera (topic, max_range, every,
+visibility, model); see README.md.
 """,
 )
 @log_arg
 @click.option("--sensor", "sensors", multiple=True, required=True,
-              type=click.Choice(["laser", "sonar"]), help="A sensor to integrate (repeatable).")
+              type=click.Choice(["laser", "sonar", "camera"]),
+              help="A sensor to integrate (repeatable).")
+@click.option("--camera", "camera", type=click.Path(dir_okay=False),
+              help="With --sensor camera: camera.yaml (from occfuse calibrate, a ROS "
+              "camera_calibration YAML with a mount, or a simulator *.truth.yaml).")
+@click.option("--profile", default="gaussian", show_default=True,
+              help="With --sensor camera: the colour profile, profile.npz or gaussian.")
+@click.option("--debug-dir", type=click.Path(file_okay=False),
+              help="With --sensor camera: write the paper's Figs. 3-7 for one frame here.")
+@click.option("--debug-frame", default=0, show_default=True, type=click.IntRange(min=0),
+              help="Which camera frame --debug-dir shows.")
 @click.option("-c", "--config", "config_path", type=click.Path(dir_okay=False),
               help="YAML file with models, topics and grid extent.")
 @click.option("-o", "--output", required=True, type=click.Path(dir_okay=False),
@@ -45,23 +58,28 @@ model) and filter (tau_abs, tau_rel, occupied, min_seen); see README.md.
 @click.option("--json", "as_json", is_flag=True, help="Print the per-sensor health as JSON.")
 @salvage_opt
 @overwrite_opt
-def build_grid(log: str, sensors: tuple[str, ...], config_path: str | None, output: str,
+def build_grid(log: str, sensors: tuple[str, ...], camera: str | None, profile: str,
+               debug_dir: str | None, debug_frame: int, config_path: str | None, output: str,
                png: str | None, map_yaml: str | None, mcap_out: str | None, filter_sonar: bool,
                resolution: float | None, as_json: bool, salvage: bool, overwrite: bool) -> None:
-    """Build an occupancy grid from the laser and/or sonar of LOG."""
+    """Build an occupancy grid from the laser, sonar and/or camera of LOG."""
     from occfuse.stages import build_grid_to_files
 
     with progress("building grid", total=1.0) as update:
         result = build_grid_to_files(
             log, sensors, output, config_path=config_path, png=png, map_yaml=map_yaml,
             mcap_out=mcap_out, filter_sonar=filter_sonar, resolution=resolution,
-            salvage=salvage, overwrite=overwrite, progress=update,
+            salvage=salvage, overwrite=overwrite, progress=update, camera=camera,
+            profile=profile, debug_dir=debug_dir, debug_frame=debug_frame,
         )
     health = {k: v.as_dict() for k, v in result.health.items()}
     if as_json:
         click.echo(json.dumps({"output": output, "health": health}, indent=2))
         return
     for name, h in health.items():
+        if name == "camera":
+            click.echo(f"camera: {json.dumps(h)}", err=True)
+            continue
         extra = ""
         if "filter" in h:
             extra = ", filter: " + ", ".join(f"{k} {v}" for k, v in sorted(h["filter"].items()))

@@ -1,0 +1,123 @@
+"""The camera grid on the sample logs: low boxes, obstacle borders, profiles, build-grid hook."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+
+from occfuse import camera_stage as cs
+from occfuse.build import BuildConfig, GridSection
+from occfuse.core.evaluation import grid_quality
+from occfuse.core.grid import Grid
+from occfuse.core.mapping import LogOddsMap
+from occfuse.io.camera_files import load_camera, parse_camera, save_camera
+from occfuse.io.grids import load_npz
+from occfuse.io.logs import LogReader
+from occfuse.types import Image
+
+SAMPLES = Path(__file__).resolve().parents[1] / "sample_logs"
+
+
+def _config(name: str) -> BuildConfig:
+    spec = load_npz(SAMPLES / f"{name}.pattern.npz").spec
+    x0, y0, x1, y1 = spec.extent
+    return BuildConfig(grid=GridSection(spec.resolution_m, spec.origin_m, (x1 - x0, y1 - y0)))
+
+
+def _grid(name: str, profile: str = "gaussian", **kw: object) -> Grid:
+    truth = SAMPLES / f"{name}.truth.yaml"
+    return cs.camera_grid(SAMPLES / f"{name}.mcap", truth, profile, _config(name), **kw).grid
+
+
+def _f1(name: str, grid: Grid) -> float:
+    pattern = load_npz(SAMPLES / f"{name}.pattern.npz")
+    return grid_quality(grid.occupancy, pattern.occupancy, tol=2).f1
+
+
+@pytest.fixture(scope="module")
+def low(tmp_path_factory: pytest.TempPathFactory) -> tuple[Grid, Path]:
+    d = tmp_path_factory.mktemp("debug")
+    return _grid("low_obstacles", debug_dir=d, debug_frame=10), d
+
+
+@pytest.fixture(scope="module")
+def profiles(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    out = tmp_path_factory.mktemp("prof") / "profile.npz"
+    cs.calibrate_profile(SAMPLES / "calib_profile.mcap", SAMPLES / "calib_profile.truth.yaml",
+                         str(SAMPLES / "calib_profile.pattern.yaml"), out, images=30)
+    return out
+
+
+def test_low_boxes_are_in_the_camera_grid(low: tuple[Grid, Path]) -> None:
+    grid, _ = low
+    assert _f1("low_obstacles", grid) >= 0.75
+    world = yaml.safe_load((Path(__file__).resolve().parents[1] / "configs" / "worlds" /
+                            "low_obstacles.yaml").read_text())
+    boxes = [o for o in world.get("obstacles", []) if o.get("height", 1) < 0.3]
+    if not boxes:
+        boxes = [{"polygon": [[1.5, 1.8], [2.0, 1.8], [2.0, 2.2], [1.5, 2.2]]},
+                 {"polygon": [[3.8, 1.4], [4.2, 1.4], [4.2, 1.8], [3.8, 1.8]]}]
+    for box in boxes:
+        poly = np.array(box["polygon"], float)
+        lo, hi = poly.min(0) - 0.1, poly.max(0) + 0.1
+        (r0, c0), (r1, c1) = (grid.spec.world_to_cell(*lo), grid.spec.world_to_cell(*hi))
+        window = grid.occupancy[int(r0) : int(r1) + 1, int(c0) : int(c1) + 1]
+        assert (window > 0.65).sum() >= 10, box  # the box's visible border is occupied
+
+
+def test_normal_matches_the_obstacle_borders() -> None:
+    assert _f1("normal", _grid("normal")) >= 0.75
+
+
+def test_debug_images(low: tuple[Grid, Path]) -> None:
+    _, d = low
+    for name in ("undistorted", "birdseye", "cells", "postprocessed"):
+        assert (d / f"{name}.png").stat().st_size > 100
+
+
+def test_histogram_beats_gaussian_on_the_floor_coloured_crate(profiles: Path) -> None:
+    f1_gauss = _f1("calib_profile", _grid("calib_profile", "gaussian"))
+    f1_hist = _f1("calib_profile", _grid("calib_profile", str(profiles)))
+    assert f1_hist > f1_gauss
+
+
+def test_integrator_for_build_grid() -> None:
+    reader = LogReader(SAMPLES / "low_obstacles.mcap")
+    from occfuse.build import read_poses
+
+    track = read_poses(reader, "/pose")
+    spec = load_npz(SAMPLES / "low_obstacles.pattern.npz").spec
+    out = LogOddsMap(spec)
+    cam = cs.integrate_camera(reader, track, out, SAMPLES / "low_obstacles.truth.yaml")
+    for i, (_, msg) in enumerate(reader.read(cam.topic)):
+        if isinstance(msg, Image) and i < 20:
+            cam.image(msg)
+    assert cam.health.used == 20 and (out.logodds != 0).sum() > 1000
+
+
+def test_camera_yaml_round_trip_and_standard_calibration(tmp_path: Path) -> None:
+    truth = cs.camera_geometry(SAMPLES / "normal.truth.yaml")
+    cf = load_camera(SAMPLES / "normal.truth.yaml")
+    save_camera(tmp_path / "c.yaml", cf)
+    again = load_camera(tmp_path / "c.yaml").geometry()
+    assert again == truth
+    t = yaml.safe_load((SAMPLES / "normal.truth.yaml").read_text())["camera"]
+    ros = {"image_width": 320, "image_height": 240,
+           "camera_matrix": {"rows": 3, "cols": 3,
+                             "data": [t["fx"], 0, t["cx"], 0, t["fy"], t["cy"], 0, 0, 1]},
+           "distortion_model": "plumb_bob",
+           "distortion_coefficients": {"rows": 1, "cols": 5, "data": t["plumb_bob"]},
+           "mount": {"x": 0.1, "y": 0.0, "z": 0.75, "yaw": 0.0, "pitch_deg": 30.0}}
+    std = parse_camera(ros).geometry()
+    uv = np.array([[10.0, 230.0], [160.0, 120.0], [300.0, 100.0], [40.0, 60.0]])
+    a, _ = truth.pixel_to_base(uv)
+    b, _ = std.pixel_to_base(uv)
+    assert np.abs(a - b).max() < 0.02
+    # intrinsics from the log's CameraInfo, mount from /tf_static
+    info = cs.camera_geometry(parse_camera({"camera": {"distortion": "camera_info"}}),
+                              LogReader(SAMPLES / "normal.mcap"))
+    c, _ = info.pixel_to_base(uv)
+    assert np.abs(a - c).max() < 0.02
