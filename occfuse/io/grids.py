@@ -169,8 +169,13 @@ def _meta_json(grid: Grid, path: Path) -> str:
 # --- npz ---------------------------------------------------------------------------------------
 
 
-def save_npz(grid: Grid, path: StrPath, overwrite: bool = False) -> list[Path]:
-    """Write the lossless ``.npz``; byte-identical for equal grids (fixed zip dates)."""
+def save_npz(grid: Grid, path: StrPath, overwrite: bool = False,
+             extra_arrays: dict[str, NDArray[Any]] | None = None) -> list[Path]:
+    """Write the lossless ``.npz``; byte-identical for equal grids (fixed zip dates).
+
+    ``extra_arrays`` are stored beside the standard keys (``fuse --layers`` keeps its source
+    grids so); :func:`load_grid` reads only the standard keys.
+    """
     path = Path(path)
     x, y = grid.spec.origin_m
     arrays: dict[str, NDArray[Any]] = {
@@ -180,6 +185,10 @@ def save_npz(grid: Grid, path: StrPath, overwrite: bool = False) -> list[Path]:
         "frame_id": np.array(grid.frame_id),
         "meta": np.array(_meta_json(grid, path)),
     }
+    for key, value in (extra_arrays or {}).items():
+        if key in arrays:
+            raise UsageError(f"extra array {key!r} would replace a standard key", path)
+        arrays[key] = np.asarray(value)
     return _write_all([path], [lambda tmp: _write_npz(tmp, arrays)], overwrite)
 
 

@@ -1,0 +1,113 @@
+"""Benchmark: fusing two 2000 x 2000 grids with every rule, in memory and file to file.
+
+Two pairs of 2000 x 2000 grids (a sonar-like and a laser-like one each):
+
+``samples``
+    the filtered sonar and laser grids of ``sample_logs/doorway.mcap`` (built first, not
+    timed), tiled: real values, real compressibility;
+``noise``
+    walls and free space plus i.i.d. noise on every sonar cell: the worst case for the
+    compressed ``.npz`` writer, which then dominates the stage.
+
+For each pair it prints the best of ``--repeat`` wall times for
+
+* each rule of ``FUSION_RULES`` on the arrays (``two-grid``, ``two-grid-acc``,
+  ``occfuse-evidence``; ``acc`` = 2 cells, a 5 x 5 window),
+* the whole ``occfuse fuse A.npz B.npz --method M -o F.npz`` stage (load, hash, align, fuse,
+  write the compressed .npz) for the same methods.
+
+Measures and prints; never fails on time. Target: the stage under 1 s per method.
+
+Run: ``PYTHONPATH=. python bench/fuse.py [--size N] [--repeat R]``
+"""
+
+from __future__ import annotations
+
+import argparse
+import tempfile
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+
+from occfuse.core.fusion import FUSION_RULES
+from occfuse.core.grid import Grid, GridSpec
+from occfuse.fusion_methods import fuse_to_files
+from occfuse.io.grids import save_grid
+
+TARGET_S = 1.0
+METHOD_OF_RULE = {"two-grid": "two-grid", "two-grid-acc": "two-grid-acc",
+                  "occfuse-evidence": "occfuse-evidence"}
+
+
+def sample_grids(n: int) -> tuple[np.ndarray, np.ndarray]:
+    """The doorway log's filtered sonar and laser grids, tiled to n x n cells."""
+    from occfuse.build import build_grid
+
+    log = Path(__file__).resolve().parents[1] / "sample_logs" / "doorway.mcap"
+    sonar = build_grid(log, ["sonar"], None, filter_sonar=True).grid.occupancy
+    laser = build_grid(log, ["laser"], None).grid.occupancy
+
+    def tile(a: np.ndarray) -> np.ndarray:
+        reps = (-(-n // a.shape[0]), -(-n // a.shape[1]))
+        return np.ascontiguousarray(np.tile(a, reps)[:n, :n])
+
+    return tile(sonar), tile(laser)
+
+
+def noise_grids(n: int, seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
+    """A sonar-like (noisy everywhere) and a laser-like (sharp) grid of n x n cells."""
+    rng = np.random.default_rng(seed)
+    laser = np.full((n, n), 0.03, np.float32)
+    laser[:, :: max(n // 20, 2)] = 0.98  # walls
+    laser[: n // 10] = 0.5  # unseen
+    sonar = np.clip(laser + rng.normal(0.0, 0.15, (n, n)), 0.0, 1.0).astype(np.float32)
+    sonar[n // 2 : n // 2 + 40, n // 3 : n // 3 + 40] = 0.97  # a low obstacle
+    return sonar, laser
+
+
+def best_of(repeat: int, func: Callable[[], object]) -> float:
+    """The shortest wall time of ``repeat`` calls, in seconds."""
+    times = []
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        func()
+        times.append(time.perf_counter() - t0)
+    return min(times)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--size", type=int, default=2000)
+    parser.add_argument("--repeat", type=int, default=3)
+    parser.add_argument("--grids", choices=["samples", "noise", "both"], default="both")
+    args = parser.parse_args()
+    kinds = ["samples", "noise"] if args.grids == "both" else [args.grids]
+    for kind in kinds:
+        make = sample_grids if kind == "samples" else noise_grids
+        bench(kind, *make(args.size), args.repeat)
+
+
+def bench(kind: str, sonar: np.ndarray, laser: np.ndarray, repeat: int) -> None:
+    """Print the timings of every rule and stage on one pair of grids."""
+    rows, cols = sonar.shape
+    print(f"{kind}: 2 x {rows} x {cols} float32, best of {repeat}")
+    for name, rule in FUSION_RULES.items():
+        secs = best_of(repeat, lambda rule=rule: rule([sonar, laser], threshold=0.75, acc=2))
+        print(f"  rule  {name:18s} {secs * 1e3:8.1f} ms")
+    spec = GridSpec((0.0, 0.0), 0.05, sonar.shape)
+    with tempfile.TemporaryDirectory() as tmp:
+        a, b, out = Path(tmp) / "a.npz", Path(tmp) / "b.npz", Path(tmp) / "f.npz"
+        save_grid(Grid(sonar, spec, meta={"sensors": ["sonar"]}), a)
+        save_grid(Grid(laser, spec, meta={"sensors": ["laser"]}), b)
+        for method in METHOD_OF_RULE.values():
+            secs = best_of(repeat, lambda m=method: fuse_to_files(
+                [a, b], out, method=m, overwrite=True))
+            verdict = "ok" if secs < TARGET_S else f"over the {TARGET_S:.0f} s target"
+            size = out.stat().st_size / 1e6
+            print(f"  stage {method:18s} {secs * 1e3:8.1f} ms  ({verdict}; output {size:.1f} MB)")
+
+
+if __name__ == "__main__":
+    main()
