@@ -88,3 +88,33 @@ def build_grid_to_files(
                         debug_dir, debug_frame)
     write_grid_outputs(result.grid, output, png, map_yaml, mcap_out, overwrite)
     return result
+
+
+def evaluate_files(
+    path_file: PathLike,
+    pattern_file: PathLike,
+    grid_file: PathLike | None = None,
+    robot_radius: float = 0.2,
+    cell_size: float = 0.1,
+    tolerance: int = 1,
+) -> dict[str, object]:
+    """``occfuse evaluate``: path safety (eq. 28-29) and, with a grid, its quality."""
+    from occfuse.core.evaluation import clearance_map, grid_quality, path_safety
+    from occfuse.io.grids import load_grid
+    from occfuse.io.paths import read_path_json
+    from occfuse.pipeline_jobs import resample_onto
+
+    path = read_path_json(path_file)
+    pattern = load_grid(pattern_file)
+    clear = clearance_map(pattern.occupancy > 0.5, pattern.spec.resolution_m)
+    safety = path_safety(path.waypoints_m if path.found else path.waypoints_m[:0], clear,
+                         pattern.spec.origin_m, pattern.spec.resolution_m, robot_radius,
+                         cell_size).as_dict()
+    result: dict[str, object] = {"path": str(path_file), "pattern": str(pattern_file),
+                                 "robot_radius": robot_radius, "safety": safety}
+    if grid_file is not None:
+        grid = resample_onto(load_grid(grid_file), pattern)
+        result["grid"] = str(grid_file)
+        result["grid_quality"] = grid_quality(grid.occupancy, pattern.occupancy,
+                                              tolerance).as_dict()
+    return result

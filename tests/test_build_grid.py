@@ -175,5 +175,5 @@ def test_camera_in_one_grid_with_sonar_keeps_the_low_boxes(tmp_path: Path) -> No
     assert set(grid.meta["health"]) == {"camera", "sonar"}
     for x0, y0, x1, y1 in BOXES:  # 10 x 8 and 8 x 8 cells; their borders at least
         assert (region(grid, x0 - 0.05, y0 - 0.05, x1 + 0.05, y1 + 0.05) > 0.65).sum() >= 25
-    missing = CliRunner().invoke(cli, args[:6] + ["-o", str(tmp_path / "x.npz")])
+    missing = CliRunner().invoke(cli, [*args[:6], "-o", str(tmp_path / "x.npz")])
     assert missing.exit_code == 2 and "needs --camera" in missing.stderr

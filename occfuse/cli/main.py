@@ -94,12 +94,26 @@ def cli(ctx: click.Context, verbose: int, quiet: int) -> None:
 
 
 def _register() -> None:
-    from occfuse.cli import build_grid, calibrate, import_cmd, info, simulate
+    from occfuse.cli import (
+        build_grid,
+        calibrate,
+        evaluate,
+        fuse,
+        import_cmd,
+        info,
+        plan,
+        run,
+        simulate,
+    )
 
     cli.add_command(info.info)
     cli.add_command(simulate.simulate)
     cli.add_command(calibrate.calibrate)
     cli.add_command(build_grid.build_grid)
+    cli.add_command(fuse.fuse)
+    cli.add_command(plan.plan)
+    cli.add_command(evaluate.evaluate)
+    cli.add_command(run.run)
     cli.add_command(import_cmd.import_group)
 
 

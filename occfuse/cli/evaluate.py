@@ -1,0 +1,87 @@
+"""``occfuse evaluate``: the safety of a planned path, and a grid's quality, against a pattern."""
+
+from __future__ import annotations
+
+import json
+import math
+import sys
+from typing import Any
+
+import click
+
+
+@click.command(
+    epilog="""\b
+Examples:
+  occfuse evaluate path.json --pattern sample_logs/low_obstacles.pattern.yaml
+  occfuse evaluate path.json --pattern low_obstacles.pattern.npz --grid fused.npz --json
+
+\b
+Safety (eq. 28-29): the minimum and average distance from the path to the nearest pattern
+obstacle, in metres and in cells of --cell-size (the paper's 10 cm); collision when the minimum
+is below the robot radius, below_diameter the paper's criterion. With --grid: confusion counts,
+F1 and IoU of occupied cells within --tolerance cells, Cohen's kappa, coverage, the share of
+pattern obstacles the grid calls free, cross-entropy.
+"""
+)
+@click.argument("path_file", type=click.Path(dir_okay=False), metavar="PATH.json")
+@click.option("--pattern", required=True, type=click.Path(dir_okay=False),
+              help="The ground-truth grid (.npz, or a map.yaml in trinary or scale mode).")
+@click.option("--grid", "grid_file", type=click.Path(dir_okay=False),
+              help="Also score this grid against the pattern.")
+@click.option("--robot-radius", default=0.2, show_default=True,
+              type=click.FloatRange(min=0), help="Metres; collision below it.")
+@click.option("--cell-size", default=0.1, show_default=True,
+              type=click.FloatRange(min=0, min_open=True), help="Cells of the reported safety, m.")
+@click.option("--tolerance", default=1, show_default=True, type=click.IntRange(min=0),
+              help="Cells, for matching occupied cells of --grid.")
+@click.option("--json", "as_json", is_flag=True, help="Print JSON to stdout.")
+def evaluate(path_file: str, pattern: str, grid_file: str | None, robot_radius: float,
+             cell_size: float, tolerance: int, as_json: bool) -> None:
+    """Score PATH.json (from occfuse plan) against a pattern grid."""
+    from occfuse.stages import evaluate_files
+
+    result = evaluate_files(path_file, pattern, grid_file, robot_radius, cell_size, tolerance)
+    if as_json:
+        click.echo(json.dumps(result, indent=2, default=_json_default))
+        return
+    _print(result)
+
+
+def _json_default(value: Any) -> Any:
+    return None if isinstance(value, float) and math.isnan(value) else str(value)
+
+
+def _print(result: dict[str, Any]) -> None:
+    from rich.console import Console
+    from rich.table import Table
+
+    console = Console(width=None if sys.stdout.isatty() else 120)
+    s = result["safety"]
+    from pathlib import Path
+
+    name = Path(str(result["path"])).name
+    table = Table(title=f"{name} on {Path(str(result['pattern'])).name}")
+    table.add_column("measure")
+    table.add_column("value", justify="right")
+    if not s["found"]:
+        table.add_row("found", "no path")
+    else:
+        cells = s["cell_size"]
+        table.add_row("min safety", f"{s['min_cells']:.2f} cells ({s['min_m']:.3f} m)")
+        table.add_row("avg safety", f"{s['avg_cells']:.2f} cells ({s['avg_m']:.3f} m)")
+        table.add_row("cell size", f"{cells:g} m")
+        table.add_row("path length", f"{s['length_m']:.2f} m")
+        table.add_row("collision (< radius)", str(s["collision"]))
+        table.add_row("below the diameter", str(s["below_diameter"]))
+    console.print(table)
+    q = result.get("grid_quality")
+    if q:
+        gq = Table(title=f"{Path(str(result['grid'])).name}, tolerance {q['tolerance']} cells")
+        gq.add_column("measure")
+        gq.add_column("value", justify="right")
+        for key in ("tp", "fp", "fn", "precision", "recall", "f1", "iou", "kappa", "coverage",
+                    "free_agreement", "obstacles_called_free", "cross_entropy"):
+            v = q[key]
+            gq.add_row(key, f"{v:.4f}" if isinstance(v, float) else str(v))
+        console.print(gq)

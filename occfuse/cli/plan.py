@@ -1,0 +1,89 @@
+"""``occfuse plan``: a path on a grid by the harmonic potential field of the paper's Section IV."""
+
+from __future__ import annotations
+
+import logging
+
+import click
+
+from occfuse.cli.options import overwrite_opt
+from occfuse.core.planning import FREE, OCCUPIED, SOLVERS, PlanParams
+
+log = logging.getLogger(__name__)
+
+
+def _pair(ctx: click.Context, param: click.Parameter, value: str) -> tuple[float, float]:
+    """``"A,B"`` as two numbers."""
+    try:
+        a, b = (float(v) for v in value.split(","))
+    except ValueError:
+        raise click.BadParameter(f"expected two numbers A,B, got {value!r}") from None
+    return a, b
+
+
+@click.command(
+    "plan",
+    epilog="""\b
+Examples:
+  occfuse plan fused.npz --start 1.0,1.0 --goal 3.0,7.0 -o path.json --png path.png
+  occfuse plan map.yaml --start 30,30 --goal 150,70 --cells -o path.json --csv path.csv
+  occfuse plan big.npz --start=-12.5,3 --goal 40,18 --solver fast -o path.json \\
+      --potential u.png --safe-distance 0
+
+\b
+Obstacles are cells with P > --occupied; unknown cells (between the thresholds) count as
+obstacles unless --unknown free. They are grown by --robot-radius (the configuration
+space of a disc robot; give the diameter to follow the paper's wording literally), then
+softened over --safe-distance (eq. 26; 0 gives the plain harmonic field of eq. 25).
+Solvers: exact (the true field, unlimited range; default), fast (exact on a tube around a
+coarse plan, for large maps), paper-gs (the paper's Gauss-Seidel, iterations = grid size).
+Exit code 3 when start and goal are not connected (PATH.json then says found: false).
+""",
+)
+@click.argument("grid", type=click.Path(dir_okay=False), metavar="GRID")
+@click.option("--start", required=True, callback=_pair, metavar="X,Y",
+              help="Start in world coordinates (m), or ROW,COL with --cells.")
+@click.option("--goal", required=True, callback=_pair, metavar="X,Y",
+              help="Goal in world coordinates (m), or ROW,COL with --cells.")
+@click.option("--cells", is_flag=True, help="--start and --goal are cells ROW,COL (row 0 at "
+              "the lowest y).")
+@click.option("--robot-radius", type=click.FloatRange(min=0), default=0.2, show_default=True,
+              help="Grow obstacles by this radius (m).")
+@click.option("--safe-distance", type=click.FloatRange(min=0), default=0.5, show_default=True,
+              help="Soften obstacles over this distance (m), eq. 26-27; 0 for eq. 25.")
+@click.option("--solver", type=click.Choice(list(SOLVERS)), default="exact", show_default=True,
+              help="How the potential is computed.")
+@click.option("--unknown", type=click.Choice(["obstacle", "free"]), default="obstacle",
+              show_default=True, help="How unknown cells are planned.")
+@click.option("--occupied", type=click.FloatRange(0, 1), default=OCCUPIED, show_default=True,
+              help="Obstacle where P is above this.")
+@click.option("--free", "free_", type=click.FloatRange(0, 1), default=FREE, show_default=True,
+              help="Free where P is below this (unknown in between).")
+@click.option("-o", "--output", required=True, type=click.Path(dir_okay=False),
+              help="The path to write (PATH.json).")
+@click.option("--csv", type=click.Path(dir_okay=False), help="Also write x,y waypoints (m).")
+@click.option("--png", type=click.Path(dir_okay=False),
+              help="Also write the grid with grown obstacles and the path.")
+@click.option("--potential", type=click.Path(dir_okay=False),
+              help="Also write ln U as an 8-bit image (U = 0 black).")
+@overwrite_opt
+def plan(grid: str, start: tuple[float, float], goal: tuple[float, float], cells: bool,
+         robot_radius: float, safe_distance: float, solver: str, unknown: str, occupied: float,
+         free_: float, output: str, csv: str | None, png: str | None, potential: str | None,
+         overwrite: bool) -> None:
+    """Plan a path on GRID from --start to --goal and write it to PATH.json."""
+    from occfuse.io.paths import plan_to_files
+
+    params = PlanParams(robot_radius_m=robot_radius, safe_distance_m=safe_distance,
+                        occupied=occupied, free=free_, unknown=unknown,  # type: ignore[arg-type]
+                        solver=solver)
+    result, doc = plan_to_files(grid, start, goal, output, params, cells=cells, csv=csv,
+                                png=png, potential=potential, overwrite=overwrite)
+    for warning in result.warnings:
+        log.warning(warning)
+    click.echo(f"path: {len(result.path)} cells, {doc['length_m']:.2f} m, min clearance "
+               f"{doc['min_clearance_m']:.3f} m ({solver}, {result.iterations} iterations); "
+               f"wrote {output}", err=True)
+
+
+plan_command = plan

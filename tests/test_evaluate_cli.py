@@ -1,0 +1,65 @@
+"""occfuse evaluate on a hand-made corridor with known clearances."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+from click.testing import CliRunner
+
+from occfuse.cli.main import cli
+from occfuse.core.grid import Grid, GridSpec
+from occfuse.core.planning import PlanParams, plan
+from occfuse.io.grids import save_grid
+from occfuse.io.paths import path_document, write_path_json
+
+
+def corridor(tmp_path: Path) -> tuple[Path, Path, Path]:
+    """A 1.0 m wide corridor (walls at rows 0 and 21 of 5 cm cells), a path planned along it."""
+    occ = np.zeros((22, 80), np.float32)
+    occ[0, :] = occ[-1, :] = 1.0
+    occ[:, 0] = occ[:, -1] = 1.0
+    spec = GridSpec((0.0, 0.0), 0.05, occ.shape)
+    grid = Grid(occ, spec)
+    pattern = tmp_path / "pattern.npz"
+    save_grid(grid, pattern)
+    result = plan(occ, 0.05, (11, 5), (11, 70), PlanParams(robot_radius_m=0.2,
+                                                             safe_distance_m=0.2))
+    assert result.found
+    path = tmp_path / "path.json"
+    write_path_json(path, path_document(result, spec, (0.275, 0.575), (3.525, 0.575)))
+    return path, pattern, tmp_path / "grid.npz"
+
+
+def test_evaluate_reports_hand_computed_safety(tmp_path: Path) -> None:
+    path, pattern, _ = corridor(tmp_path)
+    result = CliRunner().invoke(cli, ["evaluate", str(path), "--pattern", str(pattern), "--json",
+                                      "--cell-size", "0.05"])
+    assert result.exit_code == 0, result.output
+    s = json.loads(result.stdout)["safety"]
+    doc = json.loads(path.read_text())
+    rows = np.array(doc["waypoints"]["cells"])[:, 0]
+    # the harmonic field's ridge runs down the middle: rows 10 or 11, 10 cells from a wall
+    assert set(rows[5:-5]) <= {10, 11}
+    assert s["found"] and s["min_cells"] >= 5 - 1e-9  # the end cells are 5 from the end walls
+    assert s["avg_cells"] == pytest.approx(10.0, abs=0.6)
+    assert not s["collision"]
+
+
+def test_evaluate_with_grid_and_errors(tmp_path: Path) -> None:
+    path, pattern, grid = corridor(tmp_path)
+    save_grid(Grid(np.full((22, 80), 0.5, np.float32), GridSpec((0.0, 0.0), 0.05, (22, 80))),
+              grid)
+    result = CliRunner().invoke(cli, ["evaluate", str(path), "--pattern", str(pattern),
+                                      "--grid", str(grid), "--json"])
+    assert result.exit_code == 0
+    q = json.loads(result.stdout)["grid_quality"]
+    assert q["coverage"] == 0.0 and q["tp"] == 0
+    table = CliRunner().invoke(cli, ["evaluate", str(path), "--pattern", str(pattern)])
+    assert table.exit_code == 0 and "min safety" in table.stdout
+    bad = tmp_path / "bad.json"
+    bad.write_text("{}")
+    result = CliRunner().invoke(cli, ["evaluate", str(bad), "--pattern", str(pattern)])
+    assert result.exit_code == 1 and "not an occfuse path" in result.stderr

@@ -1,0 +1,142 @@
+"""``occfuse plan`` through click's CliRunner, and the path files it writes."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import click
+import cv2
+import numpy as np
+import pytest
+from click.testing import CliRunner
+
+from occfuse.cli.main import _Group
+from occfuse.cli.plan import plan_command
+from occfuse.core.grid import Grid, GridSpec
+from occfuse.errors import EXIT_NO_PATH, EXIT_USAGE
+from occfuse.io.grids import load_grid, save_grid
+from occfuse.io.paths import PathFormatError, read_path_csv, read_path_json
+
+SAMPLES = Path(__file__).resolve().parents[1] / "sample_logs"
+DOORWAY = SAMPLES / "doorway.pattern.npz"
+
+
+@click.group(cls=_Group)
+@click.pass_context
+def cli(ctx: click.Context) -> None:
+    """The real error boundary around the plan command alone."""
+    ctx.ensure_object(dict)
+
+
+cli.add_command(plan_command)
+
+
+def run(*args: str | Path) -> tuple[int, str]:
+    result = CliRunner().invoke(cli, ["plan", *map(str, args)])
+    return result.exit_code, result.stderr
+
+
+def two_rooms(tmp_path: Path, door: bool = True) -> Path:
+    """A 4 x 3 m grid of 5 cm cells: two rooms split at y = 2 m, with or without a door."""
+    occ = np.zeros((60, 80), np.float32)
+    occ[[0, -1], :], occ[:, [0, -1]] = 1, 1
+    occ[29:31, :] = 1
+    if door:
+        occ[29:31, 35:50] = 0
+    path = tmp_path / ("door.npz" if door else "wall.npz")
+    save_grid(Grid(occ, GridSpec((-1.0, 0.5), 0.05, occ.shape)), path)
+    return path
+
+
+def test_plan_writes_path_csv_and_images(tmp_path: Path) -> None:
+    out, csv, png, pot = (tmp_path / n for n in ("p.json", "p.csv", "o.png", "u.png"))
+    code, err = run(DOORWAY, "--start", "1,1", "--goal", "3,7", "-o", out, "--csv", csv,
+                    "--png", png, "--potential", pot)
+    assert code == 0, err
+    assert "wrote" in err
+    doc = json.loads(out.read_text())
+    assert doc["found"] is True and doc["solver"] == "exact"
+    assert doc["start"] == {"world_m": [1.0, 1.0], "cell": [30, 30]}
+    assert doc["goal"] == {"world_m": [3.0, 7.0], "cell": [150, 70]}
+    assert doc["parameters"]["robot_radius_m"] == 0.2
+    assert doc["iterations"] >= 1 and doc["min_clearance_m"] >= 0.2
+    assert doc["grid"]["shape"] == [200, 140] and len(doc["grid"]["sha256"]) == 64
+    back = read_path_json(out)
+    spec = load_grid(DOORWAY).spec
+    x, y = spec.cell_to_world(back.cells[:, 0], back.cells[:, 1])
+    np.testing.assert_allclose(back.waypoints_m, np.c_[x, y], atol=1e-9)
+    assert doc["length_m"] > np.hypot(2.0, 6.0)
+    np.testing.assert_allclose(read_path_csv(csv), back.waypoints_m, atol=1e-8)
+    overlay, potential = cv2.imread(str(png)), cv2.imread(str(pot), cv2.IMREAD_UNCHANGED)
+    assert overlay.shape == (200, 140, 3) and potential.shape == (200, 140)
+    r, c = back.cells[0]
+    assert overlay[199 - r, c].tolist() == [0, 200, 0]  # start green; top row = highest y
+    r, c = back.cells[-1]
+    assert potential[199 - r, c] == 255 and potential[0, 0] == 0  # goal brightest, walls black
+
+
+def test_no_path_exits_3_and_records_found_false(tmp_path: Path) -> None:
+    grid, out, csv = two_rooms(tmp_path, door=False), tmp_path / "p.json", tmp_path / "p.csv"
+    code, err = run(grid, "--start", "0,1", "--goal", "0,2.5", "-o", out, "--csv", csv)
+    assert code == EXIT_NO_PATH
+    assert err.startswith("error: ") and "not connected" in err and err.count("\n") == 1
+    doc = json.loads(out.read_text())
+    assert doc["found"] is False and doc["waypoints"]["cells"] == []
+    assert read_path_csv(csv).shape == (0, 2)
+    code, _ = run(two_rooms(tmp_path), "--start", "0,1", "--goal", "0,2.5", "-o",
+                  tmp_path / "q.json")
+    assert code == 0
+
+
+def test_start_in_an_obstacle_is_a_usage_error_and_writes_nothing(tmp_path: Path) -> None:
+    out, grid = tmp_path / "p.json", two_rooms(tmp_path)
+    code, err = run(grid, "--start", "0,2", "--goal", "0,2.5", "-o", out)
+    assert code == EXIT_USAGE and "start cell [30, 20] is an obstacle" in err
+    code, err = run(grid, "--start", "0,1", "--goal", "9,2.5", "-o", out)
+    assert code == EXIT_USAGE and "goal (9, 2.5) m is cell [40, 200], outside the grid" in err
+    assert not out.exists()
+
+
+def test_cells_solver_and_safe_distance_options(tmp_path: Path) -> None:
+    out = tmp_path / "p.json"
+    code, err = run(two_rooms(tmp_path), "--start", "10,10", "--goal", "50,70", "--cells",
+                    "--solver", "fast", "--safe-distance", "0", "--robot-radius", "0.1",
+                    "-o", out)
+    assert code == 0, err
+    doc = json.loads(out.read_text())
+    assert doc["start"]["cell"] == [10, 10] and doc["start"]["world_m"] == [-0.475, 1.025]
+    assert doc["solver"] == "fast" and doc["parameters"]["safe_distance_m"] == 0.0
+
+
+def test_outputs_are_not_replaced_without_overwrite(tmp_path: Path) -> None:
+    out, png = tmp_path / "p.json", tmp_path / "o.png"
+    args = (two_rooms(tmp_path), "--start", "0,1", "--goal", "0,2.5", "-o", out, "--png", png)
+    assert run(*args)[0] == 0
+    before = out.read_bytes()
+    code, err = run(*args)
+    assert code == EXIT_USAGE and "output exists" in err
+    assert out.read_bytes() == before
+    assert run(*args, "--overwrite")[0] == 0
+
+
+@pytest.mark.parametrize("value", ["1", "a,b", "1,2,3"])
+def test_bad_coordinates_are_usage_errors(tmp_path: Path, value: str) -> None:
+    code, err = run(DOORWAY, "--start", value, "--goal", "3,7", "-o", tmp_path / "p.json")
+    assert code == EXIT_USAGE and "two numbers" in err
+
+
+def test_negative_coordinates_are_accepted(tmp_path: Path) -> None:
+    code, err = run(two_rooms(tmp_path), "--start", "-0.5,1", "--goal", "-0.5,2.5", "-o",
+                    tmp_path / "p.json")
+    assert code == 0, err
+
+
+def test_reading_junk_path_files_fails_cleanly(tmp_path: Path) -> None:
+    bad = tmp_path / "bad.json"
+    bad.write_text("{\"found\": true}")
+    with pytest.raises(PathFormatError):
+        read_path_json(bad)
+    bad.write_text("1,2\n")
+    with pytest.raises(PathFormatError):
+        read_path_csv(bad)
