@@ -31,12 +31,16 @@ def _metrics(job: Job) -> dict[str, Any] | None:
 
 
 def cell_text(m: dict[str, Any] | None, radius_cells: float) -> str:
-    """One table cell: ``min / avg`` in cells, ``no path``, ``failed``; ``!`` marks collision."""
+    """One table cell: ``min / avg`` in cells; ``!`` marks a collision.
+
+    ``no path``: start and goal not connected on the grid; ``blocked``: the grid puts an
+    obstacle on the start or goal (within the robot radius); ``failed``: the job failed.
+    """
     if m is None:
         return "failed"
     s = m.get("safety") or {}
     if not s.get("found"):
-        return "no path"
+        return "blocked" if (m.get("plan") or {}).get("error") else "no path"
     lo, avg = s["min_cells"], s["avg_cells"]
     flag = " !" if lo < radius_cells else ""
     return f"{lo:.1f} / {avg:.2f}{flag}"
@@ -62,7 +66,9 @@ def table_rows(pipe: Pipeline, jobs: list[Job]) -> tuple[list[str], list[list[st
                 "min_safety_cells": saf.get("min_cells"), "avg_safety_cells": saf.get("avg_cells"),
                 "min_safety_m": saf.get("min_m"), "avg_safety_m": saf.get("avg_m"),
                 "collision": saf.get("collision"), "below_diameter": saf.get("below_diameter"),
-                "path_length_m": saf.get("length_m"), "f1": q.get("f1"), "iou": q.get("iou"),
+                "path_length_m": saf.get("length_m"),
+                "plan_error": (met.get("plan") or {}).get("error"),
+                "f1": q.get("f1"), "iou": q.get("iou"),
                 "kappa": q.get("kappa"), "coverage": q.get("coverage"),
                 "obstacles_called_free": q.get("obstacles_called_free"),
                 "failed": met == {},
@@ -79,7 +85,8 @@ def write_report(pipe: Pipeline, jobs: list[Job], out: Path) -> list[Path]:
         f"Path safety (eq. 28-29): minimum / average distance from the path to the nearest "
         f"pattern obstacle, in cells of {ev.cell_size:g} m. `!` marks a collision (minimum "
         f"below the robot radius, {ev.robot_radius:g} m = {ev.robot_radius / ev.cell_size:g} "
-        "cells).", "",
+        "cells). `no path`: start and goal are not connected on the grid; `blocked`: the grid "
+        "puts an obstacle on the start or the goal.", "",
         "| " + " | ".join(header) + " |", "|" + "---|" * len(header),
         *["| " + " | ".join(r) + " |" for r in rows], "",
     ]
