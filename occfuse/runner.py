@@ -38,7 +38,7 @@ def output_dir(pipe: Pipeline, base: Path, output: str | os.PathLike[str] | None
     if output is not None:
         return Path(output)
     if pipe.output is not None:
-        return base / pipe.output
+        return (base / pipe.output).resolve()
     return Path("out") / pipe.name
 
 
