@@ -6,7 +6,7 @@ import json
 
 import click
 
-from occfuse.cli.options import log_arg, overwrite_opt, salvage_opt
+from occfuse.cli.options import grid_output_opts, log_arg, overwrite_opt, salvage_opt
 from occfuse.cli.progress import progress
 
 
@@ -46,11 +46,7 @@ visibility, model); see README.md.
               help="YAML file with models, topics and grid extent.")
 @click.option("-o", "--output", required=True, type=click.Path(dir_okay=False),
               help="The grid to write (.npz; .png or .yaml also accepted).")
-@click.option("--png", type=click.Path(dir_okay=False), help="Also write a PNG (+ .yaml sidecar).")
-@click.option("--map-yaml", type=click.Path(dir_okay=False),
-              help="Also write a ROS map_server map.yaml + .pgm.")
-@click.option("--mcap-out", type=click.Path(dir_okay=False),
-              help="Also write the grid as nav_msgs/OccupancyGrid in an MCAP file.")
+@grid_output_opts
 @click.option("--filter-sonar-with-laser", "filter_sonar", is_flag=True,
               help="Drop sonar readings the laser contradicts, keep those it cannot see.")
 @click.option("--resolution", type=click.FloatRange(min=0, min_open=True),

@@ -6,7 +6,7 @@ import json
 
 import click
 
-from occfuse.cli.options import overwrite_opt, salvage_opt
+from occfuse.cli.options import grid_output_opts, overwrite_opt, salvage_opt
 from occfuse.cli.progress import progress
 from occfuse.core.fusion import DEFAULT_ACC, DEFAULT_EVIDENCE_THRESHOLD, DEFAULT_THRESHOLD
 from occfuse.fusion_methods import METHODS
@@ -65,11 +65,7 @@ build-grid sections; options given here override it.
               help="YAML file: a fusion section and, for a LOG, the build-grid sections.")
 @click.option("-o", "--output", required=True, type=click.Path(dir_okay=False),
               help="The fused grid to write (.npz; .png or .yaml also accepted).")
-@click.option("--png", type=click.Path(dir_okay=False), help="Also write a PNG (+ .yaml sidecar).")
-@click.option("--map-yaml", type=click.Path(dir_okay=False),
-              help="Also write a ROS map_server map.yaml + .pgm.")
-@click.option("--mcap-out", type=click.Path(dir_okay=False),
-              help="Also write the grid as nav_msgs/OccupancyGrid in an MCAP file.")
+@grid_output_opts
 @click.option("--layers", is_flag=True,
               help="Keep every source grid in the .npz (keys layers, layer_names).")
 @click.option("--json", "as_json", is_flag=True, help="Print the provenance as JSON.")

@@ -24,3 +24,17 @@ salvage_opt = click.option(
 log_arg = click.argument(
     "log", type=click.Path(dir_okay=True, file_okay=True), metavar="LOG"
 )
+
+
+def grid_output_opts(f: F) -> F:
+    """``--png``, ``--map-yaml`` and ``--mcap-out``: the viewing formats of a grid output."""
+    for opt in reversed([
+        click.option("--png", type=click.Path(dir_okay=False),
+                     help="Also write a PNG (+ .yaml sidecar)."),
+        click.option("--map-yaml", type=click.Path(dir_okay=False),
+                     help="Also write a ROS map_server map.yaml + .pgm."),
+        click.option("--mcap-out", type=click.Path(dir_okay=False),
+                     help="Also write the grid as nav_msgs/OccupancyGrid in an MCAP file."),
+    ]):
+        f = opt(f)
+    return f
