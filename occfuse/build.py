@@ -184,7 +184,7 @@ def file_sha256(path: str | os.PathLike[str]) -> str:
     files = sorted(f for f in p.rglob("*") if f.is_file()) if p.is_dir() else [p]
     for f in files:
         with f.open("rb") as fh:
-            for block in iter(lambda fh=fh: fh.read(1 << 20), b""):
+            while block := fh.read(1 << 20):
                 h.update(block)
     return h.hexdigest()
 
@@ -327,12 +327,12 @@ def build_grid(
         raise UsageError("--filter-sonar-with-laser needs --sensor sonar")
     reader = LogReader(log_path, salvage=salvage)
     need_laser = "laser" in sensors or filter_sonar
-    topics = {
+    topics: dict[str, str | None] = {
         "pose": reader.select_topic("pose", config.poses.topic),
         "laser": reader.select_topic("laser", config.laser.topic) if need_laser else None,
         "sonar": reader.select_topic("sonar", config.sonar.topic) if "sonar" in sensors else None,
     }
-    track = read_poses(reader, topics["pose"])
+    track = read_poses(reader, reader.select_topic("pose", config.poses.topic))
     static = _static_mounts(reader)
     laser_mounts = {"*": config.laser.mount} if config.laser.mount else {}
     mounts = {"laser": _Mounts(static, laser_mounts, reader.path),
@@ -353,8 +353,8 @@ def build_grid(
                                int(config.poses.max_gap * 1e9))
         if debug_dir is not None:
             cam.debug_index = debug_frame
-        topics["camera"] = cam.topic
-        wanted.append(cam.topic)
+        topics["camera"] = str(cam.topic)
+        wanted.append(str(cam.topic))
     t_start, t_end = int(track.stamps_ns[0]), int(track.stamps_ns[-1])
     for i, (topic, msg) in enumerate(reader.read(wanted)):
         if topic == topics["laser"] and isinstance(msg, LaserScan):

@@ -157,6 +157,7 @@ def _evaluate(job: Job, grid: Grid, planned: dict[str, Any],
     occupied = pattern.occupancy > 0.5
     clear = clearance_map(occupied, pattern.spec.resolution_m)
     pts = np.asarray(planned.get("waypoints_m") or [], float).reshape(-1, 2)
+    safety: dict[str, Any]
     if planned.get("found"):
         safety = path_safety(pts, clear, pattern.spec.origin_m, pattern.spec.resolution_m,
                              params["robot_radius"], params["cell_size"]).as_dict()

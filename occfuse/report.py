@@ -122,13 +122,14 @@ def _tile(job: Job, pattern_path: str | None, label: str) -> np.ndarray | None:
         img[cells[:, 0], cells[:, 1]] = (255, 80, 0)
     except (OSError, ValueError, KeyError):
         pass
-    img = np.ascontiguousarray(np.flipud(img))
-    scale = max(1, 240 // max(img.shape[:2]))
-    img = cv2.resize(img, None, fx=scale, fy=scale, interpolation=cv2.INTER_NEAREST)
-    bar = np.full((18, img.shape[1], 3), 255, np.uint8)
+    top_up = np.ascontiguousarray(np.flipud(img)).astype(np.uint8)
+    scale = max(1, 240 // max(top_up.shape[:2]))
+    top_up = np.asarray(cv2.resize(top_up, None, fx=scale, fy=scale,
+                                   interpolation=cv2.INTER_NEAREST), np.uint8)
+    bar = np.full((18, top_up.shape[1], 3), 255, np.uint8)
     cv2.putText(bar, label[:48], (3, 13), cv2.FONT_HERSHEY_SIMPLEX, 0.38, (0, 0, 0), 1,
                 cv2.LINE_AA)
-    return np.vstack([bar, img])
+    return np.vstack([bar, top_up])
 
 
 def _figures(pipe: Pipeline, jobs: list[Job], out: Path) -> list[Path]:

@@ -114,7 +114,7 @@ class CameraFile:
 
 def _k_tuple(k: Any) -> tuple[tuple[float, float, float], ...]:
     a = np.asarray(k, float).reshape(3, 3)
-    return tuple(tuple(float(v) for v in row) for row in a)  # type: ignore[return-value]
+    return tuple((float(row[0]), float(row[1]), float(row[2])) for row in a)
 
 
 def _num(d: dict[str, Any], key: str, where: str, path: Any, default: float | None = None
@@ -180,25 +180,27 @@ def parse_camera(doc: dict[str, Any], path: Any = None) -> CameraFile:
     cam = doc.get("camera")
     if not isinstance(cam, dict):
         raise ConfigError("no camera section", path, "see occfuse calibrate --help")
-    w = cam.get("width")
-    h = cam.get("height")
+    width, height = cam.get("width"), cam.get("height")
     if "paper" in cam:  # a sample log's truth file
         p = cam["paper"]
         floor = FloorParams(*(_num(p, k, "camera.paper", path) for k in FLOOR_KEYS))
         dist = PaperDistortion(*(_num(cam, k, "camera", path) for k in ("uc", "vc", "p1", "p2",
                                                                            "p3")))
-        return CameraFile(int(w), int(h), dist, False, floor)
+        if width is None or height is None:
+            raise ConfigError("camera truth file without width and height", path)
+        return CameraFile(int(width), int(height), dist, False, floor)
     raw = cam.get("distortion")
     from_info = raw == "camera_info"
-    dist = None if from_info else _distortion(raw, w, h, path)
-    floor = None
+    cam_dist = None if from_info else _distortion(raw, width, height, path)
+    cam_floor: FloorParams | None = None
     if cam.get("floor") is not None:
         f = cam["floor"]
         if f.get("v_axis", "down") != "down":
             raise ConfigError("camera.floor.v_axis must be 'down' (the image row axis)", path)
-        floor = FloorParams(*(_num(f, k, "camera.floor", path) for k in FLOOR_KEYS))
-    return CameraFile(None if w is None else int(w), None if h is None else int(h), dist,
-                      from_info, floor, _mount(cam.get("mount"), path),
+        cam_floor = FloorParams(*(_num(f, k, "camera.floor", path) for k in FLOOR_KEYS))
+    return CameraFile(None if width is None else int(width),
+                      None if height is None else int(height), cam_dist,
+                      from_info, cam_floor, _mount(cam.get("mount"), path),
                       dict(cam.get("calibration") or {}))
 
 

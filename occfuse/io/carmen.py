@@ -33,6 +33,7 @@ import gzip
 import io
 import math
 import os
+import zlib
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -97,11 +98,22 @@ class _Config:
     max_range: dict[str, float] = field(default_factory=lambda: {"front": 80.0, "rear": 80.0})
 
 
+_FLOAT32_MAX = float(np.finfo(np.float32).max)
+_MAX_STAMP_S = 2.0**31  # builtin_interfaces/Time.sec is an int32
+
+
 def _floats(tokens: list[str]) -> np.ndarray:
     arr = np.array(tokens, dtype=np.float64)
     if not np.isfinite(arr).all():
         raise ValueError("non-finite number")
     return arr
+
+
+def _finite(token: str) -> float:
+    value = float(token)
+    if not math.isfinite(value):
+        raise ValueError(f"non-finite number {token!r}")
+    return value
 
 
 class _Converter:
@@ -127,11 +139,11 @@ class _Converter:
         if side is None:
             return
         if name.endswith("laser_offset"):
-            self.conf.offsets[side] = float(value)
+            self.conf.offsets[side] = _finite(value)
         elif name.endswith("laser_fov"):
-            self.conf.fov_deg[side] = float(value)
+            self.conf.fov_deg[side] = _finite(value)
         elif name.endswith("laser_max") and self.user_max is None:
-            self.conf.max_range[side] = float(value)
+            self.conf.max_range[side] = _finite(value)
 
     def _mount(self, side: str, stamp: int, offset: tuple[float, float, float]) -> None:
         frame = "laser" if side == "front" else "laser_rear"
@@ -145,8 +157,11 @@ class _Converter:
 
     def _scan(self, side: str, stamp: int, ranges: np.ndarray, start: float, inc: float,
               max_range: float) -> None:
-        r = ranges.astype(np.float32)
-        r[r >= max_range] = np.inf
+        # LaserScan holds float32: a value float32 cannot hold would fail in the writer
+        if not all(abs(v) <= _FLOAT32_MAX for v in (start, inc, max_range)):
+            raise ValueError(f"scan angle or max range out of float32 range ({start}, {inc}, "
+                             f"{max_range})")
+        r = np.where(ranges >= max_range, np.inf, ranges).astype(np.float32)
         frame = "laser" if side == "front" else "laser_rear"
         topic = "/scan" if side == "front" else "/scan_rear"
         self.w.write_scan(topic, LaserScan(stamp, frame, start, inc, 0.0, max_range, r))
@@ -216,7 +231,7 @@ def _wrap(a: float) -> float:
 
 def _stamp(token: str) -> int:
     t = float(token)
-    if not math.isfinite(t) or t < 0:
+    if not math.isfinite(t) or not 0 <= t < _MAX_STAMP_S:
         raise ValueError(f"bad timestamp {token!r}")
     return round(t * 1e9)
 
@@ -275,6 +290,6 @@ def import_carmen(
             if not report.written:
                 raise LogFormatError("not a CARMEN log: no FLASER, RLASER, ROBOTLASER1, ODOM "
                                      "or TRUEPOS line could be read", path)
-    except (OSError, EOFError, UnicodeError, gzip.BadGzipFile) as err:
+    except (OSError, EOFError, UnicodeError, gzip.BadGzipFile, zlib.error) as err:
         raise LogFormatError(f"cannot read: {err}", path) from err
     return report

@@ -382,8 +382,7 @@ def cdr_frame_id(data: bytes | memoryview) -> str | None:
     raw = bytes(data[:4096])
     if len(raw) < 16 or raw[1] not in (0, 1):
         return None
-    order = "little" if raw[1] == 1 else "big"
-    n = int.from_bytes(raw[12:16], order)
+    n = int.from_bytes(raw[12:16], "little" if raw[1] == 1 else "big")
     if n < 1 or 16 + n > len(raw):
         return None
     return raw[16 : 16 + n - 1].decode("utf-8", errors="replace")

@@ -91,10 +91,10 @@ def fill_polygon(img: np.ndarray, spec: GridSpec, poly: np.ndarray, value: int =
 
     Even-odd crossing test, vectorised over the polygon's bounding box of cells.
     """
-    r0, c0 = spec.world_to_cell(poly[:, 0].min(keepdims=True), poly[:, 1].min(keepdims=True))
-    r1, c1 = spec.world_to_cell(poly[:, 0].max(keepdims=True), poly[:, 1].max(keepdims=True))
-    r0, c0 = max(int(r0[0]), 0), max(int(c0[0]), 0)
-    r1, c1 = min(int(r1[0]), spec.shape[0] - 1), min(int(c1[0]), spec.shape[1] - 1)
+    lo_r, lo_c = spec.world_to_cell(poly[:, 0].min(keepdims=True), poly[:, 1].min(keepdims=True))
+    hi_r, hi_c = spec.world_to_cell(poly[:, 0].max(keepdims=True), poly[:, 1].max(keepdims=True))
+    r0, c0 = max(int(lo_r[0]), 0), max(int(lo_c[0]), 0)
+    r1, c1 = min(int(hi_r[0]), spec.shape[0] - 1), min(int(hi_c[0]), spec.shape[1] - 1)
     if r1 < r0 or c1 < c0:
         return
     rr, cc = np.mgrid[r0 : r1 + 1, c0 : c1 + 1]
@@ -122,6 +122,20 @@ def _times(duration: float, rate: float, phase: float = 0.0) -> np.ndarray:
 
 def _in_fault(faults: tuple[Fault, ...], sensor: str, kind: str, t: float) -> bool:
     return any(f.sensor == sensor and f.kind == kind and f.start <= t < f.end for f in faults)
+
+
+def _writer(fn: Callable[..., None], topic: str, value: Any) -> Callable[[LogWriter], None]:
+    """A deferred ``fn(writer, topic, value)``: what a stream yields for the merge."""
+
+    def put(writer: LogWriter) -> None:
+        fn(writer, topic, value)
+
+    return put
+
+
+def _write_ranges(writer: LogWriter, topic: str, readings: list[RangeReading]) -> None:
+    for reading in readings:
+        writer.write_range(topic, reading)
 
 
 class _Streams:
@@ -160,7 +174,7 @@ class _Streams:
             tfs.append(_camera_tf(self.t0, s.camera))
         if tfs:
             self._count("tf_static")
-            yield (self.t0, 0, lambda w: w.write_transforms("/tf_static", tfs, self.t0))
+            yield (self.t0, 0, _writer(LogWriter.write_transforms, "/tf_static", tfs))
 
     def poses(self) -> Iterator[_Item]:
         spec = self.world.sensors.pose
@@ -169,7 +183,7 @@ class _Streams:
             msg = PoseStamped(self.ns(t), "map", (float(p[0]), float(p[1]), 0.0),
                               yaw_quaternion(float(p[2])))
             self._count("pose")
-            yield (msg.stamp_ns, 1, lambda w, m=msg: w.write_pose(spec.topic, m))
+            yield (msg.stamp_ns, 1, _writer(LogWriter.write_pose, spec.topic, msg))
 
     def odometry(self) -> Iterator[_Item]:
         spec = self.world.sensors.pose
@@ -180,7 +194,7 @@ class _Streams:
             msg = PoseStamped(self.ns(t), "odom", (float(p[0]), float(p[1]), 0.0),
                               yaw_quaternion(float(p[2])), "base_link")
             self._count("odom")
-            yield (msg.stamp_ns, 2, lambda w, m=msg: w.write_odometry(spec.odom_topic, m))
+            yield (msg.stamp_ns, 2, _writer(LogWriter.write_odometry, spec.odom_topic, msg))
 
     def laser(self) -> Iterator[_Item]:
         spec = self.world.sensors.laser
@@ -197,7 +211,7 @@ class _Streams:
             scan = LaserScan(self.ns(t), spec.frame_id, -math.radians(spec.fov_deg / 2.0), inc,
                              spec.min_range, spec.max_range, r)
             self._count("laser")
-            yield (scan.stamp_ns, 3, lambda w, s=scan: w.write_scan(spec.topic, s))
+            yield (scan.stamp_ns, 3, _writer(LogWriter.write_scan, spec.topic, scan))
 
     def sonar(self) -> Iterator[_Item]:
         spec = self.world.sensors.sonar
@@ -215,7 +229,7 @@ class _Streams:
             readings = [RangeReading(stamp, f"sonar_{k}", float(r[k]), spec.min_range,
                                      spec.max_range, fov) for k in range(spec.count)]
             self._count("sonar", spec.count)
-            yield (stamp, 4, lambda w, rs=readings: [w.write_range(spec.topic, x) for x in rs])
+            yield (stamp, 4, _writer(_write_ranges, spec.topic, readings))
 
     def camera(self) -> Iterator[_Item]:
         spec = self.world.sensors.camera

@@ -64,7 +64,7 @@ class PaperDistortion:
         rel = np.asarray(ideal, float).reshape(-1, 2) - (self.uc, self.vc)
         target = np.hypot(rel[:, 0], rel[:, 1])
         if not (self.p1 or self.p2 or self.p3):
-            return (*rel, self.uc, self.vc)
+            return rel + np.array([self.uc, self.vc])
         r_max = min(r_max, monotone_radius(self, r_max))
         ok = target <= self.radial(np.array(r_max))[0]
         lo, hi = np.zeros_like(target), np.full_like(target, r_max)
