@@ -12,6 +12,7 @@ import hashlib
 import logging
 import math
 import os
+from array import array
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -26,7 +27,7 @@ from occfuse.core.camera.visibility import VisibilityParams
 from occfuse.core.grid import Grid, GridSpec
 from occfuse.core.mapping import LogOddsMap
 from occfuse.core.poses import PoseTrack
-from occfuse.core.sensors.laser import LaserModel, ReadingStats, integrate_scan
+from occfuse.core.sensors.laser import LaserModel, ReadingStats, classify, integrate_scan
 from occfuse.core.sensors.sonar import SonarModel, classify_ranges, integrate_readings
 from occfuse.core.sensors.sonar_filter import (
     DECISIONS,
@@ -152,19 +153,28 @@ class SensorHealth:
     messages: int = 0
     readings: ReadingStats = field(default_factory=ReadingStats)
     pose_gap: int = 0
+    blind: int = 0  # readings of blind scans (see LaserModel.blind_fraction), not integrated
+    blind_scans: int = 0
     filter: dict[str, int] = field(default_factory=dict)
 
     def as_dict(self) -> dict[str, Any]:
-        """Plain data for meta and reports."""
+        """Plain data for meta and reports: counts, and each count's share of the readings."""
         total = self.readings.used + self.readings.max_range + self.readings.invalid
-        total += self.pose_gap + self.filter.get("removed", 0)
+        total += self.pose_gap + self.blind + self.filter.get("removed", 0)
         d: dict[str, Any] = {
             "messages": self.messages, "readings": total, "used": self.readings.used,
             "max_range": self.readings.max_range, "invalid": self.readings.invalid,
             "pose_gap": self.pose_gap,
         }
+        if self.blind_scans:
+            d["blind"], d["blind_scans"] = self.blind, self.blind_scans
         if self.filter:
             d["filter"] = dict(self.filter)
+        if total:
+            keys = ("used", "max_range", "invalid", "pose_gap", "blind")
+            d["share"] = {k: round(d[k] / total, 4) for k in keys if k in d}
+            if "removed" in self.filter:
+                d["share"]["filtered_out"] = round(self.filter["removed"] / total, 4)
         return d
 
 
@@ -191,7 +201,8 @@ def file_sha256(path: str | os.PathLike[str]) -> str:
 
 def read_poses(reader: LogReader, topic: str) -> PoseTrack:
     """The pose track of ``topic`` (PoseStamped-like messages), sorted by stamp."""
-    stamps, xs, ys, yaws = [], [], [], []
+    # typed arrays, not lists of Python floats: 32 B a pose, not ~250 (an hour at 20 Hz is 72k)
+    stamps, xs, ys, yaws = array("q"), array("d"), array("d"), array("d")
     for _, msg in reader.read(topic):
         if not isinstance(msg, PoseStamped):
             continue
@@ -204,7 +215,8 @@ def read_poses(reader: LogReader, topic: str) -> PoseTrack:
         raise LogFormatError(f"pose topic {topic} has no messages", reader.path,
                              "choose another pose topic with poses.topic in the config")
     try:
-        return PoseTrack.from_arrays(np.array(stamps), np.array(xs), np.array(ys), np.array(yaws))
+        return PoseTrack.from_arrays(np.frombuffer(stamps, np.int64), np.frombuffer(xs),
+                                     np.frombuffer(ys), np.frombuffer(yaws))
     except Exception as err:
         raise LogFormatError(f"poses on {topic}: {err}", reader.path) from err
 
@@ -413,9 +425,18 @@ class _Builder:
             if in_out:
                 self.health["laser"].pose_gap += scan.ranges.shape[0]
             return
+        model = self.config.laser.model
+        _, maxr = classify(scan.ranges, scan.range_min, scan.range_max)
+        if maxr.size >= 10 and maxr.mean() >= model.blind_fraction:
+            # a blind laser (every beam at max range while surfaces are in range) would wipe the
+            # map with free space: skip the scan and count it as a fault
+            if in_out:
+                self.health["laser"].blind_scans += 1
+                self.health["laser"].blind += scan.ranges.shape[0]
+            return
         sensor = compose(pose, self.mounts["laser"].get(scan.frame_id, "laser"))[0]
         args = ((sensor[0], sensor[1], sensor[2]), scan.angles, scan.ranges, scan.range_min,
-                scan.range_max, self.config.laser.model)
+                scan.range_max, model)
         if in_out:
             self.health["laser"].readings.add(integrate_scan(self.out, *args))
         if self.laser_map is not None and self.laser_map is not self.out:

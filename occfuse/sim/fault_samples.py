@@ -1,7 +1,7 @@
 """The sensor-fault logs of ``configs/robustness.yaml``: which world makes which file.
 
 ``python -m occfuse.sim.fault_samples out/fault_logs`` writes every fault log with its pattern
-grid and truth file into ``out/fault_logs`` (about 30 MB, half a minute). They are not committed
+grid and truth file into ``out/fault_logs`` (about 21 MB, 15 s). They are not committed
 to ``sample_logs/``: they are the sample situations (``configs/worlds/{doorway,low_obstacles}``)
 with the simulator's fault injection (``configs/worlds/faults/*.yaml``), and the same seed
 remakes them exactly.

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 
@@ -26,6 +27,11 @@ class Trajectory:
     t: np.ndarray
     pose: np.ndarray
 
+    @cached_property
+    def _yaw_unwrapped(self) -> np.ndarray:
+        """The yaw without 2-pi jumps, computed once (``at`` is called for every reading)."""
+        return np.unwrap(self.pose[:, 2])
+
     @property
     def duration(self) -> float:
         """Length in seconds."""
@@ -36,7 +42,7 @@ class Trajectory:
         times = np.clip(np.asarray(times, float), 0.0, self.duration)
         x = np.interp(times, self.t, self.pose[:, 0])
         y = np.interp(times, self.t, self.pose[:, 1])
-        yaw = np.interp(times, self.t, np.unwrap(self.pose[:, 2]))
+        yaw = np.interp(times, self.t, self._yaw_unwrapped)
         return np.stack([x, y, (yaw + math.pi) % (2 * math.pi) - math.pi], axis=1)
 
 

@@ -38,12 +38,15 @@ class LaserModel:
     p_free: float = 0.35
     clear_range: float = 4.0  # m: how far a max-range reading frees space
     weight: float = 1.0
+    blind_fraction: float = 0.95  # a scan with this share of max-range beams is skipped as blind
 
     def __post_init__(self) -> None:
         if not 0.5 < self.p_occ < 1.0 or not 0.0 < self.p_free < 0.5:
             raise ValueError("laser needs 0.5 < p_occ < 1 and 0 < p_free < 0.5")
         if self.clear_range < 0 or self.weight <= 0:
             raise ValueError("laser clear_range must be >= 0 and weight > 0")
+        if not 0 < self.blind_fraction <= 1:
+            raise ValueError("laser blind_fraction must lie in (0, 1] (1: integrate every scan)")
 
 
 @dataclass
