@@ -88,11 +88,17 @@ def fuse(inputs: tuple[str, ...], method: str | None, sensors: str | None,
         )
     meta = result.grid.meta
     if as_json:
-        keys = ("method", "rule", "params", "inputs", "sources", "spec")
+        keys = ("method", "rule", "params", "inputs", "sources", "spec", "health")
         click.echo(json.dumps({"output": output, **{k: meta[k] for k in keys if k in meta}},
                               indent=2))
         return
     params = ", ".join(f"{k} {v}" for k, v in meta["params"].items())
     click.echo(f"fused {' + '.join(result.sources)} by {meta['method']}"
                f"{' (' + params + ')' if params else ''}", err=True)
+    for source, sensors in (meta.get("health") or {}).items():
+        for sensor, h in sensors.items():
+            shares = ", ".join(f"{100 * v:.0f} % {k.replace('_', ' ')}"
+                               for k, v in (h.get("share") or {}).items() if v)
+            click.echo(f"  {source}: {sensor}: {h.get('messages', 0)} messages"
+                       f"{', ' + shares if shares else ''}", err=True)
     click.echo(f"wrote {output}", err=True)
