@@ -19,9 +19,12 @@ from typing import Any, Literal, TypeVar, get_args, get_origin, get_type_hints
 
 import yaml
 
-from occfuse.errors import ConfigError
+from occfuse.errors import ConfigError, short_repr
 
 T = TypeVar("T")
+
+MAX_CONFIG_BYTES = 16 << 20
+"""A YAML config larger than this is refused (it is not a config file)."""
 
 
 def load_yaml(path: str | os.PathLike[str]) -> dict[str, Any]:
@@ -34,11 +37,15 @@ def load_yaml(path: str | os.PathLike[str]) -> dict[str, Any]:
     """
     p = Path(path)
     try:
-        text = p.read_text(encoding="utf-8")
+        with p.open("rb") as f:  # bounded: a config pointing at /dev/zero must not hang
+            data = f.read(MAX_CONFIG_BYTES + 1)
+        text = data.decode("utf-8")
     except FileNotFoundError as err:
         raise ConfigError("no such file", p, "check the path") from err
-    except (OSError, UnicodeDecodeError) as err:
+    except (OSError, UnicodeDecodeError, ValueError) as err:  # ValueError: a NUL in the path
         raise ConfigError(f"cannot read: {err}", p) from err
+    if len(data) > MAX_CONFIG_BYTES:
+        raise ConfigError(f"larger than {MAX_CONFIG_BYTES >> 20} MiB, not a config file", p)
     try:
         data = yaml.safe_load(text)
     except yaml.YAMLError as err:
@@ -104,8 +111,7 @@ def _join(where: str, key: str) -> str:
 
 
 def _show(value: Any) -> str:
-    text = repr(value)
-    return text if len(text) <= 40 else text[:37] + "..."
+    return short_repr(value, 40)
 
 
 def _convert(tp: Any, value: Any, where: str, source: Any) -> Any:

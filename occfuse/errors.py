@@ -10,7 +10,9 @@ Exit codes: 0 success; 1 data or processing error; 2 usage or configuration erro
 
 from __future__ import annotations
 
+import reprlib
 from os import PathLike
+from typing import Any
 
 EXIT_OK = 0
 EXIT_DATA = 1
@@ -45,6 +47,22 @@ class OccfuseError(Exception):
     def __str__(self) -> str:
         text = self.what if self.path is None else f"{self.path}: {self.what}"
         return text if not self.hint else f"{text} ({self.hint})"
+
+
+_REPR = reprlib.Repr()
+_REPR.maxlevel, _REPR.maxlist, _REPR.maxtuple, _REPR.maxdict = 2, 4, 4, 4
+_REPR.maxstring, _REPR.maxother = 30, 30
+
+
+def short_repr(value: Any, width: int = 40) -> str:
+    """``repr(value)`` cut to ``width`` characters, for messages.
+
+    Bounded in time as well as in length: a YAML document of aliases (``&a [*b, *b, ...]``)
+    is tiny as text but exponentially large as a nested list, and plain ``repr`` would walk it
+    all.
+    """
+    text = _REPR.repr(value)
+    return text if len(text) <= width else text[: width - 3] + "..."
 
 
 class UsageError(OccfuseError):

@@ -60,6 +60,7 @@ PathLike = str | os.PathLike[str]
 ACCURACY_ORDER = ("sonar", "camera", "laser")
 """The sensors from the least to the most accurate: the order of per-sensor source grids."""
 
+MAX_FUSED_CELLS = 400_000_000  # as build-grid's largest grid
 _ALIGN_HINT = (
     "rebuild the grids on a common spec: build-grid with the same grid.resolution, and "
     "grid.origin a whole number of cells apart (-c CONFIG), or fuse straight from the log"
@@ -253,6 +254,10 @@ def common_spec(grids: Sequence[Grid], names: Sequence[str]) -> GridSpec:
         dr, dc = first.spec.cell_offset(grid.spec)
         lo_r, lo_c = min(lo_r, dr), min(lo_c, dc)
         hi_r, hi_c = max(hi_r, dr + grid.spec.shape[0]), max(hi_c, dc + grid.spec.shape[1])
+        if (hi_r - lo_r) * (hi_c - lo_c) > MAX_FUSED_CELLS:  # far apart: padding would not fit
+            raise GridError(f"{grid.spec} lies so far from {names[0]}'s {first.spec} that "
+                            f"together they span {hi_r - lo_r}x{hi_c - lo_c} cells", name,
+                            "check the grids' origins: are they of the same map?")
     ox, oy = first.spec.origin_m
     res = first.spec.resolution_m
     return GridSpec((ox + lo_c * res, oy + lo_r * res), res, (hi_r - lo_r, hi_c - lo_c))

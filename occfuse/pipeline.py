@@ -17,10 +17,12 @@ figures) is written from every job's ``metrics.json``.
 from __future__ import annotations
 
 import hashlib
+import itertools
 import json
 import logging
 import os
 import re
+import signal
 import time
 import traceback
 from collections.abc import Callable, Iterable
@@ -171,9 +173,17 @@ def load_pipeline(path: str | os.PathLike[str]) -> tuple[Pipeline, Path]:
     for name, sit in known.items():
         for key in ("log", "pattern"):
             value = getattr(sit, key)
-            if value is not None and not (base / value).exists():
+            if value is not None and not _exists(base / value):
                 raise ConfigError(f"inputs.situations.{name}.{key}: no such file {value}", p)
     return pipe, base
+
+
+def _exists(path: Path) -> bool:
+    """Whether ``path`` exists; a name too long or with a NUL in it is no file, not an error."""
+    try:
+        return path.exists()
+    except (OSError, ValueError):
+        return False
 
 
 def slug(text: str) -> str:
@@ -350,12 +360,38 @@ def _dispatch(todo: list[Job], workers: int, scheduler: str | None,
         for job in todo:
             yield runner(job)
         return
-    from concurrent.futures import ProcessPoolExecutor, as_completed
+    from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 
-    with ProcessPoolExecutor(max_workers=workers) as pool:
-        futures = [pool.submit(runner, job) for job in todo]
-        for fut in as_completed(futures):
-            yield fut.result()
+    # Only as many jobs in flight as workers: on an interrupt (Ctrl-C reaches the workers too)
+    # the parent waits for the running jobs alone, not for a queue the pool has prefetched.
+    queue = iter(todo)
+    with ProcessPoolExecutor(max_workers=workers, initializer=_ignore_sigint) as pool:
+        running = {pool.submit(_interruptible, runner, job)
+                   for job in itertools.islice(queue, workers)}
+        try:
+            while running:
+                done, running = wait(running, return_when=FIRST_COMPLETED)
+                for fut in done:
+                    running.update(pool.submit(_interruptible, runner, job)
+                                   for job in itertools.islice(queue, 1))
+                    yield fut.result()
+        except BaseException:
+            pool.shutdown(wait=True, cancel_futures=True)
+            raise
+
+
+def _ignore_sigint() -> None:
+    """Pool workers ignore Ctrl-C while idle (multiprocessing would print a traceback)."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+def _interruptible(runner: Callable[[Job], JobOutcome], job: Job) -> JobOutcome:
+    """Run one job in a pool worker with Ctrl-C enabled: it stops the job, not the worker."""
+    signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        return runner(job)
+    finally:
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
 def _dispatch_dask(todo: list[Job], address: str,

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+from typing import Any
 
 import click
 
@@ -95,8 +96,9 @@ def fuse(inputs: tuple[str, ...], method: str | None, sensors: str | None,
     params = ", ".join(f"{k} {v}" for k, v in meta["params"].items())
     click.echo(f"fused {' + '.join(result.sources)} by {meta['method']}"
                f"{' (' + params + ')' if params else ''}", err=True)
-    for source, sensors in (meta.get("health") or {}).items():
-        for sensor, h in sensors.items():
+    health: dict[str, dict[str, dict[str, Any]]] = meta.get("health") or {}
+    for source, by_sensor in health.items():
+        for sensor, h in by_sensor.items():
             shares = ", ".join(f"{100 * v:.0f} % {k.replace('_', ' ')}"
                                for k, v in (h.get("share") or {}).items() if v)
             click.echo(f"  {source}: {sensor}: {h.get('messages', 0)} messages"

@@ -2,8 +2,10 @@
 
 Errors a user can cause (:class:`~occfuse.errors.OccfuseError`) become one line on stderr,
 ``error: <file>: <what> (<what to do>)``, and their exit code; anything else is a bug, reported
-in one line with a traceback under ``-v``. An interrupt exits 130 (outputs are atomic, so none is
-left half-written).
+in one line with a traceback under ``-v``. An interrupt exits 130. Outputs are atomic, and a
+command's outputs as a whole: when it fails or is interrupted after writing some of them, those
+are removed and the files they replaced restored (but ``run`` keeps its finished jobs, and
+``plan`` its path file when no path is found).
 """
 
 from __future__ import annotations
@@ -16,7 +18,8 @@ from typing import Any
 import click
 
 from occfuse import __version__
-from occfuse.errors import EXIT_DATA, EXIT_INTERRUPTED, OccfuseError
+from occfuse.errors import EXIT_DATA, EXIT_INTERRUPTED, EXIT_NO_PATH, OccfuseError
+from occfuse.io.atomic import output_group
 
 EPILOG = """\b
 Examples:
@@ -30,29 +33,76 @@ Exit codes: 0 success, 1 data or processing error, 2 usage or configuration erro
 """
 
 
+_RESUMABLE = {"run"}  # commands whose finished outputs are kept when they fail or are interrupted
+
+
 class _Group(click.Group):
     """A click group whose ``invoke`` is the error boundary of every command."""
 
+    def resolve_command(
+        self, ctx: click.Context, args: list[str]
+    ) -> tuple[str | None, click.Command | None, list[str]]:
+        name, cmd, rest = super().resolve_command(ctx, args)
+        ctx.meta["occfuse.command"] = name
+        return name, cmd, rest
+
     def invoke(self, ctx: click.Context) -> Any:
-        try:
-            return super().invoke(ctx)
-        except OccfuseError as err:
-            click.echo(f"error: {err}", err=True)
-            _traceback_if_verbose(ctx)
-            ctx.exit(err.exit_code)
-        except KeyboardInterrupt:
-            click.echo("error: interrupted; no output was written", err=True)
-            ctx.exit(EXIT_INTERRUPTED)
-        except (click.exceptions.Exit, click.ClickException, click.Abort):
-            raise
-        except Exception as err:  # noqa: BLE001 - the boundary for bugs
-            click.echo(
-                f"error: internal error: {type(err).__name__}: {err} "
-                "(this is a bug in occfuse; rerun with -v for the traceback and report it)",
-                err=True,
-            )
-            _traceback_if_verbose(ctx)
-            ctx.exit(EXIT_DATA)
+        with output_group() as outputs:
+            try:
+                return super().invoke(ctx)
+            except BaseException as err:
+                if _undo_outputs(ctx, err):
+                    outputs.rollback()
+                _report(ctx, err)
+                raise
+
+
+def _undo_outputs(ctx: click.Context, err: BaseException) -> bool:
+    """Whether a failed command's outputs are removed: all or nothing, except where not.
+
+    ``plan`` writes its path file before reporting no path (exit code 3); ``run`` keeps the
+    jobs that finished, so that a rerun resumes.
+    """
+    if ctx.meta.get("occfuse.command") in _RESUMABLE:
+        return False
+    if isinstance(err, OccfuseError):
+        return err.exit_code != EXIT_NO_PATH
+    if isinstance(err, (click.exceptions.Exit, SystemExit)):
+        code = err.exit_code if isinstance(err, click.exceptions.Exit) else err.code
+        return code not in (0, None)
+    return True
+
+
+def _report(ctx: click.Context, err: BaseException) -> None:
+    """The error boundary: one line on stderr and the exit code (raises click's Exit)."""
+    if isinstance(err, OccfuseError):
+        click.echo(f"error: {err}", err=True)
+        _traceback_if_verbose(ctx)
+        ctx.exit(err.exit_code)
+    if isinstance(err, KeyboardInterrupt):
+        kept = ctx.meta.get("occfuse.command") in _RESUMABLE
+        click.echo("error: interrupted; " + ("finished jobs are kept, rerun to resume" if kept
+                                             else "no output was written"), err=True)
+        ctx.exit(EXIT_INTERRUPTED)
+    if isinstance(err, MemoryError):  # a grid or log too large for this machine: not a bug
+        click.echo(f"error: out of memory: {_one_line(err)} (use a coarser resolution or a "
+                   "smaller grid extent)", err=True)
+        _traceback_if_verbose(ctx)
+        ctx.exit(EXIT_DATA)
+    if isinstance(err, Exception) and not isinstance(
+        err, (click.exceptions.Exit, click.ClickException, click.Abort)
+    ):  # the boundary for bugs
+        click.echo(
+            f"error: internal error: {type(err).__name__}: {_one_line(err)} "
+            "(this is a bug in occfuse; rerun with -v for the traceback and report it)",
+            err=True,
+        )
+        _traceback_if_verbose(ctx)
+        ctx.exit(EXIT_DATA)
+
+
+def _one_line(err: BaseException) -> str:
+    return " ".join(str(err).split())
 
 
 def _traceback_if_verbose(ctx: click.Context) -> None:

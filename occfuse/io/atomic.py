@@ -1,11 +1,15 @@
 """Atomic output files: written to a temporary name beside the target, renamed on success.
 
 A command that fails or is interrupted leaves neither a partial file nor a stray temporary one.
+Inside an :func:`output_group` (the CLI opens one around each command) the outputs of a whole
+command are all or nothing: if it fails after some of them were renamed into place, those are
+removed again and any file they replaced is restored.
 """
 
 from __future__ import annotations
 
 import contextlib
+import contextvars
 import os
 import tempfile
 from collections.abc import Iterable, Iterator
@@ -74,7 +78,7 @@ def atomic_paths(
         mode = _file_mode()
         for tmp, target in zip(tmps, targets, strict=True):
             os.chmod(tmp, mode)
-            os.replace(tmp, target)
+            _commit(tmp, target)
     except BaseException:
         for tmp in tmps:
             with contextlib.suppress(FileNotFoundError):
@@ -98,3 +102,90 @@ def write_bytes_atomic(path: str | os.PathLike[str], data: bytes, overwrite: boo
 def write_text_atomic(path: str | os.PathLike[str], text: str, overwrite: bool = True) -> None:
     """Write ``text`` (UTF-8) to ``path`` atomically."""
     write_bytes_atomic(path, text.encode("utf-8"), overwrite)
+
+
+# --- all or nothing over a whole command --------------------------------------------------------
+
+
+class OutputGroup:
+    """The outputs committed while the group is active, so that a failed command can undo them.
+
+    Each entry is a target, the hard link keeping the file it replaced (None when there was
+    none, or the file system cannot link) and whether the target existed before.
+    """
+
+    def __init__(self) -> None:
+        self._done: list[tuple[Path, Path | None, bool]] = []
+        self.pid = os.getpid()  # a forked worker inherits the context, not the group
+
+    def add(self, target: Path, backup: Path | None, existed: bool) -> None:
+        """Record a target just renamed into place."""
+        self._done.append((target, backup, existed))
+
+    def rollback(self) -> None:
+        """Remove the outputs written so far and restore the files they replaced, newest first.
+
+        A replaced file that could not be kept (no hard links) stays replaced.
+        """
+        while self._done:
+            target, backup, existed = self._done.pop()
+            with contextlib.suppress(OSError):
+                if backup is not None:
+                    os.replace(backup, target)
+                elif not existed:
+                    target.unlink()
+
+    def release(self) -> None:
+        """Keep the outputs: drop the copies of the files they replaced."""
+        while self._done:
+            _target, backup, _existed = self._done.pop()
+            if backup is not None:
+                with contextlib.suppress(OSError):
+                    backup.unlink()
+
+
+_GROUP: contextvars.ContextVar[OutputGroup | None] = contextvars.ContextVar(
+    "occfuse_output_group", default=None
+)
+
+
+@contextlib.contextmanager
+def output_group() -> Iterator[OutputGroup]:
+    """Collect the outputs committed inside; call ``rollback()`` on the group to undo them.
+
+    Whatever is not rolled back when the block ends is kept.
+    """
+    group = OutputGroup()
+    token = _GROUP.set(group)
+    try:
+        yield group
+    finally:
+        _GROUP.reset(token)
+        group.release()
+
+
+def _commit(tmp: Path, target: Path) -> None:
+    """Rename ``tmp`` onto ``target``; inside a group, keep what it replaces until the end."""
+    group = _GROUP.get()
+    if group is None or group.pid != os.getpid():
+        os.replace(tmp, target)
+        return
+    existed, backup = target.exists(), None
+    if existed:
+        fd, name = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".bak.tmp",
+                                    dir=target.parent)
+        os.close(fd)
+        backup = Path(name)
+        try:
+            backup.unlink()
+            os.link(target, backup)  # the old file lives on under the backup name
+        except OSError:
+            backup = None
+    try:
+        os.replace(tmp, target)
+    except BaseException:
+        if backup is not None:
+            with contextlib.suppress(OSError):
+                backup.unlink()
+        raise
+    group.add(target, backup, existed)

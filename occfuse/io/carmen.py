@@ -161,7 +161,8 @@ class _Converter:
         if not all(abs(v) <= _FLOAT32_MAX for v in (start, inc, max_range)):
             raise ValueError(f"scan angle or max range out of float32 range ({start}, {inc}, "
                              f"{max_range})")
-        r = np.where(ranges >= max_range, np.inf, ranges).astype(np.float32)
+        r = np.where(ranges >= max_range, np.inf, np.maximum(ranges, -_FLOAT32_MAX))
+        r = r.astype(np.float32)
         frame = "laser" if side == "front" else "laser_rear"
         topic = "/scan" if side == "front" else "/scan_rear"
         self.w.write_scan(topic, LaserScan(stamp, frame, start, inc, 0.0, max_range, r))

@@ -43,7 +43,9 @@ from __future__ import annotations
 
 import json
 import math
+import tokenize
 import zipfile
+import zlib
 from collections.abc import Callable
 from os import PathLike
 from pathlib import Path
@@ -57,6 +59,7 @@ from numpy.typing import NDArray
 from occfuse.core.grid import UNKNOWN, Grid, GridSpec
 from occfuse.errors import GridError, UsageError
 from occfuse.io.atomic import atomic_paths
+from occfuse.io.images import imdecode_quiet
 
 StrPath = str | PathLike[str]
 
@@ -70,6 +73,12 @@ PIXEL_OCCUPIED, PIXEL_FREE, PIXEL_UNKNOWN = 0, 254, 205
 NPZ_KEYS = ("occupancy", "resolution", "origin", "frame_id", "meta")
 MODES = ("trinary", "scale", "raw")
 _ZIP_DATE = (1980, 1, 1, 0, 0, 0)
+# What reading a damaged archive raises besides OSError and ValueError: zlib.error from a
+# corrupt deflate stream, RuntimeError (NotImplementedError among them) from header bits that
+# claim encryption or another method, SyntaxError or tokenize.TokenError from numpy parsing a
+# damaged .npy header (which it reads before the zip CRC is checked).
+_ZIP_ERRORS = (OSError, ValueError, EOFError, RuntimeError, SyntaxError, tokenize.TokenError,
+               zipfile.BadZipFile, zlib.error)
 _FORMATS_HINT = "use .npz, a map_server .yaml/.yml, or a .png/.pgm with its YAML sidecar"
 _NPZ_HINT = "write it with occfuse or save_grid(); keys: " + ", ".join(NPZ_KEYS)
 _YAML_HINT = "see the map_server map.yaml format: image, resolution, origin, negate, thresholds"
@@ -247,7 +256,7 @@ def _read_npz(path: Path) -> dict[str, NDArray[Any]]:
     """All :data:`NPZ_KEYS` of the archive, read without pickle."""
     try:
         data = np.load(path, allow_pickle=False)
-    except (OSError, ValueError, EOFError, zipfile.BadZipFile) as err:
+    except _ZIP_ERRORS as err:
         raise GridError(f"not a readable .npz file ({err})", path, _NPZ_HINT) from err
     if not isinstance(data, np.lib.npyio.NpzFile):
         raise GridError("a single .npy array, not an .npz archive", path, _NPZ_HINT)
@@ -262,7 +271,7 @@ def _npz_member(data: np.lib.npyio.NpzFile, key: str, path: Path) -> NDArray[Any
     """One array of the archive; an object array (which needs pickle) is an error."""
     try:
         return data[key]
-    except (OSError, ValueError, EOFError, zipfile.BadZipFile) as err:
+    except _ZIP_ERRORS as err:
         raise GridError(f"key {key!r} is unreadable ({err})", path, _NPZ_HINT) from err
 
 
@@ -522,7 +531,7 @@ def _read_gray(image: Path, yaml_path: Path) -> _Pixels:
             "fix 'image:' (a relative path is relative to the YAML file)",
         )
     data = np.frombuffer(image.read_bytes(), dtype=np.uint8)
-    img = cv2.imdecode(data, cv2.IMREAD_UNCHANGED) if data.size else None
+    img = imdecode_quiet(data, cv2.IMREAD_UNCHANGED) if data.size else None
     if img is None or img.dtype not in (np.uint8, np.uint16) or img.ndim not in (2, 3):
         raise GridError(f"cannot decode image {image.name}", yaml_path, "use an 8-bit .pgm or .png")
     full = 255.0 if img.dtype == np.uint8 else 65535.0

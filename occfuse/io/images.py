@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from typing import Any
+
 import cv2
 import numpy as np
 
@@ -9,6 +11,27 @@ from occfuse.errors import DecodeError
 from occfuse.types import Image
 
 _CHANNELS = {"rgb8": 3, "bgr8": 3, "mono8": 1, "8uc1": 1, "8uc3": 3, "rgba8": 4, "bgra8": 4}
+
+
+def imdecode_quiet(buf: np.ndarray, flags: int) -> Any:
+    """``cv2.imdecode``, or None for bad bytes, without OpenCV's own log line on stderr.
+
+    OpenCV prints ``[ERROR:0@...] global loadsave.cpp ... imdecode_`` for a truncated image
+    before returning None; the caller raises a one-line error of its own, so the user would
+    see two. The log level is process-wide, so it is restored right after. A header claiming
+    more pixels than OpenCV allows raises ``cv2.error`` instead: None too.
+    """
+    logging = getattr(getattr(cv2, "utils", None), "logging", None)
+    level = None if logging is None else logging.getLogLevel()
+    if logging is not None:
+        logging.setLogLevel(logging.LOG_LEVEL_SILENT)
+    try:
+        return cv2.imdecode(buf, flags)
+    except cv2.error:
+        return None
+    finally:
+        if logging is not None:
+            logging.setLogLevel(level)
 
 
 def decode_image(image: Image) -> np.ndarray:
@@ -21,7 +44,7 @@ def decode_image(image: Image) -> np.ndarray:
     """
     if image.encoding in ("jpeg", "png"):
         buf = np.frombuffer(image.data, dtype=np.uint8)
-        out = cv2.imdecode(buf, cv2.IMREAD_COLOR) if buf.size else None
+        out = imdecode_quiet(buf, cv2.IMREAD_COLOR) if buf.size else None
         if out is None:
             raise DecodeError(f"cannot decode {image.encoding} image at {image.stamp_ns} ns")
         return out

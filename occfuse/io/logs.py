@@ -481,6 +481,7 @@ class LogReader:
                 f.scan_channels()
         self._decoders: dict[tuple[int, int], Any] = {}
         self._cdr: dict[int, dec.CdrDecoder] = {}
+        self._bad_schemas: dict[tuple[int, int], str] = {}
         self.undecodable = 0
 
     def __enter__(self) -> LogReader:
@@ -620,7 +621,15 @@ class LogReader:
                 cdr = self._cdr[fi] = dec.CdrDecoder()
                 for s in self._files[fi].schemas.values():
                     if s.encoding in ("ros2msg", "ros2idl", "omgidl"):
-                        cdr.add_schema(s.name, s.encoding, s.data)
+                        try:
+                            cdr.add_schema(s.name, s.encoding, s.data)
+                        except Exception as err:  # noqa: BLE001 - damaged schema text
+                            # only this schema's channels fail, with their own topic named
+                            self._bad_schemas[(fi, s.id)] = f"{type(err).__name__}: {err}"
+            bad = self._bad_schemas.get((fi, ch.schema_id))
+            if bad is not None:
+                name = schema.name if schema else "?"
+                raise ValueError(f"its schema {name} cannot be parsed ({bad})")
             return cdr
         if enc == "protobuf" and schema is not None:
             return dec.ProtobufDecoder(schema.name, schema.data)

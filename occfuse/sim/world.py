@@ -300,7 +300,10 @@ def _load_merged(path: Path, seen: tuple[Path, ...]) -> dict[str, Any]:
         return data
     if not isinstance(base, str):
         raise ConfigError("extends: expected a file name", path)
-    base_path = (path.parent / base).resolve()
+    try:
+        base_path = (path.parent / base).resolve()
+    except (OSError, RuntimeError, ValueError) as err:  # a NUL in the name, a symlink loop
+        raise ConfigError(f"extends: {err}", path) from err
     if base_path in seen:
         raise ConfigError(f"extends: {base} includes itself", path)
     return _merge(_load_merged(base_path, (*seen, base_path)), data)

@@ -1,0 +1,256 @@
+"""Interrupting a command (SIGINT, Ctrl-C) leaves no partial output and exits 130.
+
+Real long commands run in a subprocess of their own session and get SIGINT once they are busy,
+as a terminal's Ctrl-C would send it (to the whole process group) or as ``kill -INT`` does (to
+the parent alone). Then the exit code is 130, stderr is the one line ``error: interrupted ...``
+without a traceback, and the output folder holds no output of the interrupted command and no
+temporary file. The in-process tests interrupt (or fail) a command deterministically between
+two of its outputs: those written before are removed, and the files they replaced restored.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+import pytest
+from click.testing import CliRunner
+
+from occfuse.cli.main import cli
+from occfuse.errors import EXIT_DATA, EXIT_INTERRUPTED, GridError
+from occfuse.io.grids import load_grid
+
+ROOT = Path(__file__).resolve().parents[1]
+SAMPLES = ROOT / "sample_logs"
+INTEL = SAMPLES / "real" / "intel-corrected.mcap"
+
+posix_only = pytest.mark.skipif(sys.platform == "win32", reason="POSIX signals and sessions")
+needs_proc = pytest.mark.skipif(not Path("/proc/self/fd").is_dir(), reason="needs /proc")
+
+
+def start(cwd: Path, *args: str | Path) -> subprocess.Popen[str]:
+    """``python -m occfuse.cli.main ARGS`` in ``cwd``, in a session (process group) of its own."""
+    env = {**os.environ,
+           "PYTHONPATH": os.pathsep.join(filter(None, [str(ROOT), os.environ.get("PYTHONPATH")]))}
+    return subprocess.Popen([sys.executable, "-m", "occfuse.cli.main", *map(str, args)], cwd=cwd,
+                            env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            start_new_session=True)
+
+
+def wait_until(proc: subprocess.Popen[str], busy: Callable[[], bool], timeout: float = 60) -> None:
+    """Poll until ``busy()`` says the command is working; fail if it ends or takes too long."""
+    t0 = time.monotonic()
+    while not busy():
+        assert proc.poll() is None, f"ended before it was interrupted: {proc.communicate()}"
+        assert time.monotonic() - t0 < timeout, "never started working"
+        time.sleep(0.02)
+
+
+def interrupt(proc: subprocess.Popen[str], group: bool = True,
+              timeout: float = 60) -> tuple[int, str]:
+    """Send SIGINT (to the process group, as Ctrl-C does, or to the process alone); wait."""
+    assert proc.poll() is None, "the command ended before it was interrupted"
+    if group:
+        os.killpg(proc.pid, signal.SIGINT)
+    else:
+        proc.send_signal(signal.SIGINT)
+    try:
+        _, err = proc.communicate(timeout=timeout)
+    except subprocess.TimeoutExpired:
+        os.killpg(proc.pid, signal.SIGKILL)
+        proc.communicate()
+        pytest.fail(f"still running {timeout} s after SIGINT")
+    return proc.returncode, err
+
+
+def assert_interrupted(code: int, err: str) -> None:
+    lines = err.strip().splitlines()
+    assert code == EXIT_INTERRUPTED, err
+    assert "Traceback" not in err, err
+    assert len(lines) == 1 and lines[0].startswith("error: interrupted"), err
+
+
+def temporaries(folder: Path) -> list[Path]:
+    return [p for p in folder.rglob("*") if ".tmp" in p.name]
+
+
+def opened(pid: int, path: Path) -> Callable[[], bool]:
+    """Whether process ``pid`` has ``path`` open (it is reading the log)."""
+    target = str(path.resolve())
+
+    def check() -> bool:
+        try:
+            fds = os.listdir(f"/proc/{pid}/fd")
+            return any(os.readlink(f"/proc/{pid}/fd/{fd}") == target for fd in fds)
+        except OSError:  # the process or one of its descriptors went away meanwhile
+            return False
+
+    return check
+
+
+# ---------------------------------------------------------------------------------------------
+# Real commands, interrupted while they work.
+
+
+@posix_only
+@needs_proc
+def test_build_grid_interrupted_leaves_nothing(tmp_path: Path) -> None:
+    # about 3.5 s of mapping at 1 cm after 0.5 s of start-up
+    proc = start(tmp_path, "build-grid", INTEL, "--sensor", "laser", "--resolution", "0.01",
+                 "-o", "OUT.npz", "--png", "OUT.png", "--map-yaml", "MAP.yaml")
+    wait_until(proc, opened(proc.pid, INTEL))
+    time.sleep(1.0)
+    assert_interrupted(*interrupt(proc))
+    assert list(tmp_path.iterdir()) == []
+
+
+@posix_only
+def test_simulate_interrupted_leaves_nothing(tmp_path: Path) -> None:
+    world = tmp_path / "long.yaml"  # the normal drive four times over: about 7 s to simulate
+    loop = "[4.8, 5.4], [5.2, 7.0], [3.0, 7.6], [1.6, 7.4], [1.5, 5.6], [3.0, 6.4]"
+    world.write_text(f"extends: {ROOT / 'configs' / 'worlds' / 'normal.yaml'}\nrobot:\n"
+                     f"  start: [1.5, 5.4, 0.0]\n  waypoints: [{', '.join([loop] * 4)}]\n")
+    proc = start(tmp_path, "simulate", world, "-o", "sim.mcap", "--preview", "sim.png")
+    wait_until(proc, lambda: bool(temporaries(tmp_path)))  # the log is being written
+    time.sleep(1.0)
+    assert_interrupted(*interrupt(proc))
+    assert [p.name for p in tmp_path.iterdir()] == ["long.yaml"]
+
+
+PIPELINE = """\
+name: interrupted
+inputs:
+  situations:
+    normal: {log: %(s)s/normal.mcap, pattern: %(s)s/normal.pattern.npz,
+             start: [1.2, 5.2], goal: [5.2, 7.6]}
+    doorway: {log: %(s)s/doorway.mcap, pattern: %(s)s/doorway.pattern.npz,
+              start: [3.0, 3.0], goal: [3.0, 7.2]}
+stages:
+  build-grid: {resolution: 0.05}
+matrix:
+  situations: [normal, doorway]
+  methods:
+    - {label: sonar, sensors: [sonar]}
+    - {label: laser, sensors: [laser]}
+    - {label: two, sensors: [sonar, laser], method: two-grid}
+    - {label: filtered, sensors: [sonar, laser], method: one-grid-filtered}
+"""
+
+
+@posix_only
+@pytest.mark.parametrize("group", [True, False], ids=["ctrl-c", "kill-parent"])
+def test_run_with_two_workers_interrupted(tmp_path: Path, group: bool) -> None:
+    """Eight jobs of about 2 s on two workers; SIGINT a second after the first job started.
+
+    With Ctrl-C the workers are interrupted too; with ``kill -INT`` of the parent they finish
+    their job. Either way the jobs not started are dropped (so fewer than eight ran: before the
+    fix the pool ran every queued job first), no worker is left, and what the jobs wrote is
+    whole: every file loads, no temporary is left.
+    """
+    pipeline = tmp_path / "pipe.yaml"
+    pipeline.write_text(PIPELINE % {"s": SAMPLES})
+    out = tmp_path / "out"
+    proc = start(tmp_path, "run", pipeline, "-j", "2", "-o", out)
+    wait_until(proc, (out / "jobs").is_dir)
+    time.sleep(1.0)
+    assert_interrupted(*interrupt(proc, group))
+    with pytest.raises(ProcessLookupError):  # no worker left in the command's process group
+        for _ in range(50):
+            os.killpg(proc.pid, 0)
+            time.sleep(0.1)
+    assert temporaries(tmp_path) == []
+    manifests = list(out.glob("jobs/*/*/manifest.json"))
+    assert len(manifests) < 8
+    for path in out.rglob("*"):
+        if path.suffix == ".npz":
+            load_grid(path)
+        elif path.suffix == ".json":
+            json.loads(path.read_text())
+    for manifest in manifests:
+        if json.loads(manifest.read_text())["status"] == "ok":
+            assert (manifest.parent / "metrics.json").is_file()
+    assert not (out / "table.md").exists()  # the report is written after the last job only
+
+
+@posix_only
+def test_run_interrupted_while_a_worker_is_idle(tmp_path: Path) -> None:
+    """Three jobs on two workers: Ctrl-C once the second has finished and the third runs.
+
+    The idle worker must not print multiprocessing's traceback; stderr stays one line.
+    """
+    pipeline = tmp_path / "pipe.yaml"
+    methods = PIPELINE.split("  methods:\n")[1].splitlines()
+    one = PIPELINE.replace("[normal, doorway]", "[normal]").split("  methods:\n")[0]
+    pipeline.write_text(one % {"s": SAMPLES} + "  methods:\n" + "\n".join(
+        [methods[1], methods[0], methods[3]]) + "\n")  # laser (short), sonar, filtered (long)
+    out = tmp_path / "out"
+    proc = start(tmp_path, "run", pipeline, "-j", "2", "-o", out)
+    jobs = out / "jobs" / "normal"
+    wait_until(proc, lambda: {p.parent.name for p in jobs.glob("*/manifest.json")}
+               >= {"laser", "sonar"})
+    assert_interrupted(*interrupt(proc))
+    assert not (jobs / "filtered" / "manifest.json").exists()
+    assert temporaries(tmp_path) == []
+
+
+# ---------------------------------------------------------------------------------------------
+# In process: interrupted or failing between two outputs of one command.
+
+
+def build_grid_args(tmp_path: Path, *extra: str) -> list[str]:
+    return ["build-grid", str(SAMPLES / "normal.mcap"), "--sensor", "laser", "--resolution",
+            "0.2", "-o", str(tmp_path / "g.npz"), "--png", str(tmp_path / "g.png"),
+            "--map-yaml", str(tmp_path / "m.yaml"), "--mcap-out", str(tmp_path / "g.mcap"),
+            *extra]
+
+
+def fail_last_output(monkeypatch: pytest.MonkeyPatch, error: BaseException) -> None:
+    """Make the last output of build-grid (``--mcap-out``) raise ``error``."""
+
+    def save_grid_mcap(*args: object, **kwargs: object) -> None:
+        raise error
+
+    monkeypatch.setattr("occfuse.stages.save_grid_mcap", save_grid_mcap)
+
+
+@pytest.mark.parametrize(("error", "code"), [(KeyboardInterrupt(), EXIT_INTERRUPTED),
+                                             (GridError("disk on fire"), EXIT_DATA)],
+                         ids=["interrupt", "error"])
+def test_outputs_written_before_the_failure_are_removed(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, error: BaseException, code: int
+) -> None:
+    fail_last_output(monkeypatch, error)
+    result = CliRunner().invoke(cli, build_grid_args(tmp_path))
+    assert result.exit_code == code, result.stderr
+    assert len(result.stderr.strip().splitlines()) == 1, result.stderr
+    assert list(tmp_path.iterdir()) == []  # g.npz, g.png + g.yaml, m.yaml + m.pgm were written
+
+
+def test_files_replaced_before_the_failure_are_restored(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    assert CliRunner().invoke(cli, build_grid_args(tmp_path)).exit_code == 0
+    before = {p.name: p.read_bytes() for p in tmp_path.iterdir()}
+    fail_last_output(monkeypatch, KeyboardInterrupt())
+    args = build_grid_args(tmp_path, "--overwrite")
+    args[args.index("0.2")] = "0.1"  # another grid than the one on disk
+    result = CliRunner().invoke(cli, args)
+    assert result.exit_code == EXIT_INTERRUPTED, result.stderr
+    assert {p.name: p.read_bytes() for p in tmp_path.iterdir()} == before
+
+
+def test_a_successful_overwrite_keeps_no_backup(tmp_path: Path) -> None:
+    assert CliRunner().invoke(cli, build_grid_args(tmp_path)).exit_code == 0
+    args = build_grid_args(tmp_path, "--overwrite")
+    args[args.index("0.2")] = "0.1"
+    assert CliRunner().invoke(cli, args).exit_code == 0
+    assert temporaries(tmp_path) == []
+    assert load_grid(tmp_path / "g.npz").spec.resolution_m == 0.1
+    assert np.isclose(load_grid(tmp_path / "m.yaml").spec.resolution_m, 0.1)
