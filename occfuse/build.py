@@ -110,6 +110,8 @@ class CameraOptions:
     topic: str | None = None
     max_range: float = 5.0
     every: int = 1  # use every n-th image
+    brightness: tuple[float, float] = (30.0, 230.0)  # frames whose floor view is darker or
+    # brighter on average (0-255) are rejected as under- or overexposed; (0, 255) keeps all
     visibility: VisibilityParams = field(default_factory=VisibilityParams)
     model: CameraRangeModel = field(default_factory=CameraRangeModel)
 

@@ -150,12 +150,33 @@ class CameraHealth:
     used: int = 0
     pose_gap: int = 0
     skipped: int = 0
+    overexposed: int = 0  # frames rejected: the floor view too bright to tell colours apart
+    underexposed: int = 0  # frames rejected: too dark
     beams_hit: int = 0
     beams_free: int = 0
 
-    def as_dict(self) -> dict[str, int]:
-        """Plain data for meta and reports."""
-        return dict(self.__dict__)
+    def as_dict(self) -> dict[str, Any]:
+        """Plain data for meta and reports: counts, and each frame count's share."""
+        d: dict[str, Any] = dict(self.__dict__)
+        if self.messages:
+            keys = ("used", "pose_gap", "skipped", "overexposed", "underexposed")
+            d["share"] = {k: round(d[k] / self.messages, 4) for k in keys}
+        return d
+
+
+def exposure_fault(floor_view: np.ndarray, brightness: tuple[float, float]) -> str | None:
+    """``overexposed`` / ``underexposed`` when the mean brightness (0-255) of the part of a
+    frame that shows the floor lies outside ``brightness``, else None.
+
+    A burnt-out or black frame holds no colour to tell floor from obstacle, and its pixels
+    would read as whatever the profile says of white or black: such frames are not integrated.
+    """
+    mean = float(floor_view.mean()) if floor_view.size else 128.0
+    if mean > brightness[1]:
+        return "overexposed"
+    if mean < brightness[0]:
+        return "underexposed"
+    return None
 
 
 class CameraIntegrator:
@@ -166,9 +187,10 @@ class CameraIntegrator:
     """
 
     def __init__(self, pipeline: CameraPipeline, out: LogOddsMap, track: PoseTrack,
-                 max_gap_ns: int = 200_000_000, every: int = 1, topic: str | None = None
-                 ) -> None:
+                 max_gap_ns: int = 200_000_000, every: int = 1, topic: str | None = None,
+                 brightness: tuple[float, float] = (0.0, 255.0)) -> None:
         self.pipeline, self.out, self.track, self.topic = pipeline, out, track, topic
+        self.brightness = brightness
         self.max_gap, self.every = max_gap_ns, max(1, every)
         self.health = CameraHealth()
         self.debug: tuple[np.ndarray, FrameResult] | None = None
@@ -190,6 +212,10 @@ class CameraIntegrator:
         if bgr.shape[1] != lk.width or bgr.shape[0] < lk.row0 + lk.matrix.shape[1] // lk.width:
             raise LogFormatError(f"image of {bgr.shape[1]}x{bgr.shape[0]} px does not match the "
                                  "camera calibration", hint="calibrate this camera")
+        fault = exposure_fault(bgr[lk.row0 :], self.brightness)
+        if fault is not None:
+            setattr(h, fault, getattr(h, fault) + 1)
+            return
         res = self.pipeline.integrate(self.out, bgr, (pose[0, 0], pose[0, 1], pose[0, 2]))
         h.used += 1
         h.beams_hit += int(res.beams.hit.sum())
@@ -218,7 +244,8 @@ def integrate_camera(reader: LogReader, track: PoseTrack, out: LogOddsMap,
     geom = camera_geometry(camera, reader)
     prof = resolve_profile(profile, reader, topic)
     pipe = camera_pipeline(geom, prof, out.spec.resolution_m, options)
-    return CameraIntegrator(pipe, out, track, max_gap_ns, options.every, topic)
+    return CameraIntegrator(pipe, out, track, max_gap_ns, options.every, topic,
+                            options.brightness)
 
 
 @dataclass
