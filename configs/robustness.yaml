@@ -27,8 +27,9 @@
 #   re-marks it); the two-grid filtered methods fail even in the "once" column, because the
 #   sonar filter compares with the wiped laser map.
 # - Single sensors fail where their fault or blind spot hits: the sonar at the doorway
-#   (through the smooth wall), the laser at the low boxes, the camera under bad exposure (a
-#   burnt-out or black frame reads as floor).
+#   (through the smooth wall), the laser at the low boxes, the camera under bad exposure (its
+#   burnt-out and black frames are rejected, camera.brightness, exactly while it passes the
+#   boxes, so it never sees them).
 # - camera+sonar fails in the three doorway columns as it does without any fault (Table I's
 #   doorway column, configs/paper-table1.yaml): not caused by the faults, and the laser-free
 #   pair has no sensor that sees the wall beside the door reliably.
