@@ -26,7 +26,7 @@ def _report(name: str, data: dict[str, Any], output: str, as_json: bool) -> None
     click.echo(f"wrote {output}", err=True)
 
 
-@click.group("calibrate")
+@click.group("calibrate", short_help="Calibrate the camera: distortion, ground plane, colours.")
 def calibrate() -> None:
     """Calibrate the camera: distortion (eq. 1-3), ground plane (eq. 4-7), profiles (eq. 11-13).
 
