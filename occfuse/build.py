@@ -271,11 +271,13 @@ class _Mounts:
         return mount
 
 
-def compose(robot: np.ndarray, mount: tuple[float, float, float]) -> np.ndarray:
-    """Sensor poses (n, 3) in the world from robot poses (n, 3) and a mounting."""
+def compose(robot: np.ndarray, mount: tuple[float, float, float] | np.ndarray) -> np.ndarray:
+    """Sensor poses (n, 3) in the world from robot poses (n, 3) and a mounting (x, y, yaw),
+    one for all, or one per row as an (n, 3) array."""
+    m = np.asarray(mount, float).reshape(-1, 3)
     c, s = np.cos(robot[:, 2]), np.sin(robot[:, 2])
-    return np.stack([robot[:, 0] + c * mount[0] - s * mount[1],
-                     robot[:, 1] + s * mount[0] + c * mount[1], robot[:, 2] + mount[2]], axis=1)
+    return np.stack([robot[:, 0] + c * m[:, 0] - s * m[:, 1],
+                     robot[:, 1] + s * m[:, 0] + c * m[:, 1], robot[:, 2] + m[:, 2]], axis=1)
 
 
 def grid_spec_for(track: PoseTrack, conf: GridSection) -> GridSpec:
@@ -462,10 +464,8 @@ class _Builder:
         if not ring:
             return
         robot = robot[ok]
-        poses = np.concatenate([
-            compose(robot[i : i + 1], self.mounts["sonar"].get(r.frame_id, "sonar"))
-            for i, r in enumerate(ring)
-        ])
+        mounts = np.array([self.mounts["sonar"].get(r.frame_id, "sonar") for r in ring])
+        poses = compose(robot, mounts)
         ranges = np.array([r.range_m for r in ring])
         fov = np.array([r.field_of_view for r in ring])
         rmin = np.array([r.min_range for r in ring])

@@ -21,7 +21,7 @@ from occfuse import __version__
 from occfuse.build import BuildConfig, build_grid
 from occfuse.config import parse_section, to_dict
 from occfuse.core.evaluation import clearance_map, grid_quality, path_safety
-from occfuse.core.grid import Grid, align_to
+from occfuse.core.grid import Grid, resample_nearest
 from occfuse.core.planning import PlanParams, cell_of, plan
 from occfuse.errors import ConfigError, UsageError
 from occfuse.fusion_methods import (
@@ -164,19 +164,6 @@ def _evaluate(job: Job, grid: Grid, planned: dict[str, Any],
     else:
         safety = {"found": False, "min_cells": math.nan, "avg_cells": math.nan,
                   "min_m": math.nan, "avg_m": math.nan, "collision": None}
-    on_pattern = resample_onto(grid, pattern)
+    on_pattern = resample_nearest(grid, pattern.spec)
     quality = grid_quality(on_pattern.occupancy, pattern.occupancy, params["tolerance"]).as_dict()
     return {"safety": safety, "grid_quality": quality}
-
-
-def resample_onto(grid: Grid, pattern: Grid) -> Grid:
-    """``grid`` resampled onto the pattern's cells (nearest cell), for grid quality."""
-    if grid.spec.resolution_m == pattern.spec.resolution_m and grid.spec.aligned_with(pattern.spec):
-        return align_to(grid, pattern.spec)
-    rows, cols = np.indices(pattern.spec.shape)
-    x, y = pattern.spec.cell_to_world(rows, cols)
-    r, c = grid.spec.world_to_cell(x, y)
-    inside = grid.spec.contains(r, c)
-    occ = np.full(pattern.spec.shape, 0.5, np.float32)
-    occ[inside] = grid.occupancy[r[inside], c[inside]]
-    return Grid(occ, pattern.spec, grid.frame_id)

@@ -100,9 +100,9 @@ def evaluate_files(
 ) -> dict[str, object]:
     """``occfuse evaluate``: path safety (eq. 28-29) and, with a grid, its quality."""
     from occfuse.core.evaluation import clearance_map, grid_quality, path_safety
+    from occfuse.core.grid import resample_nearest
     from occfuse.io.grids import load_grid
     from occfuse.io.paths import read_path_json
-    from occfuse.pipeline_jobs import resample_onto
 
     path = read_path_json(path_file)
     pattern = load_grid(pattern_file)
@@ -113,7 +113,7 @@ def evaluate_files(
     result: dict[str, object] = {"path": str(path_file), "pattern": str(pattern_file),
                                  "robot_radius": robot_radius, "safety": safety}
     if grid_file is not None:
-        grid = resample_onto(load_grid(grid_file), pattern)
+        grid = resample_nearest(load_grid(grid_file), pattern.spec)
         result["grid"] = str(grid_file)
         result["grid_quality"] = grid_quality(grid.occupancy, pattern.occupancy,
                                               tolerance).as_dict()

@@ -88,3 +88,12 @@ def test_path_safety_samples_between_waypoints() -> None:
     assert s.min_m == 0.0
     pts = densify(hop, 0.025)
     assert np.hypot(*np.diff(pts, axis=0).T).max() <= 0.025 + 1e-12
+
+
+def test_resample_nearest_onto_a_finer_pattern() -> None:
+    from occfuse.core.grid import Grid, GridSpec, resample_nearest
+
+    coarse = Grid(np.array([[0.0, 1.0]], np.float32), GridSpec((0.0, 0.0), 0.1, (1, 2)))
+    fine = resample_nearest(coarse, GridSpec((0.0, -0.05), 0.05, (3, 5)))
+    # rows at y -0.025 (outside), 0.025 and 0.075; cols at x 0.025 .. 0.225 (the last outside)
+    assert fine.occupancy.tolist() == [[0.5] * 5, [0, 0, 1, 1, 0.5], [0, 0, 1, 1, 0.5]]

@@ -335,3 +335,18 @@ def align_to(grid: Grid, spec: GridSpec, tol: float = ALIGN_TOL) -> Grid:
     out = np.full(spec.shape, UNKNOWN, dtype=np.float32)
     out[dst_r, dst_c] = grid.occupancy[src_r, src_c]
     return Grid(out, spec, grid.frame_id, dict(grid.meta))
+
+
+def resample_nearest(grid: Grid, spec: GridSpec) -> Grid:
+    """``grid`` on the cells of ``spec``: each cell takes the value of the grid cell its centre
+    falls in (0.5 outside the grid); an aligned spec of the same resolution is cropped/padded.
+    """
+    if grid.spec.resolution_m == spec.resolution_m and grid.spec.aligned_with(spec):
+        return align_to(grid, spec)
+    rows, cols = np.indices(spec.shape)
+    x, y = spec.cell_to_world(rows, cols)
+    r, c = grid.spec.world_to_cell(x, y)
+    inside = grid.spec.contains(r, c)
+    occ = np.full(spec.shape, UNKNOWN, np.float32)
+    occ[inside] = grid.occupancy[r[inside], c[inside]]
+    return Grid(occ, spec, grid.frame_id)
