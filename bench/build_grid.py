@@ -1,8 +1,12 @@
 """Sensor model throughput: laser scans/s and sonar rings/s into a 5 cm grid.
 
 Targets (issue: Range-sensor grids): 360-beam 8 m laser scans >= 1,000 scans/s and >= 50x a
-straightforward per-beam Bresenham loop in plain Python (run here, in the same process);
-a 16-transducer sonar ring >= 500 rings/s. Prints figures; never fails on time.
+straightforward per-beam Bresenham loop in plain Python (run here, in the same process, on the
+same scans); a 16-transducer sonar ring >= 500 rings/s. Prints figures; never fails on time.
+
+Two kinds of laser scan: random ranges (0.5-8 m drawn afresh for every beam, 5 % max range: the
+worst case for a polygon fill, every beam a spike) and scans of the sample world
+(configs/worlds/normal.yaml ray-cast along the robot's own trajectory: what a log holds).
 
     python bench/build_grid.py
 """
@@ -11,6 +15,8 @@ from __future__ import annotations
 
 import math
 import time
+from collections.abc import Callable
+from pathlib import Path
 
 import numpy as np
 
@@ -18,6 +24,11 @@ from occfuse.core.grid import GridSpec
 from occfuse.core.mapping import LogOddsMap, logit
 from occfuse.core.sensors.laser import LaserModel, integrate_scan
 from occfuse.core.sensors.sonar import SonarModel, integrate_readings
+from occfuse.sim.rangers import laser_scan
+from occfuse.sim.trajectory import drive
+from occfuse.sim.world import LaserSpec, Mount, faces, load_world
+
+WORLD = Path(__file__).resolve().parents[1] / "configs" / "worlds" / "normal.yaml"
 
 SPEC = GridSpec((-20.0, -20.0), 0.05, (800, 800))
 RNG = np.random.default_rng(0)
@@ -30,6 +41,18 @@ def scans(n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     ranges = RNG.uniform(0.5, 8.0, (n, 360)).astype(np.float32)
     ranges[RNG.random((n, 360)) < 0.05] = np.inf
     return poses, np.radians(np.arange(-180.0, 180.0, 1.0)), ranges
+
+
+def world_scans(n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """n 360-beam 8 m scans of the sample world from poses along the robot's trajectory."""
+    world = load_world(WORLD)
+    track = drive(world.robot)
+    poses = track.at(np.linspace(0.0, track.duration, n))
+    spec = LaserSpec(fov_deg=360.0, step_deg=1.0, max_range=8.0, mount=Mount(0.0, 0.0, 0.3))
+    fc = faces(world)
+    present = np.ones(len(fc.height), bool)
+    ranges = np.stack([laser_scan(spec, p, fc, present, RNG) for p in poses])
+    return poses, np.radians(-180.0 + np.arange(360.0)), ranges
 
 
 def bresenham_loop(grid: np.ndarray, pose: np.ndarray, angles: np.ndarray, ranges: np.ndarray,
@@ -96,31 +119,49 @@ def textbook_loop(grid: np.ndarray, pose: np.ndarray, angles: np.ndarray, ranges
         grid[rr, cc] = min(lmax, max(lmin, grid[rr, cc] + (lo if hit else lf)))
 
 
-def main() -> None:
+def best_of(run: Callable[[], None], repeat: int = 3) -> float:
+    """The shortest of ``repeat`` timings of ``run`` in seconds (as timeit advises)."""
+    times = []
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        run()
+        times.append(time.perf_counter() - t0)
+    return min(times)
+
+
+def laser_case(title: str, poses: np.ndarray, angles: np.ndarray, ranges: np.ndarray) -> None:
+    """Time occfuse and the two per-beam loops on the same scans; print scans/s and ratios."""
     model = LaserModel()
-    poses, angles, ranges = scans(2000)
     grid = LogOddsMap(SPEC)
     integrate_scan(grid, tuple(poses[0]), angles, ranges[0], 0.05, 8.0, model)  # warm up
-    t0 = time.perf_counter()
-    for p, r in zip(poses, ranges, strict=True):
-        integrate_scan(grid, (p[0], p[1], p[2]), angles, r, 0.05, 8.0, model)
-    ours = len(poses) / (time.perf_counter() - t0)
+
+    def ours_once() -> None:
+        for p, r in zip(poses, ranges, strict=True):
+            integrate_scan(grid, (p[0], p[1], p[2]), angles, r, 0.05, 8.0, model)
+
     plain = np.zeros(SPEC.shape, np.float32)
-    n_loop = 40
-    t0 = time.perf_counter()
-    for p, r in zip(poses[:n_loop], ranges[:n_loop], strict=True):
-        bresenham_loop(plain, p, angles, r, logit(0.35), logit(0.75))
-    loop = n_loop / (time.perf_counter() - t0)
-    t0 = time.perf_counter()
-    for p, r in zip(poses[:n_loop], ranges[:n_loop], strict=True):
-        textbook_loop(plain, p, angles, r, logit(0.35), logit(0.75))
-    book = n_loop / (time.perf_counter() - t0)
-    print("laser, 360 beams, 8 m, 5 cm cells")
-    print(f"  occfuse (OpenCV fan + lines)        {ours:8.0f} scans/s   target >= 1000")
+    n_loop = 25
+
+    def loop_once(step: Callable[..., None]) -> Callable[[], None]:
+        def run() -> None:
+            for p, r in zip(poses[:n_loop], ranges[:n_loop], strict=True):
+                step(plain, p, angles, r, logit(0.35), logit(0.75))
+        return run
+
+    ours = len(poses) / best_of(ours_once)
+    loop = n_loop / best_of(loop_once(bresenham_loop))
+    book = n_loop / best_of(loop_once(textbook_loop))
+    print(f"laser, 360 beams, 8 m, 5 cm cells: {title}")
+    print(f"  occfuse (OpenCV wedges + lines)     {ours:8.0f} scans/s   target >= 1000")
     print(f"  per-beam loop, textbook Bresenham   {book:8.1f} scans/s   ratio {ours / book:5.1f} x"
           "   target >= 50")
     print(f"  per-beam loop, hand-inlined         {loop:8.1f} scans/s   ratio {ours / loop:5.1f} x"
           "   (a stricter baseline)")
+
+
+def main() -> None:
+    laser_case("random ranges (worst case)", *scans(2000))
+    laser_case("scans of the sample world", *world_scans(2000))
 
     sonar = SonarModel()
     n_rings = 1000
@@ -130,7 +171,7 @@ def main() -> None:
     grid = LogOddsMap(SPEC)
     rings = RNG.uniform(0.3, 5.0, (n_rings, 16))
     rings[RNG.random((n_rings, 16)) < 0.2] = 10.7
-    robots = poses[:n_rings]
+    robots, _, _ = scans(n_rings)
     t0 = time.perf_counter()
     for robot, r in zip(robots, rings, strict=True):
         ang = robot[2] + axes

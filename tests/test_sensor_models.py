@@ -67,6 +67,42 @@ def test_a_hit_is_not_erased_by_a_neighbouring_beam_in_the_same_scan() -> None:
     assert m.logodds[cell(1.0, 0.0)] == pytest.approx(logit(0.75))
 
 
+def test_a_pole_casts_a_shadow_and_its_neighbours_still_see_the_wall() -> None:
+    # a full circle of beams 1 degree apart from a cell centre, on a round wall at 3 m; the
+    # beam along +x hits a pole at 1 m
+    spec = GridSpec((-4.0, -4.0), 0.05, (160, 160))
+    sx, sy = 0.025, 0.025
+    m = LogOddsMap(spec)
+    angles = np.radians(np.arange(-180.0, 180.0, 1.0))
+    ranges = np.full(angles.size, 3.0)
+    ranges[180] = 1.0
+    integrate_scan(m, (sx, sy, 0.0), angles, ranges, 0.05, 8.0, LaserModel())
+
+    def at(d: float, deg: float) -> float:
+        r, c = spec.world_to_cell(np.array([sx + d * math.cos(math.radians(deg))]),
+                                  np.array([sy + d * math.sin(math.radians(deg))]))
+        return float(m.logodds[r[0], c[0]])
+
+    assert at(1.0, 0.0) == pytest.approx(logit(0.75))  # the pole
+    assert at(0.95, 0.0) == pytest.approx(logit(0.35))  # the cell before it
+    # the pole's shadow: its row from where the neighbouring beams (1 degree off) have left it
+    # to the wall is not freed by any wedge or beam. Exactly they leave it at
+    # 0.025 / tan 1 deg = 1.43 m; rasterised between end points rounded to cells (as Bresenham
+    # is) by 1.95 m here
+    for d in np.arange(2.0, 2.95, 0.05):
+        assert at(d, 0.0) == 0.0, d
+    # the neighbouring beams still free their way to the wall, and mark it
+    for deg in (-1.0, 1.0):
+        for d in np.arange(0.1, 2.9, 0.1):
+            if abs(d - 1.0) > 0.06:  # (the pole's cell, which they pass through, stays a hit)
+                assert at(d, deg) == pytest.approx(logit(0.35)), (deg, d)
+        assert at(3.0, deg) == pytest.approx(logit(0.75))
+    # nothing beyond the wall
+    rows, cols = np.nonzero(m.logodds != 0)
+    xs, ys = spec.cell_to_world(rows, cols)
+    assert np.hypot(xs - sx, ys - sy).max() < 3.0 + 0.05
+
+
 def test_max_range_clears_without_marking_and_bad_readings_are_counted() -> None:
     m = LogOddsMap(SPEC)
     angles = np.radians([-10.0, -5.0, 0.0, 5.0, 10.0, 15.0, 20.0])

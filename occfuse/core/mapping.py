@@ -10,6 +10,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
+import cv2
 import numpy as np
 
 from occfuse.core.grid import Grid, GridSpec, logodds_to_prob
@@ -42,15 +43,45 @@ class LogOddsMap:
 
         Parts of the window outside the grid are dropped.
         """
+        cut = self._cut(r0, c0, delta.shape)
+        if cut is None:
+            return
+        view, (ra, rb, ca, cb) = cut
+        part = np.ascontiguousarray(delta[ra:rb, ca:cb], np.float32)
+        cv2.add(view, part, dst=view)
+        cv2.min(view, self._hi, dst=view)
+        cv2.max(view, self._lo, dst=view)
+
+    def add_scan(self, r0: int, c0: int, free: np.ndarray, l_free: float, hit_rows: np.ndarray,
+                 hit_cols: np.ndarray, l_hit: float) -> None:
+        """One reading's evidence, each cell updated at most once: a hit wins over free.
+
+        ``free`` (uint8, 1 where freed) is a window whose cell (0, 0) is grid cell (r0, c0);
+        ``hit_rows`` / ``hit_cols`` index the same window (duplicates allowed). ``l_free`` < 0
+        lowers the free cells, ``l_hit`` > 0 raises the hit cells; both clamp. Parts of the window
+        outside the grid are dropped.
+        """
+        cut = self._cut(r0, c0, free.shape)
+        if cut is None:
+            return
+        view, (ra, rb, ca, cb) = cut
+        free[hit_rows, hit_cols] = 0
+        cv2.addWeighted(view, 1.0, free[ra:rb, ca:cb], l_free, 0.0, dst=view, dtype=cv2.CV_32F)
+        cv2.max(view, self._lo, dst=view)
+        keep = (hit_rows >= ra) & (hit_rows < rb) & (hit_cols >= ca) & (hit_cols < cb)
+        hr, hc = hit_rows[keep] - ra, hit_cols[keep] - ca
+        view[hr, hc] = np.minimum(view[hr, hc] + np.float32(l_hit), np.float32(self._hi))
+
+    def _cut(self, r0: int, c0: int, shape: tuple[int, ...]
+             ) -> tuple[np.ndarray, tuple[int, int, int, int]] | None:
+        """The grid view under a window at (r0, c0) and the window's rows/cols inside the grid."""
         rows, cols = self.spec.shape
-        h, w = delta.shape
+        h, w = shape
         ra, ca = max(r0, 0), max(c0, 0)
         rb, cb = min(r0 + h, rows), min(c0 + w, cols)
         if ra >= rb or ca >= cb:
-            return
-        view = self.logodds[ra:rb, ca:cb]
-        view += delta[ra - r0 : rb - r0, ca - c0 : cb - c0]
-        np.clip(view, self._lo, self._hi, out=view)
+            return None
+        return self.logodds[ra:rb, ca:cb], (ra - r0, rb - r0, ca - c0, cb - c0)
 
     def probability(self) -> np.ndarray:
         """Occupancy probabilities, float32; exactly 0.5 where nothing was observed."""

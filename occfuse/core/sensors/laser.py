@@ -10,9 +10,11 @@ For a scan taken at sensor pose (x, y, θ) with beams at angles ``a_i`` and rang
 
 Each cell is updated at most once per scan, and a cell that one beam hits and another passes
 ends as a hit, so thin obstacles are not erased by neighbouring beams. Free space is rasterised
-per scan with OpenCV on a window around the scan: the fan between neighbouring beams as one
-polygon out to the shortest of three neighbouring ranges less one cell (so no free cell is set
-behind a surface), plus each beam's line from that polygon's edge to its end. No per-beam
+per scan with OpenCV into a uint8 mask on a window around the scan: the wedge between each pair
+of neighbouring beams out to the shorter of their two ranges less one cell (one polygon for the
+whole scan, so no cell is freed beyond where either bounding beam ended), plus, for a beam that
+reaches further than its two wedges, its line from just inside them to its end. The mask is then
+added to the grid in one pass (:meth:`~occfuse.core.mapping.LogOddsMap.add_scan`). No per-beam
 Python loop.
 """
 
@@ -24,7 +26,7 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
-from occfuse.core.mapping import LogOddsMap, logit, window_of
+from occfuse.core.mapping import LogOddsMap, logit
 
 SHIFT = 4  # OpenCV sub-pixel bits
 _ONE = 1 << SHIFT
@@ -66,11 +68,15 @@ class ReadingStats:
 
 def classify(ranges: np.ndarray, range_min: float, range_max: float) -> tuple[np.ndarray,
                                                                               np.ndarray]:
-    """Masks of hits (usable end points) and max-range readings; the rest is invalid."""
+    """Masks of hits (usable end points) and max-range readings; the rest is invalid.
+
+    A hit is finite, positive, ``>= range_min`` and ``< range_max``; a max-range reading is
+    ``+inf`` or finite ``>= range_max``; NaN, negative and ``-inf`` readings are neither.
+    """
     r = np.asarray(ranges, np.float64)
-    with np.errstate(invalid="ignore"):
-        hit = np.isfinite(r) & (r >= max(range_min, 0.0)) & (r < range_max) & (r > 0)
-        maxr = (r == np.inf) | (np.isfinite(r) & (r >= range_max) & (range_max > 0))
+    # comparisons with NaN are False, and r < range_max excludes +inf
+    hit = (r >= range_min) & (r < range_max) if range_min > 0 else (r > 0) & (r < range_max)
+    maxr = r >= range_max if range_max > 0 else r == np.inf
     return hit, maxr
 
 
@@ -86,46 +92,66 @@ def integrate_scan(
     """Update ``grid`` with one scan seen from the sensor pose ``pose`` (x, y, θ) in the world.
 
     ``angles`` (n,) are beam angles in the sensor frame, ``ranges`` (n,) metres.
+
+    Raises
+    ------
+    ValueError
+        The pose is not finite (poses are checked where they are read; this guards the rest).
     """
-    hit, maxr = classify(ranges, range_min, range_max)
-    stats = ReadingStats(int(hit.sum()), int(maxr.sum()), int((~hit & ~maxr).sum()))
-    use = hit | maxr
-    if not use.any():
+    if not all(math.isfinite(v) for v in pose):
+        raise ValueError(f"laser pose must be finite, got {pose}")
+    r = np.asarray(ranges, np.float64)
+    hit, maxr = classify(r, range_min, range_max)
+    n_hit, n_max = int(np.count_nonzero(hit)), int(np.count_nonzero(maxr))
+    stats = ReadingStats(n_hit, n_max, r.size - n_hit - n_max)
+    if n_hit + n_max == 0:
         return stats
     spec = grid.spec
     res, (ox, oy) = spec.resolution_m, spec.origin_m
-    r = np.where(hit, np.nan_to_num(np.asarray(ranges, np.float64)),
-                 np.where(use, min(model.clear_range, range_max), 0.0))
+    r = np.where(hit, r, 0.0)
+    r[maxr] = min(model.clear_range, range_max)
     a = np.asarray(angles, np.float64) + pose[2]
-    ca, sa = np.cos(a), np.sin(a)
-    ex, ey = pose[0] + r * ca, pose[1] + r * sa
-    r0, c0, h, w = window_of(spec, np.append(ex[use], pose[0]), np.append(ey[use], pose[1]))
-    if h == 0 or w == 0:
+    # end points in cells from the grid origin (cell (i, j)'s centre is at (j + 0.5, i + 0.5))
+    k = 1.0 / res
+    gx, gy = (pose[0] - ox) * k, (pose[1] - oy) * k
+    ux, uy = np.cos(a) * k, np.sin(a) * k
+    ex, ey = gx + r * ux, gy + r * uy
+    use = hit | maxr
+    eu, fu = ex[use], ey[use]
+    rows, cols = spec.shape
+    c0 = max(math.floor(min(eu.min(), gx)) - 1, 0)
+    r0 = max(math.floor(min(fu.min(), gy)) - 1, 0)
+    c1 = min(math.floor(max(eu.max(), gx)) + 1, cols - 1)
+    r1 = min(math.floor(max(fu.max(), gy)) + 1, rows - 1)
+    if c1 < c0 or r1 < r0:
         return stats
-    rho = _fan_radii(a, r, use, res)
-    # canvas coordinates, OpenCV fixed point: cell (0, 0)'s centre is (0, 0)
-    kx, ky = _ONE / res, (ox / res + c0 + 0.5) * _ONE
-    ly = (oy / res + r0 + 0.5) * _ONE
-    back = np.maximum(rho - res, 0.0)  # the beam line starts a cell inside the fan
-    sx, sy = (pose[0] + back * ca) * kx - ky, (pose[1] + back * sa) * kx - ly
-    tx, ty = ex * kx - ky, ey * kx - ly
-    lines = np.rint(np.stack([sx, sy, tx, ty], 1)[use]).astype(np.int32).reshape(-1, 2, 2)
-    # draw the evidence itself on a float canvas: free first, then hits over it (hits win)
-    lf = logit(model.p_free) * model.weight
-    lo = logit(model.p_occ) * model.weight
-    canvas = np.zeros((h, w), np.float32)
-    cv2.polylines(canvas, list(lines), False, lf, thickness=1, lineType=cv2.LINE_8, shift=SHIFT)
-    fx, fy = (pose[0] + rho * ca) * kx - ky, (pose[1] + rho * sa) * kx - ly
-    if not _is_full_circle(a):
-        fx = np.append(fx, pose[0] * kx - ky)
-        fy = np.append(fy, pose[1] * kx - ly)
-    fan = np.rint(np.stack([fx, fy], 1)).astype(np.int32)
-    cv2.fillPoly(canvas, [fan], lf, lineType=cv2.LINE_8, shift=SHIFT)
-    hc = np.floor((ex[hit] - ox) / res).astype(np.int64) - c0
-    hr = np.floor((ey[hit] - oy) / res).astype(np.int64) - r0
+    h, w = r1 - r0 + 1, c1 - c0 + 1
+    # canvas coordinates in OpenCV fixed point: the window's cell (0, 0) has its centre at (0, 0)
+    px, py = (gx - c0 - 0.5) * _ONE, (gy - r0 - 0.5) * _ONE
+    ux *= _ONE
+    uy *= _ONE
+    left, right = _wedge_radii(a, r, res)
+    free = np.zeros((h, w), np.uint8)
+    fan = np.empty((r.size, 2, 2), np.float64)
+    fan[:, 0, 0], fan[:, 1, 0] = px + left * ux, px + right * ux
+    fan[:, 0, 1], fan[:, 1, 1] = py + left * uy, py + right * uy
+    cv2.fillPoly(free, [np.rint(fan).astype(np.int32).reshape(-1, 2)], 1, lineType=cv2.LINE_8,
+                 shift=SHIFT)
+    # beams reaching more than a cell beyond the fan: their line from just inside it to the end
+    reach = np.maximum(left, right)
+    spike = np.flatnonzero(use & (r - res > reach + 1e-9))
+    if spike.size:
+        back, su, sv, rs = np.maximum(reach[spike] - res, 0.0), ux[spike], uy[spike], r[spike]
+        seg = np.empty((spike.size, 2, 2), np.float64)
+        seg[:, 0, 0], seg[:, 0, 1] = px + back * su, py + back * sv
+        seg[:, 1, 0], seg[:, 1, 1] = px + rs * su, py + rs * sv
+        cv2.polylines(free, list(np.rint(seg).astype(np.int32)), False, 1, thickness=1,
+                      lineType=cv2.LINE_8, shift=SHIFT)
+    hc = np.floor(ex[hit]).astype(np.int64) - c0
+    hr = np.floor(ey[hit]).astype(np.int64) - r0
     inside = (hr >= 0) & (hr < h) & (hc >= 0) & (hc < w)
-    canvas[hr[inside], hc[inside]] = lo
-    grid.add(r0, c0, canvas)
+    grid.add_scan(r0, c0, free, logit(model.p_free) * model.weight, hr[inside], hc[inside],
+                  logit(model.p_occ) * model.weight)
     return stats
 
 
@@ -137,17 +163,23 @@ def _is_full_circle(a: np.ndarray) -> bool:
     return abs((a[-1] - a[0]) + step - 2 * math.pi) < 1e-6
 
 
-def _fan_radii(a: np.ndarray, r: np.ndarray, use: np.ndarray, res: float) -> np.ndarray:
-    """Radius of the fan polygon's vertex on each beam.
+def _wedge_radii(a: np.ndarray, r: np.ndarray, res: float) -> tuple[np.ndarray, np.ndarray]:
+    """How far the free fan reaches on each beam, at its left and its right wedge.
 
-    Beam ``i``'s vertex lies at ``min(r[i-1], r[i], r[i+1]) - res`` along it (0 for an unusable
-    beam), so each edge between neighbouring vertices stays inside both beams' free range: no
-    cell behind a surface is freed. A scan under 360 degrees closes through the sensor.
+    The wedge between neighbouring beams ``i`` and ``i + 1`` is freed out to
+    ``min(r[i], r[i+1]) - res`` (``r`` is 0 for an unusable beam), so no cell is freed beyond
+    where either beam bounding it ended. Beam ``i`` carries two vertices of the fan polygon, at
+    the radius of the wedge on either side of it. A scan under 360 degrees closes through the
+    sensor.
     """
-    rr = np.where(use, r, 0.0)
-    if _is_full_circle(a):
-        left, right = np.roll(rr, 1), np.roll(rr, -1)
-    else:
-        left = np.concatenate([[0.0], rr[:-1]])
-        right = np.concatenate([rr[1:], [0.0]])
-    return np.maximum(np.minimum(np.minimum(left, rr), right) - res, 0.0)
+    n = r.size
+    right = np.empty(n)
+    left = np.empty(n)
+    np.minimum(r[:-1], r[1:], out=right[:-1])
+    full = _is_full_circle(a)
+    right[-1] = min(r[-1], r[0]) if full else 0.0
+    right -= res
+    np.maximum(right, 0.0, out=right)
+    left[1:] = right[:-1]
+    left[0] = right[-1] if full else 0.0
+    return left, right
