@@ -41,6 +41,7 @@ from occfuse.io.paths import (
     write_png,
 )
 from occfuse.pipeline import Job, input_hash
+from occfuse.stages import check_grid_against_pattern
 
 
 def _build_config(stages: dict[str, Any]) -> BuildConfig:
@@ -154,6 +155,7 @@ def _plan(job: Job, grid: Grid, params: dict[str, Any], out: Path) -> dict[str, 
 def _evaluate(job: Job, grid: Grid, planned: dict[str, Any],
               params: dict[str, Any]) -> dict[str, Any]:
     pattern = load_grid(job.inputs["pattern"])
+    check_grid_against_pattern(pattern, job.inputs["pattern"], grid, job.name)
     occupied = pattern.occupancy > 0.5
     clear = clearance_map(occupied, pattern.spec.resolution_m)
     pts = np.asarray(planned.get("waypoints_m") or [], float).reshape(-1, 2)

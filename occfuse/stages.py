@@ -98,7 +98,17 @@ def evaluate_files(
     cell_size: float = 0.1,
     tolerance: int = 1,
 ) -> dict[str, object]:
-    """``occfuse evaluate``: path safety (eq. 28-29) and, with a grid, its quality."""
+    """``occfuse evaluate``: path safety (eq. 28-29) and, with a grid, its quality.
+
+    The result's ``warnings`` say how much of the path lies outside the pattern (counted at
+    clearance 0, as a collision would be).
+
+    Raises
+    ------
+    GridError
+        The path or the grid is in another frame than the pattern, lies wholly outside it, or
+        the grid does not overlap it: the numbers would measure nothing.
+    """
     from occfuse.core.evaluation import clearance_map, grid_quality, path_safety
     from occfuse.core.grid import resample_nearest
     from occfuse.io.grids import load_grid
@@ -106,6 +116,9 @@ def evaluate_files(
 
     path = read_path_json(path_file)
     pattern = load_grid(pattern_file)
+    warnings = check_against_pattern(pattern, pattern_file, path_file,
+                                     path.waypoints_m if path.found else None,
+                                     (path.document.get("grid") or {}).get("frame_id"))
     clear = clearance_map(pattern.occupancy > 0.5, pattern.spec.resolution_m)
     safety = path_safety(path.waypoints_m if path.found else path.waypoints_m[:0], clear,
                          pattern.spec.origin_m, pattern.spec.resolution_m, robot_radius,
@@ -113,8 +126,70 @@ def evaluate_files(
     result: dict[str, object] = {"path": str(path_file), "pattern": str(pattern_file),
                                  "robot_radius": robot_radius, "safety": safety}
     if grid_file is not None:
-        grid = resample_nearest(load_grid(grid_file), pattern.spec)
+        loaded = load_grid(grid_file)
+        check_grid_against_pattern(pattern, pattern_file, loaded, grid_file)
+        grid = resample_nearest(loaded, pattern.spec)
         result["grid"] = str(grid_file)
         result["grid_quality"] = grid_quality(grid.occupancy, pattern.occupancy,
                                               tolerance).as_dict()
+    result["warnings"] = warnings
     return result
+
+
+def check_against_pattern(pattern: Grid, pattern_file: PathLike, path_file: PathLike,
+                          waypoints_m: object | None, frame_id: object | None) -> list[str]:
+    """Check a path can be scored on ``pattern``; the warnings for a path partly outside it.
+
+    Raises
+    ------
+    GridError
+        The path's grid frame differs from the pattern's, or every waypoint lies outside it.
+    """
+    import numpy as np
+
+    from occfuse.errors import GridError
+
+    if frame_id is not None and frame_id != pattern.frame_id:
+        raise GridError(f"the path was planned in frame {frame_id!r} but the pattern "
+                        f"{pattern_file} is in {pattern.frame_id!r}", path_file,
+                        "evaluate against a pattern of the same map")
+    if waypoints_m is None:
+        return []
+    pts = np.asarray(waypoints_m, float).reshape(-1, 2)
+    if pts.shape[0] == 0:
+        return []
+    rows, cols = pattern.spec.world_to_cell(pts[:, 0], pts[:, 1])
+    outside = int((~pattern.spec.contains(rows, cols)).sum())
+    xmin, ymin, xmax, ymax = pattern.spec.extent
+    if outside == pts.shape[0]:
+        raise GridError(f"every waypoint lies outside the pattern {pattern_file} (x {xmin:g} .. "
+                        f"{xmax:g} m, y {ymin:g} .. {ymax:g} m)", path_file,
+                        "evaluate against the pattern of the map the path was planned on")
+    if outside:
+        return [f"{outside} of {pts.shape[0]} waypoints lie outside the pattern (x {xmin:g} .. "
+                f"{xmax:g} m, y {ymin:g} .. {ymax:g} m): scored at clearance 0"]
+    return []
+
+
+def check_grid_against_pattern(pattern: Grid, pattern_file: PathLike, grid: Grid,
+                               grid_file: PathLike) -> None:
+    """Check a grid can be scored on ``pattern``: same frame, and some cells in common.
+
+    Raises
+    ------
+    GridError
+        The frames differ, or the grid's extent does not overlap the pattern's.
+    """
+    from occfuse.errors import GridError
+
+    if grid.frame_id != pattern.frame_id:
+        raise GridError(f"frame {grid.frame_id!r} differs from the pattern's "
+                        f"{pattern.frame_id!r} ({pattern_file})", grid_file,
+                        "evaluate against a pattern of the same map")
+    ax0, ay0, ax1, ay1 = grid.spec.extent
+    bx0, by0, bx1, by1 = pattern.spec.extent
+    if min(ax1, bx1) <= max(ax0, bx0) or min(ay1, by1) <= max(ay0, by0):
+        raise GridError(f"the grid (x {ax0:g} .. {ax1:g} m, y {ay0:g} .. {ay1:g} m) does not "
+                        f"overlap the pattern {pattern_file} (x {bx0:g} .. {bx1:g} m, y "
+                        f"{by0:g} .. {by1:g} m)", grid_file,
+                        "check the grid's origin: is it of the same map?")

@@ -63,3 +63,48 @@ def test_evaluate_with_grid_and_errors(tmp_path: Path) -> None:
     bad.write_text("{}")
     result = CliRunner().invoke(cli, ["evaluate", str(bad), "--pattern", str(pattern)])
     assert result.exit_code == 1 and "not an occfuse path" in result.stderr
+
+
+def test_grids_and_paths_that_do_not_fit_the_pattern_are_refused(tmp_path: Path) -> None:
+    path, pattern, grid = corridor(tmp_path)
+    occ = np.zeros((22, 80), np.float32)
+    # a grid of another map: 100 m away, so nothing overlaps
+    save_grid(Grid(occ, GridSpec((100.0, 100.0), 0.05, occ.shape)), grid)
+    result = CliRunner().invoke(cli, ["evaluate", str(path), "--pattern", str(pattern),
+                                      "--grid", str(grid)])
+    assert result.exit_code == 1
+    assert "does not overlap the pattern" in result.stderr and str(grid) in result.stderr
+    assert "Traceback" not in result.output
+    # a grid in another frame
+    other = tmp_path / "odom.npz"
+    save_grid(Grid(occ, GridSpec((0.0, 0.0), 0.05, occ.shape), frame_id="odom"), other)
+    result = CliRunner().invoke(cli, ["evaluate", str(path), "--pattern", str(pattern),
+                                      "--grid", str(other)])
+    assert result.exit_code == 1 and "frame 'odom' differs" in result.stderr
+    # a path wholly outside the pattern, and one partly outside (scored, with a warning)
+    doc = json.loads(path.read_text())
+    far = json.loads(path.read_text())
+    far["waypoints"]["world_m"] = [[x + 50.0, y] for x, y in doc["waypoints"]["world_m"]]
+    far_path = tmp_path / "far.json"
+    write_path_json(far_path, far)
+    result = CliRunner().invoke(cli, ["evaluate", str(far_path), "--pattern", str(pattern)])
+    assert result.exit_code == 1 and "every waypoint lies outside the pattern" in result.stderr
+    part = json.loads(path.read_text())
+    n = len(part["waypoints"]["world_m"])
+    part["waypoints"]["world_m"] = [[x - 2.0, y] for x, y in doc["waypoints"]["world_m"]]
+    outside = sum(x - 2.0 < 0.0 for x, _ in doc["waypoints"]["world_m"])
+    part_path = tmp_path / "part.json"
+    write_path_json(part_path, part)
+    result = CliRunner().invoke(cli, ["evaluate", str(part_path), "--pattern", str(pattern),
+                                      "--json"])
+    assert result.exit_code == 0, result.output
+    assert f"{outside} of {n} waypoints lie outside the pattern" in result.stderr
+    out = json.loads(result.stdout)
+    assert out["safety"]["min_cells"] == 0.0 and out["safety"]["collision"]
+    assert len(out["warnings"]) == 1
+    odom = json.loads(path.read_text())
+    odom["grid"]["frame_id"] = "odom"
+    odom_path = tmp_path / "odom.json"
+    write_path_json(odom_path, odom)
+    result = CliRunner().invoke(cli, ["evaluate", str(odom_path), "--pattern", str(pattern)])
+    assert result.exit_code == 1 and "planned in frame 'odom'" in result.stderr

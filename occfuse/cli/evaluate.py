@@ -21,7 +21,9 @@ Safety (eq. 28-29): the minimum and average distance from the path to the neares
 obstacle, in metres and in cells of --cell-size (the paper's 10 cm); collision when the minimum
 is below the robot radius, below_diameter the paper's criterion. With --grid: confusion counts,
 F1 and IoU of occupied cells within --tolerance cells, Cohen's kappa, coverage, the share of
-pattern obstacles the grid calls free, cross-entropy.
+pattern obstacles the grid calls free, cross-entropy. A path or grid in another frame than the
+pattern, or wholly outside it, is an error; waypoints partly outside are scored at clearance 0,
+with a warning.
 """
 )
 @click.argument("path_file", type=click.Path(dir_okay=False), metavar="PATH.json")
@@ -42,6 +44,8 @@ def evaluate(path_file: str, pattern: str, grid_file: str | None, robot_radius: 
     from occfuse.stages import evaluate_files
 
     result = evaluate_files(path_file, pattern, grid_file, robot_radius, cell_size, tolerance)
+    for warning in result["warnings"]:  # type: ignore[attr-defined]
+        click.echo(f"warning: {path_file}: {warning}", err=True)
     if as_json:
         click.echo(json.dumps(result, indent=2, default=_json_default))
         return
