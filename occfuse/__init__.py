@@ -5,11 +5,21 @@ Builds occupancy grids from camera, sonar and laser logs, fuses them by the meth
 harmonic potential field and scores each grid by the safety of its path.
 """
 
-from importlib.metadata import PackageNotFoundError, version
-
-try:
-    __version__ = version("occfuse")
-except PackageNotFoundError:  # pragma: no cover - running from a source tree
-    __version__ = "0.0.0+unknown"
+from __future__ import annotations
 
 __all__ = ["__version__"]
+
+
+def __getattr__(name: str) -> str:
+    """``__version__``, looked up on first use (importlib.metadata is slow to import, and the
+    console script must reach its interrupt handler quickly)."""
+    if name != "__version__":
+        raise AttributeError(f"module 'occfuse' has no attribute {name!r}")
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        value = version("occfuse")
+    except PackageNotFoundError:  # pragma: no cover - running from a source tree
+        value = "0.0.0+unknown"
+    globals()["__version__"] = value
+    return value

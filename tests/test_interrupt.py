@@ -254,3 +254,42 @@ def test_a_successful_overwrite_keeps_no_backup(tmp_path: Path) -> None:
     assert temporaries(tmp_path) == []
     assert load_grid(tmp_path / "g.npz").spec.resolution_m == 0.1
     assert np.isclose(load_grid(tmp_path / "m.yaml").spec.resolution_m, 0.1)
+
+
+SCRIPT = Path(sys.executable).with_name("occfuse")
+
+
+@posix_only
+@pytest.mark.skipif(not SCRIPT.is_file(), reason="the occfuse console script is not installed")
+@pytest.mark.parametrize("delay", [0.05, 0.1, 0.2])
+def test_interrupted_while_starting_up(tmp_path: Path, delay: float) -> None:
+    """Ctrl-C while the console script is still importing: the same one line, exit 130."""
+    proc = subprocess.Popen([str(SCRIPT), "info", str(SAMPLES / "normal.mcap")], cwd=tmp_path,
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
+                            start_new_session=True)
+    time.sleep(delay)
+    if proc.poll() is not None:
+        pytest.skip("the command had finished already")
+    code, err = interrupt(proc)
+    assert_interrupted(code, err)
+
+
+def test_an_interrupt_while_loading_the_commands_is_one_line(
+    monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    import builtins
+
+    from occfuse.cli import entry
+
+    real_import = builtins.__import__
+
+    def interrupted(name: str, *args: object, **kwargs: object) -> object:
+        if name == "occfuse.cli.main":
+            raise KeyboardInterrupt
+        return real_import(name, *args, **kwargs)  # type: ignore[arg-type]
+
+    monkeypatch.setattr(builtins, "__import__", interrupted)
+    with pytest.raises(SystemExit) as exit_:
+        entry.main()
+    assert exit_.value.code == EXIT_INTERRUPTED
+    assert capsys.readouterr().err == "error: interrupted; no output was written\n"
