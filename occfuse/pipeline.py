@@ -7,15 +7,16 @@ the method's grid from the situation's log, plans a path on it and evaluates pat
 against the situation's pattern grid, writing its outputs and a ``manifest.json`` (effective
 config, input hashes, occfuse version, time per stage) under ``OUT/jobs/<situation>/<method>/``.
 
-A job whose inputs and parameters are unchanged (same content hash) is skipped, so an
-interrupted batch resumes where it stopped and changing one parameter re-runs only the jobs it
-touches. Jobs run in this process, in ``-j N`` worker processes, or on a Dask cluster. A failing
-job is reported and does not stop the others. The report (``table.md``, ``table.csv`` and
-figures) is written from every job's ``metrics.json``.
+A job whose inputs, parameters and code (:func:`code_identity`) are unchanged (same content
+hash) is skipped, so an interrupted batch resumes where it stopped and changing one parameter
+re-runs only the jobs it touches. Jobs run in this process, in ``-j N`` worker processes, or on
+a Dask cluster. A failing job is reported and does not stop the others. The report
+(``table.md``, ``table.csv`` and figures) is written from every job's ``metrics.json``.
 """
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import itertools
 import json
@@ -194,6 +195,21 @@ def slug(text: str) -> str:
 _HASHES: dict[tuple[str, int, int], str] = {}
 
 
+@functools.cache
+def code_identity() -> str:
+    """occfuse's version and a hash of its own source files, for job keys and manifests.
+
+    A job (or cached grid, or calibration) made by other code, an upgrade or a local edit, runs
+    again rather than being reused: numbers in a table all come from the code that printed it.
+    """
+    root = Path(__file__).resolve().parent
+    digest = hashlib.sha256()
+    for source in sorted(root.rglob("*.py")):
+        digest.update(source.relative_to(root).as_posix().encode() + b"\0")
+        digest.update(source.read_bytes())
+    return f"{__version__}+{digest.hexdigest()[:12]}"
+
+
 def input_hash(path: Path) -> str:
     """SHA-256 of a file or folder, cached by path, size and modification time."""
     from occfuse.build import file_sha256
@@ -246,7 +262,7 @@ def make_jobs(pipe: Pipeline, base: Path, out: Path,
 def job_key(job: Job) -> str:
     """The content hash that decides whether a job must run again."""
     content = {
-        "version": __version__, "situation": job.situation, "method": job.method,
+        "version": code_identity(), "situation": job.situation, "method": job.method,
         "params": job.params,
         "inputs": {k: input_hash(Path(v)) if Path(v).exists() else v
                    for k, v in sorted(job.inputs.items())},
@@ -291,7 +307,8 @@ def execute(job: Job, runner: JobRunner) -> JobOutcome:
     out.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
     manifest: dict[str, Any] = {
-        "key": job.key, "occfuse_version": __version__, "job": job.name,
+        "key": job.key, "occfuse_version": __version__, "code": code_identity(),
+        "job": job.name,
         "method": job.method, "effective_config": job.params,
         "inputs": {k: {"path": v, "sha256": input_hash(Path(v)) if Path(v).exists() else None}
                    for k, v in job.inputs.items()},

@@ -17,7 +17,6 @@ from typing import Any
 
 import numpy as np
 
-from occfuse import __version__
 from occfuse.build import BuildConfig, build_grid
 from occfuse.config import parse_section, to_dict
 from occfuse.core.evaluation import clearance_map, grid_quality, path_safety
@@ -40,7 +39,7 @@ from occfuse.io.paths import (
     write_path_json,
     write_png,
 )
-from occfuse.pipeline import Job, input_hash
+from occfuse.pipeline import Job, code_identity, input_hash
 from occfuse.stages import check_grid_against_pattern
 
 
@@ -64,7 +63,7 @@ def _source_grid(job: Job, src: Source, config: BuildConfig, cache: Path) -> Gri
         profile = job.inputs.get("profile", "gaussian")
         inputs["profile"] = input_hash(Path(profile)) if Path(profile).is_file() else profile
     key = hashlib.sha256(json.dumps(
-        {"v": __version__, "sensors": src.sensors, "filter": src.filter_sonar,
+        {"v": code_identity(), "sensors": src.sensors, "filter": src.filter_sonar,
          "config": to_dict(config), "inputs": inputs}, sort_keys=True).encode()).hexdigest()[:24]
     path = cache / f"{src.name}-{key}.npz"
     if path.exists():

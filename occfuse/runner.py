@@ -9,11 +9,11 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from occfuse import __version__
 from occfuse.io.atomic import write_text_atomic
 from occfuse.pipeline import (
     JobOutcome,
     Pipeline,
+    code_identity,
     input_hash,
     load_pipeline,
     make_jobs,
@@ -64,7 +64,7 @@ def calibrate(pipe: Pipeline, base: Path, out: Path) -> dict[str, str]:
     camera, profile = folder / "camera.yaml", folder / "profile.npz"
     key_src = {k: input_hash(base / v) for k, v in steps.items()}
     key_src.update({k: input_hash(Path(v)) for k, v in files.items()})
-    key = hashlib.sha256(json.dumps({"v": __version__, **key_src}, sort_keys=True)
+    key = hashlib.sha256(json.dumps({"v": code_identity(), **key_src}, sort_keys=True)
                          .encode()).hexdigest()
     manifest = folder / "manifest.json"
     done = manifest.exists() and json.loads(manifest.read_text()).get("key") == key

@@ -11,6 +11,7 @@ from pathlib import Path
 import pytest
 from click.testing import CliRunner
 
+from occfuse import __version__, pipeline
 from occfuse.cli.main import cli
 from occfuse.errors import ConfigError
 from occfuse.pipeline import load_pipeline
@@ -100,6 +101,20 @@ def test_rerun_skips_everything_and_a_change_reruns_only_what_it_touches(tmp_pat
     assert len(rows) == 4 and {r["situation"] for r in rows} == {"normal", "low"}
     for name in ("table.md", "montage_normal.png", "montage_low.png", "potential_low.png"):
         assert (out / name).exists(), name
+    assert manifest["code"] == pipeline.code_identity()
+
+
+def test_other_code_reruns_every_job(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """A job made by other occfuse code (an upgrade, a local edit) is not reused."""
+    path = write(tmp_path, SMALL.replace("    - {label: filtered, sensors: [sonar, laser], "
+                                         "method: two-grid-filtered-acc}\n", ""))
+    out = tmp_path / "out"
+    assert run_pipeline(path, out).ran == 2
+    identity = pipeline.code_identity()
+    assert identity.startswith(__version__ + "+") and len(identity) == len(__version__) + 13
+    monkeypatch.setattr(pipeline, "code_identity", lambda: __version__ + "+000000000000")
+    again = run_pipeline(path, out)
+    assert (again.ran, again.skipped) == (2, 0)
 
 
 def test_a_failing_job_does_not_stop_the_others(tmp_path: Path) -> None:

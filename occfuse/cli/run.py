@@ -19,8 +19,9 @@ Examples:
 
 \b
 Each (situation, method) job writes its grid, path, metrics and manifest under OUT/jobs/; a job
-whose inputs and parameters are unchanged is skipped, so an interrupted run resumes where it
-stopped. The report (table.md, table.csv, montage_*.png, potential_*.png) is written to OUT.
+whose inputs, parameters and occfuse code are unchanged is skipped, so an interrupted run
+resumes where it stopped. The report (table.md, table.csv, montage_*.png, potential_*.png) is
+written to OUT.
 Exit code 0 when every job succeeded, 1 otherwise.
 """
 )
