@@ -102,11 +102,11 @@ def opened(pid: int, path: Path) -> Callable[[], bool]:
 @posix_only
 @needs_proc
 def test_build_grid_interrupted_leaves_nothing(tmp_path: Path) -> None:
-    # about 3.5 s of mapping at 1 cm after 0.5 s of start-up
+    # about 2.5 s of reading, mapping at 1 cm and writing after the log is opened
     proc = start(tmp_path, "build-grid", INTEL, "--sensor", "laser", "--resolution", "0.01",
                  "-o", "OUT.npz", "--png", "OUT.png", "--map-yaml", "MAP.yaml")
     wait_until(proc, opened(proc.pid, INTEL))
-    time.sleep(1.0)
+    time.sleep(0.3)
     assert_interrupted(*interrupt(proc))
     assert list(tmp_path.iterdir()) == []
 
