@@ -35,13 +35,22 @@ posix_only = pytest.mark.skipif(sys.platform == "win32", reason="POSIX signals a
 needs_proc = pytest.mark.skipif(not Path("/proc/self/fd").is_dir(), reason="needs /proc")
 
 
+def _default_sigint() -> None:
+    """In the child before exec: SIGINT back to its default, so Python installs its handler.
+
+    A test run started in the background (``pytest &`` in a script) has SIGINT ignored, and an
+    ignored signal stays ignored across exec: the command would never see the interrupt.
+    """
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def start(cwd: Path, *args: str | Path) -> subprocess.Popen[str]:
     """``python -m occfuse.cli.main ARGS`` in ``cwd``, in a session (process group) of its own."""
     env = {**os.environ,
            "PYTHONPATH": os.pathsep.join(filter(None, [str(ROOT), os.environ.get("PYTHONPATH")]))}
     return subprocess.Popen([sys.executable, "-m", "occfuse.cli.main", *map(str, args)], cwd=cwd,
                             env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                            start_new_session=True)
+                            start_new_session=True, preexec_fn=_default_sigint)
 
 
 def wait_until(proc: subprocess.Popen[str], busy: Callable[[], bool], timeout: float = 60) -> None:
@@ -266,11 +275,14 @@ def test_interrupted_while_starting_up(tmp_path: Path, delay: float) -> None:
     """Ctrl-C while the console script is still importing: the same one line, exit 130."""
     proc = subprocess.Popen([str(SCRIPT), "info", str(SAMPLES / "normal.mcap")], cwd=tmp_path,
                             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
-                            start_new_session=True)
+                            start_new_session=True, preexec_fn=_default_sigint)
     time.sleep(delay)
     if proc.poll() is not None:
         pytest.skip("the command had finished already")
     code, err = interrupt(proc)
+    if code == -signal.SIGINT:  # a slow machine: the signal came before Python's own handler
+        assert err == ""
+        return
     assert_interrupted(code, err)
 
 

@@ -13,7 +13,7 @@ from dataclasses import dataclass, field
 import cv2
 import numpy as np
 
-from occfuse.core.grid import Grid, GridSpec, logodds_to_prob
+from occfuse.core.grid import Grid, GridSpec
 
 
 def logit(p: float) -> float:
@@ -84,8 +84,16 @@ class LogOddsMap:
         return self.logodds[ra:rb, ca:cb], (ra - r0, rb - r0, ca - c0, cb - c0)
 
     def probability(self) -> np.ndarray:
-        """Occupancy probabilities, float32; exactly 0.5 where nothing was observed."""
-        p = logodds_to_prob(self.logodds.astype(np.float64), clamp=1e-6).astype(np.float32)
+        """Occupancy probabilities, float32; exactly 0.5 where nothing was observed.
+
+        ``1 / (1 + exp(-l))`` computed in float32 in place (a 1 cm grid of a building has tens
+        of millions of cells); the cells are clamped, so ``exp`` cannot overflow.
+        """
+        p = self.logodds.astype(np.float32, copy=True)
+        np.negative(p, out=p)
+        np.exp(p, out=p)
+        p += np.float32(1.0)
+        np.reciprocal(p, out=p)
         p[self.logodds == 0.0] = 0.5
         return p
 
