@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import subprocess
 import sys
 import zipfile
@@ -25,7 +26,7 @@ from click.testing import CliRunner
 
 from occfuse.cli.main import cli
 from occfuse.core.grid import Grid, GridSpec
-from occfuse.errors import OccfuseError
+from occfuse.errors import GridError, OccfuseError
 from occfuse.io.grids import load_grid, save_grid
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -398,3 +399,15 @@ def test_evaluate_with_a_bad_path_file(tmp_path: Path, good: dict[str, Path],
     bad.write_text(content)
     code, err = run("evaluate", bad, "--pattern", good["npz"])
     assert_clear_error(code, err, bad)
+
+
+@pytest.mark.parametrize(("content", "message"), [
+    (b"", "the file is empty"),
+    (b"hello world" * 20, "not an .npz archive (no zip signature)"),
+    (b"\x89PNG\r\n\x1a\n" + bytes(40), "not an .npz archive (no zip signature)"),
+])
+def test_a_file_that_is_no_npz_says_so(tmp_path: Path, content: bytes, message: str) -> None:
+    path = tmp_path / "grid.npz"
+    path.write_bytes(content)
+    with pytest.raises(GridError, match=re.escape(message)):
+        load_grid(path)

@@ -255,6 +255,14 @@ def _npz_meta(arr: NDArray[Any], path: Path) -> dict[str, Any]:
 def _read_npz(path: Path) -> dict[str, NDArray[Any]]:
     """All :data:`NPZ_KEYS` of the archive, read without pickle."""
     try:
+        with path.open("rb") as f:
+            head = f.read(6)
+    except OSError as err:
+        raise GridError(f"cannot read ({err.strerror or err})", path, _NPZ_HINT) from err
+    if head[:4] != b"PK\x03\x04" and head != b"\x93NUMPY":
+        what = "the file is empty" if not head else "not an .npz archive (no zip signature)"
+        raise GridError(what, path, _NPZ_HINT)
+    try:
         data = np.load(path, allow_pickle=False)
     except _ZIP_ERRORS as err:
         raise GridError(f"not a readable .npz file ({err})", path, _NPZ_HINT) from err
