@@ -103,6 +103,21 @@ def test_a_pole_casts_a_shadow_and_its_neighbours_still_see_the_wall() -> None:
     assert np.hypot(xs - sx, ys - sy).max() < 3.0 + 0.05
 
 
+@pytest.mark.filterwarnings("error")
+def test_an_absurd_range_frees_its_beam_to_the_grid_edge_like_a_long_one() -> None:
+    # a driver that reports range_max = inf, and one beam "hits" at 10^8 m
+    angles = np.radians(np.arange(-30.0, 31.0, 1.0))
+    maps = []
+    for far in (1e8, 50.0):
+        m = LogOddsMap(SPEC)
+        ranges = np.full(angles.size, 2.0)
+        ranges[30] = far
+        integrate_scan(m, (0.0, 0.0, 0.0), angles, ranges, 0.05, math.inf, LaserModel())
+        maps.append(m.logodds)
+    assert np.array_equal(maps[0], maps[1])
+    assert maps[0][cell(3.975, 0.0)] == pytest.approx(logit(0.35))  # freed to the grid's edge
+
+
 def test_max_range_clears_without_marking_and_bad_readings_are_counted() -> None:
     m = LogOddsMap(SPEC)
     angles = np.radians([-10.0, -5.0, 0.0, 5.0, 10.0, 15.0, 20.0])

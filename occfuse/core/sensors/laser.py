@@ -126,11 +126,15 @@ def integrate_scan(
     if c1 < c0 or r1 < r0:
         return stats
     h, w = r1 - r0 + 1, c1 - c0 + 1
+    # drawn out to just past the window's farthest corner: the same cells, and no overflow of
+    # OpenCV's int32 coordinates for an absurd reading (a 10^8 m "hit" with range_max = inf)
+    far = (math.hypot(max(gx - c0, c1 + 1 - gx), max(gy - r0, r1 + 1 - gy)) + 2.0) * res
+    rd = np.minimum(r, far)
     # canvas coordinates in OpenCV fixed point: the window's cell (0, 0) has its centre at (0, 0)
     px, py = (gx - c0 - 0.5) * _ONE, (gy - r0 - 0.5) * _ONE
     ux *= _ONE
     uy *= _ONE
-    left, right = _wedge_radii(a, r, res)
+    left, right = _wedge_radii(a, rd, res)
     free = np.zeros((h, w), np.uint8)
     fan = np.empty((r.size, 2, 2), np.float64)
     fan[:, 0, 0], fan[:, 1, 0] = px + left * ux, px + right * ux
@@ -139,9 +143,9 @@ def integrate_scan(
                  shift=SHIFT)
     # beams reaching more than a cell beyond the fan: their line from just inside it to the end
     reach = np.maximum(left, right)
-    spike = np.flatnonzero(use & (r - res > reach + 1e-9))
+    spike = np.flatnonzero(use & (rd - res > reach + 1e-9))
     if spike.size:
-        back, su, sv, rs = np.maximum(reach[spike] - res, 0.0), ux[spike], uy[spike], r[spike]
+        back, su, sv, rs = np.maximum(reach[spike] - res, 0.0), ux[spike], uy[spike], rd[spike]
         seg = np.empty((spike.size, 2, 2), np.float64)
         seg[:, 0, 0], seg[:, 0, 1] = px + back * su, py + back * sv
         seg[:, 1, 0], seg[:, 1, 1] = px + rs * su, py + rs * sv
