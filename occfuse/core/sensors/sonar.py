@@ -27,7 +27,7 @@ from typing import Literal
 import numpy as np
 
 from occfuse.core.grid import GridSpec
-from occfuse.core.mapping import LogOddsMap, logit, window_of
+from occfuse.core.mapping import LogOddsMap, logit
 from occfuse.core.sensors.laser import ReadingStats
 
 
@@ -118,23 +118,34 @@ def cone_cells(
 ) -> Cone | None:
     """The cells of ``spec`` inside a cone of ``width`` (rad) out to ``reach`` from ``pose``."""
     half = width / 2.0
-    ang = pose[2] + np.linspace(-half, half, 7)
-    xs = np.append(pose[0] + reach * np.cos(ang), pose[0])
-    ys = np.append(pose[1] + reach * np.sin(ang), pose[1])
-    r0, c0, h, w = window_of(spec, xs, ys)
-    if h == 0 or w == 0:
-        return None
+    px, py, yaw = float(pose[0]), float(pose[1]), float(pose[2])
+    # the window: the apex and seven points along the arc (as window_of, in plain floats: this
+    # runs once per reading, on a handful of numbers)
     res, (ox, oy) = spec.resolution_m, spec.origin_m
-    dx = (ox + (c0 + np.arange(w) + 0.5) * res - pose[0])[None, :]
-    dy = (oy + (r0 + np.arange(h) + 0.5) * res - pose[1])[:, None]
-    c, s = math.cos(pose[2]), math.sin(pose[2])
-    along = dx * c + dy * s
-    across = -dx * s + dy * c
-    d = np.hypot(along, across)
-    inside = (along > d * math.cos(half)) & (d <= reach) & (d >= r_min)
-    if not inside.any():
+    xs, ys = [px], [py]
+    for i in range(7):
+        a = yaw - half + i * (width / 6.0)
+        xs.append(px + reach * math.cos(a))
+        ys.append(py + reach * math.sin(a))
+    rows, cols = spec.shape
+    c0 = max(math.floor((min(xs) - ox) / res) - 1, 0)
+    r0 = max(math.floor((min(ys) - oy) / res) - 1, 0)
+    c1 = min(math.floor((max(xs) - ox) / res) + 1, cols - 1)
+    r1 = min(math.floor((max(ys) - oy) / res) + 1, rows - 1)
+    if c1 < c0 or r1 < r0:
         return None
-    return Cone(r0, c0, inside, d[inside], np.arctan2(across[inside], along[inside]))
+    dx = (ox + (c0 + np.arange(c1 - c0 + 1) + 0.5) * res - px)[None, :]
+    dy = (oy + (r0 + np.arange(r1 - r0 + 1) + 0.5) * res - py)[:, None]
+    c, s = math.cos(yaw), math.sin(yaw)
+    along = dx * c + dy * s
+    across = dy * c - dx * s
+    d = np.sqrt(dx * dx + dy * dy)  # the distance does not depend on the rotation
+    inside = (along > d * math.cos(half)) & (d <= reach) & (d >= r_min)
+    idx = np.flatnonzero(inside)
+    if idx.size == 0:
+        return None
+    return Cone(r0, c0, inside, d.ravel()[idx],
+                np.arctan2(across.ravel()[idx], along.ravel()[idx]))
 
 
 def _cone(
@@ -149,14 +160,17 @@ def _cone(
     di = cone.d
     e_a = 1.0 - (cone.phi / (width / 2.0)) ** 2
     empty_end = r - eps
-    val = np.zeros(di.shape)
     empty = di < empty_end
     if empty_end > r_min:
-        e_r = 1.0 - ((di - r_min) / (empty_end - r_min)) ** 2
-        val = np.where(empty, lf * e_r * e_a, val)
+        free = lf * (1.0 - ((di - r_min) / (empty_end - r_min)) ** 2)
+    else:  # no cell lies nearer than R - eps and at least R_min
+        free = np.zeros_like(di)
     if lo != 0.0:
-        o_r = 1.0 - ((di - r) / eps) ** 2
-        val = np.where(~empty, lo * np.clip(o_r, 0.0, 1.0) * e_a, val)
+        occupied = lo * np.maximum(1.0 - ((di - r) / eps) ** 2, 0.0)  # (never above 1)
+        val = np.where(empty, free, occupied)
+    else:
+        val = np.where(empty, free, 0.0)
+    val *= e_a
     delta = np.zeros(cone.inside.shape, np.float32)
     delta[cone.inside] = val
     grid.add(cone.r0, cone.c0, delta)
