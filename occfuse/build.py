@@ -280,6 +280,14 @@ def compose(robot: np.ndarray, mount: tuple[float, float, float] | np.ndarray) -
                      robot[:, 1] + s * m[:, 0] + c * m[:, 1], robot[:, 2] + m[:, 2]], axis=1)
 
 
+def compose_one(robot: tuple[float, float, float], mount: tuple[float, float, float] | np.ndarray
+                ) -> tuple[float, float, float]:
+    """:func:`compose` for one robot pose and one mounting, in plain floats."""
+    mx, my, myaw = (float(v) for v in np.asarray(mount, float).reshape(3))
+    c, s = math.cos(robot[2]), math.sin(robot[2])
+    return robot[0] + c * mx - s * my, robot[1] + s * mx + c * my, robot[2] + myaw
+
+
 def grid_spec_for(track: PoseTrack, conf: GridSection) -> GridSpec:
     """The grid's spec: the config's, or the trajectory plus ``extent_range``, cell-aligned."""
     res = conf.resolution
@@ -421,26 +429,25 @@ class _Builder:
         self.ring: list[RangeReading] = []
 
     def scan(self, scan: LaserScan) -> None:
-        pose, ok = self.track.lookup(np.array([scan.stamp_ns]), self.max_gap)
+        pose = self.track.pose_at(scan.stamp_ns, self.max_gap)
         in_out = "laser" in self.sensors
         if in_out:
             self.health["laser"].messages += 1
-        if not ok[0]:
+        if pose is None:
             if in_out:
                 self.health["laser"].pose_gap += scan.ranges.shape[0]
             return
         model = self.config.laser.model
         _, maxr = classify(scan.ranges, scan.range_min, scan.range_max)
-        if maxr.size >= 10 and maxr.mean() >= model.blind_fraction:
+        if maxr.size >= 10 and np.count_nonzero(maxr) / maxr.size >= model.blind_fraction:
             # a blind laser (every beam at max range while surfaces are in range) would wipe the
             # map with free space: skip the scan and count it as a fault
             if in_out:
                 self.health["laser"].blind_scans += 1
                 self.health["laser"].blind += scan.ranges.shape[0]
             return
-        sensor = compose(pose, self.mounts["laser"].get(scan.frame_id, "laser"))[0]
-        args = ((sensor[0], sensor[1], sensor[2]), scan.angles, scan.ranges, scan.range_min,
-                scan.range_max, model)
+        args = (compose_one(pose, self.mounts["laser"].get(scan.frame_id, "laser")), scan.angles,
+                scan.ranges, scan.range_min, scan.range_max, model)
         if in_out:
             self.health["laser"].readings.add(integrate_scan(self.out, *args))
         if self.laser_map is not None and self.laser_map is not self.out:

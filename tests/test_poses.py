@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import given
+from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from occfuse.core.poses import PoseTrack, wrap_angle
@@ -78,3 +78,21 @@ def test_interpolation_stays_on_the_segment(w: float, x1: float, y1: float, a0: 
     assert poses[0, 1] == pytest.approx(ww * y1, abs=1e-9)
     d = wrap_angle(a1 - a0)
     assert abs(wrap_angle(poses[0, 2] - (a0 + ww * d))) < 1e-9
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.lists(st.tuples(st.integers(0, 10**10), st.floats(-50, 50), st.floats(-50, 50),
+                          st.floats(-10, 10)), min_size=1, max_size=30),
+       st.lists(st.integers(-10**9, 2 * 10**10), min_size=1, max_size=20),
+       st.integers(0, 10**9))
+def test_pose_at_is_lookup_for_one_stamp(rows: list[tuple[int, float, float, float]],
+                                         queries: list[int], gap: int) -> None:
+    t, x, y, yaw = (np.array(v) for v in zip(*rows, strict=True))
+    track = PoseTrack.from_arrays(t, x, y, yaw)
+    poses, valid = track.lookup(np.array(queries), gap)
+    for q, pose, ok in zip(queries, poses, valid, strict=True):
+        one = track.pose_at(q, gap)
+        if not ok:
+            assert one is None
+        else:
+            assert one is not None and list(one) == pose.tolist()

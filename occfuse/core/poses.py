@@ -7,6 +7,7 @@ is refused (the pose there is unknown), which is how a pose dropout is kept from
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -87,6 +88,27 @@ class PoseTrack:
         out[valid, :2] = xy[valid]
         out[valid, 2] = yaw[valid]
         return out, valid
+
+    def pose_at(self, stamp_ns: int, max_gap_ns: int = DEFAULT_MAX_GAP_NS
+                ) -> tuple[float, float, float] | None:
+        """The pose at one stamp as plain floats, ``None`` in a gap: :meth:`lookup` for one stamp
+        (the same arithmetic, without the array overhead that dominates for a single query)."""
+        n = len(self)
+        if n == 0:
+            return None
+        hi = min(int(np.searchsorted(self.stamps_ns, stamp_ns, side="left")), n - 1)
+        lo = max(hi - 1, 0)
+        t_lo, t_hi = int(self.stamps_ns[lo]), int(self.stamps_ns[hi])
+        if min(abs(stamp_ns - t_lo), abs(t_hi - stamp_ns)) > max_gap_ns:
+            return None
+        span = float(t_hi - t_lo)
+        w = min(max(float(stamp_ns - t_lo) / span, 0.0), 1.0) if span > 0 else 0.0
+        x0, y0 = float(self.xy[lo, 0]), float(self.xy[lo, 1])
+        x1, y1 = float(self.xy[hi, 0]), float(self.xy[hi, 1])
+        yaw0, yaw1 = float(self.yaw[lo]), float(self.yaw[hi])
+        dyaw = (yaw1 - yaw0 + math.pi) % (2.0 * math.pi) - math.pi
+        yaw = (yaw0 + w * dyaw + math.pi) % (2.0 * math.pi) - math.pi
+        return x0 * (1.0 - w) + x1 * w, y0 * (1.0 - w) + y1 * w, yaw
 
     def at(self, stamp_ns: int, max_gap_ns: int = DEFAULT_MAX_GAP_NS) -> np.ndarray:
         """The pose (x, y, yaw) at one stamp.
