@@ -605,3 +605,33 @@ def test_log_writer_does_not_replace_a_file_without_overwrite(tmp_path: Path) ->
     with LogWriter(path, overwrite=True) as w:
         w.write_scan("/scan", scan_value(5, 99))
     assert [v.stamp_ns for _, v in LogReader(path).read()] == [99]
+
+
+def test_chunk_parsing_gives_the_records_of_the_mcap_library() -> None:
+    """occfuse's struct-based chunk parser against mcap's own, on every chunk of a sample log."""
+    from mcap.data_stream import ReadDataStream
+    from mcap.reader import make_reader
+    from mcap.records import Chunk, Message
+    from mcap.stream_reader import breakup_chunk, get_chunk_data_stream
+
+    from occfuse.io.logs import _parse_chunk
+
+    path = Path(__file__).resolve().parents[1] / "sample_logs" / "doorway.mcap"
+    with path.open("rb") as f:
+        summary = make_reader(f).get_summary()
+        assert summary is not None and summary.chunk_indexes
+        n_messages = 0
+        for ci in summary.chunk_indexes:
+            f.seek(ci.chunk_start_offset + 9)
+            chunk = Chunk.read(ReadDataStream(f))
+            stream, size = get_chunk_data_stream(chunk, validate_crc=True)
+            data = stream.read(size)
+            theirs = breakup_chunk(chunk, validate_crc=True)
+            assert _parse_chunk(data, None) == theirs
+            n_messages += sum(isinstance(r, Message) for r in theirs)
+            some = {next(iter(ci.message_index_offsets))}
+            assert _parse_chunk(data, some) == [r for r in theirs if not isinstance(r, Message)
+                                                or r.channel_id in some]
+            with pytest.raises(ValueError, match="runs past the chunk's end"):
+                _parse_chunk(data[:-3], None)
+    assert n_messages > 1000

@@ -18,6 +18,7 @@ import heapq
 import io
 import logging
 import os
+import struct
 import zlib
 from collections.abc import Iterable, Iterator
 from dataclasses import dataclass, field
@@ -27,7 +28,7 @@ from typing import Any, BinaryIO
 import yaml
 from mcap.data_stream import ReadDataStream
 from mcap.records import Channel, Chunk, Footer, Message, Schema
-from mcap.stream_reader import MAGIC_SIZE, StreamReader, breakup_chunk
+from mcap.stream_reader import MAGIC_SIZE, StreamReader, get_chunk_data_stream
 
 from occfuse.errors import LogFormatError, TopicNotFoundError, UsageError
 from occfuse.io import decode as dec
@@ -37,6 +38,42 @@ log = logging.getLogger(__name__)
 MCAP_MAGIC = b"\x89MCAP0\r\n"
 _FOOTER_RECORD = 1 + 8 + 8 + 8 + 4
 _OP_CHUNK, _OP_MESSAGE, _OP_SCHEMA, _OP_CHANNEL, _OP_FOOTER, _OP_DATA_END = 6, 5, 3, 4, 2, 15
+_RECORD = struct.Struct("<BQ")  # opcode, length
+_MESSAGE = struct.Struct("<HIQQ")  # channel id, sequence, log time, publish time
+
+
+def _parse_chunk(data: bytes, wanted: set[int] | None) -> list[Any]:
+    """The records of a chunk's decompressed ``data``: Message, Channel and Schema records, as
+    mcap's ``breakup_chunk`` gives them, but messages parsed with one ``struct`` call (the
+    library's field-by-field reads cost some 10 µs a record) and, with ``wanted``, only those
+    of the wanted channel ids. Each record is cut at its own length, as the spec says.
+
+    Raises
+    ------
+    ValueError
+        A record's header or body runs past the end of the chunk.
+    """
+    out: list[Any] = []
+    off, n = 0, len(data)
+    while off < n:
+        if off + 9 > n:
+            raise ValueError(f"record header at chunk byte {off} runs past the chunk's end")
+        op, length = _RECORD.unpack_from(data, off)
+        body, off = off + 9, off + 9 + length
+        if off > n:
+            raise ValueError(f"record at chunk byte {body - 9} runs past the chunk's end")
+        if op == _OP_MESSAGE:
+            if length < _MESSAGE.size:
+                raise ValueError(f"message record at chunk byte {body - 9} is too short")
+            cid, seq, log_time, pub_time = _MESSAGE.unpack_from(data, body)
+            if wanted is None or cid in wanted:
+                out.append(Message(channel_id=cid, sequence=seq, log_time=log_time,
+                                   publish_time=pub_time, data=data[body + _MESSAGE.size:off]))
+        elif op == _OP_CHANNEL:
+            out.append(Channel.read(ReadDataStream(io.BytesIO(data[body:off]))))
+        elif op == _OP_SCHEMA:
+            out.append(Schema.read(ReadDataStream(io.BytesIO(data[body:off]))))
+    return out
 
 #: Default topic names per kind (ARCHITECTURE.md); preferred when present.
 DEFAULT_TOPICS = {
@@ -336,7 +373,7 @@ class _McapFile:
         with self.path.open("rb") as f:
             while i < len(chunks) or heap:
                 while i < len(chunks) and (not heap or chunks[i].message_start_time <= heap[0][0]):
-                    for rec in self._chunk_records(f, chunks[i].chunk_start_offset):
+                    for rec in self._chunk_records(f, chunks[i].chunk_start_offset, wanted):
                         if isinstance(rec, Message) and self._keep(rec, topics, start, end):
                             heapq.heappush(heap, (rec.log_time, seq, rec))
                             seq += 1
@@ -351,14 +388,18 @@ class _McapFile:
                         )
                     yield ch, self._schema(msg.channel_id), msg
 
-    def _chunk_records(self, f: BinaryIO, offset: int) -> list[Any]:
+    def _chunk_records(self, f: BinaryIO, offset: int, wanted: set[int] | None = None
+                       ) -> list[Any]:
+        """The records of the chunk at ``offset``; with ``wanted``, messages of other channels
+        are left out (their bytes are not even copied)."""
         f.seek(offset)
         try:
             head = f.read(9)
             if len(head) < 9 or head[0] != _OP_CHUNK:
                 raise ValueError("no chunk record at this offset")
             chunk = Chunk.read(ReadDataStream(f))
-            return breakup_chunk(chunk, validate_crc=True)
+            stream, size = get_chunk_data_stream(chunk, validate_crc=True)
+            return _parse_chunk(stream.read(size), wanted)
         except Exception as err:  # damaged bytes raise anything
             raise LogFormatError(
                 f"damaged chunk at byte {offset}: {type(err).__name__}: {err}", self.path,
