@@ -222,3 +222,19 @@ def test_sonar_filter_decisions_against_a_laser_wall() -> None:
     assert decide(10.0, is_max=True) == REMOVE  # dropout where the laser sees a wall
     assert decide(1.0) == KEEP  # shorter than the laser, laser saw the space: low obstacle
     assert decide(1.0, pose=(0.0, 0.0, math.pi)) == UNVERIFIED  # the laser never looked there
+
+
+@pytest.mark.parametrize(("fov", "step"), [(360.0, 1.0), (360.0, 10.0), (180.0, 1.0)])
+def test_a_clockwise_scan_maps_like_the_same_scan_counter_clockwise(fov: float,
+                                                                   step: float) -> None:
+    """A driver may give angle_increment < 0; a full turn still closes on itself."""
+    spec = GridSpec((-4.0, -4.0), 0.05, (160, 160))
+    angles = np.radians(np.arange(-fov / 2, fov / 2 - 1e-9 + (step if fov < 360 else 0), step))
+    ranges = 2.0 + np.random.default_rng(1).uniform(0.0, 1.0, angles.size)
+    maps = []
+    for order in (slice(None), slice(None, None, -1)):
+        m = LogOddsMap(spec)
+        integrate_scan(m, (0.01, 0.02, 0.3), angles[order].copy(), ranges[order].copy(), 0.05,
+                       8.0, LaserModel())
+        maps.append(m.logodds)
+    assert np.array_equal(maps[0], maps[1])

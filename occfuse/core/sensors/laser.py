@@ -163,8 +163,8 @@ def _is_full_circle(a: np.ndarray) -> bool:
     """Whether the beams go all the way round (the fan then closes on itself)."""
     if a.size < 3:
         return False
-    step = a[1] - a[0]
-    return abs((a[-1] - a[0]) + step - 2 * math.pi) < 1e-6
+    step = a[1] - a[0]  # negative for a scan that turns clockwise
+    return abs(abs((a[-1] - a[0]) + step) - 2 * math.pi) < 1e-6
 
 
 def _wedge_radii(a: np.ndarray, r: np.ndarray, res: float) -> tuple[np.ndarray, np.ndarray]:
