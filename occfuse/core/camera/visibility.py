@@ -68,14 +68,25 @@ def post_process(p_occ: np.ndarray, valid: np.ndarray,
         before = np.concatenate([np.ones((n_beams, 1)), acc[:, :-1]], axis=1)
         out[valid] = (free * before)[valid]
         return out
+    # the recurrence runs along the steps, for all beams at once; steps as rows, so that each
+    # step's beams are contiguous, and the state before each step kept for one product after
     lo, hi = params.clamp, 1.0 - params.clamp
+    free_t, valid_t = np.ascontiguousarray(free.T), np.ascontiguousarray(valid.T)
+    before = np.empty_like(free_t)
     a = np.full(n_beams, hi)
+    num, den = np.empty(n_beams), np.empty(n_beams)
     for k in range(n_steps):
-        f, ok = free[:, k], valid[:, k]
-        out[ok, k] = f[ok] * a[ok]
-        num = f * a
-        nxt = num / np.maximum(num + (1.0 - f) * (1.0 - a), 1e-12)
-        a = np.where(ok, np.clip(nxt, lo, hi), a)
+        before[k] = a
+        f = free_t[k]
+        np.multiply(f, a, out=num)
+        np.multiply(1.0 - f, 1.0 - a, out=den)
+        den += num
+        np.maximum(den, 1e-12, out=den)
+        nxt = num / den
+        np.maximum(nxt, lo, out=nxt)  # np.clip, without its per-call overhead
+        np.minimum(nxt, hi, out=nxt)
+        a = np.where(valid_t[k], nxt, a)
+    out[valid] = (free * before.T)[valid]
     return out
 
 
