@@ -269,11 +269,19 @@ SCRIPT = Path(sys.executable).with_name("occfuse")
 
 
 @posix_only
-@pytest.mark.skipif(not SCRIPT.is_file(), reason="the occfuse console script is not installed")
+@pytest.mark.parametrize("how", ["console script", "python -m occfuse"])
 @pytest.mark.parametrize("delay", [0.05, 0.1, 0.2])
-def test_interrupted_while_starting_up(tmp_path: Path, delay: float) -> None:
-    """Ctrl-C while the console script is still importing: the same one line, exit 130."""
-    proc = subprocess.Popen([str(SCRIPT), "info", str(SAMPLES / "normal.mcap")], cwd=tmp_path,
+def test_interrupted_while_starting_up(tmp_path: Path, delay: float, how: str) -> None:
+    """Ctrl-C while the command line is still importing: the same one line, exit 130."""
+    if how == "console script":
+        if not SCRIPT.is_file():
+            pytest.skip("the occfuse console script is not installed")
+        argv, env = [str(SCRIPT)], None
+    else:
+        argv = [sys.executable, "-m", "occfuse"]
+        env = {**os.environ, "PYTHONPATH": os.pathsep.join(
+            filter(None, [str(ROOT), os.environ.get("PYTHONPATH")]))}
+    proc = subprocess.Popen([*argv, "info", str(SAMPLES / "normal.mcap")], cwd=tmp_path, env=env,
                             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
                             start_new_session=True, preexec_fn=_default_sigint)
     time.sleep(delay)
@@ -300,6 +308,10 @@ def test_an_interrupt_while_loading_the_commands_is_one_line(
             raise KeyboardInterrupt
         return real_import(name, *args, **kwargs)  # type: ignore[arg-type]
 
+    def leave(code: int) -> None:  # os._exit, without ending the test run
+        raise SystemExit(code)
+
+    monkeypatch.setattr(entry.os, "_exit", leave)
     monkeypatch.setattr(builtins, "__import__", interrupted)
     with pytest.raises(SystemExit) as exit_:
         entry.main()

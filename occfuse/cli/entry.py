@@ -7,6 +7,7 @@ line as an interrupt anywhere else. Nothing has been written yet at that point.
 
 from __future__ import annotations
 
+import os
 import sys
 
 _INTERRUPTED = "error: interrupted; no output was written\n"
@@ -17,8 +18,11 @@ def main() -> None:
     try:
         from occfuse.cli.main import cli
     except KeyboardInterrupt:
+        # nothing is open or written yet: leave at once. (A SystemExit here can still end as
+        # death by SIGINT under ``python -m``, when the interrupt landed in an extension's init.)
         sys.stderr.write(_INTERRUPTED)
-        raise SystemExit(130) from None
+        sys.stderr.flush()
+        os._exit(130)
     try:
         cli(prog_name="occfuse")
     except KeyboardInterrupt:  # outside a command (while parsing the options, or after)
