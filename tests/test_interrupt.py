@@ -268,11 +268,28 @@ def test_a_successful_overwrite_keeps_no_backup(tmp_path: Path) -> None:
 SCRIPT = Path(sys.executable).with_name("occfuse")
 
 
+def mapped(pid: int, library: str) -> Callable[[], bool]:
+    """Whether process ``pid`` has loaded a shared library whose name holds ``library``."""
+
+    def check() -> bool:
+        try:
+            return library in Path(f"/proc/{pid}/maps").read_text()
+        except OSError:
+            return False
+
+    return check
+
+
 @posix_only
+@needs_proc
 @pytest.mark.parametrize("how", ["console script", "python -m occfuse"])
-@pytest.mark.parametrize("delay", [0.05, 0.1, 0.2])
+@pytest.mark.parametrize("delay", [0.0, 0.05, 0.1])
 def test_interrupted_while_starting_up(tmp_path: Path, delay: float, how: str) -> None:
-    """Ctrl-C while the command line is still importing: the same one line, exit 130."""
+    """Ctrl-C while the command line is still importing: the same one line, exit 130.
+
+    The interrupt comes ``delay`` after numpy is loaded, which happens inside occfuse's import of
+    its commands (past the interpreter's own start-up, which no program can guard).
+    """
     if how == "console script":
         if not SCRIPT.is_file():
             pytest.skip("the occfuse console script is not installed")
@@ -284,14 +301,11 @@ def test_interrupted_while_starting_up(tmp_path: Path, delay: float, how: str) -
     proc = subprocess.Popen([*argv, "info", str(SAMPLES / "normal.mcap")], cwd=tmp_path, env=env,
                             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
                             start_new_session=True, preexec_fn=_default_sigint)
+    wait_until(proc, mapped(proc.pid, "_multiarray_umath"))
     time.sleep(delay)
     if proc.poll() is not None:
         pytest.skip("the command had finished already")
-    code, err = interrupt(proc)
-    if code == -signal.SIGINT:  # a slow machine: the signal came before Python's own handler
-        assert err == ""
-        return
-    assert_interrupted(code, err)
+    assert_interrupted(*interrupt(proc))
 
 
 def test_an_interrupt_while_loading_the_commands_is_one_line(
