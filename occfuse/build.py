@@ -28,7 +28,12 @@ from occfuse.core.grid import Grid, GridSpec
 from occfuse.core.mapping import LogOddsMap
 from occfuse.core.poses import PoseTrack
 from occfuse.core.sensors.laser import LaserModel, ReadingStats, classify, integrate_scan
-from occfuse.core.sensors.sonar import SonarModel, classify_ranges, integrate_readings
+from occfuse.core.sensors.sonar import (
+    SonarModel,
+    classify_ranges,
+    integrate_readings,
+    sane_geometry,
+)
 from occfuse.core.sensors.sonar_filter import (
     DECISIONS,
     FREE_ONLY,
@@ -499,7 +504,8 @@ class _Builder:
         if model.beam_width_deg is not None:
             width = np.full(fov.shape, math.radians(model.beam_width_deg))
         lmap = self.laser_map
-        for k in np.flatnonzero(echo | maxr):
+        # readings of corrupt geometry are left to integrate_readings, which counts them invalid
+        for k in np.flatnonzero((echo | maxr) & sane_geometry(poses, width)):
             d = classify_reading(lmap.logodds, lmap.spec, poses[k], float(ranges[k]),
                                  float(width[k]), float(rmin[k]), float(rmax[k]),
                                  bool(maxr[k]), params)

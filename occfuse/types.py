@@ -79,7 +79,8 @@ class LaserScan:
     @property
     def angles(self) -> np.ndarray:
         """Beam angles in the sensor frame, float64, shape (n,), radians."""
-        return self.angle_min + self.angle_increment * np.arange(self.ranges.shape[0])
+        with np.errstate(invalid="ignore", over="ignore"):  # a corrupt scan: NaN angles
+            return self.angle_min + self.angle_increment * np.arange(self.ranges.shape[0])
 
 
 RADIATION_ULTRASOUND = 0

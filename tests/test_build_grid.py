@@ -164,6 +164,45 @@ def test_bad_readings_and_pose_gaps_are_counted_not_raised(tmp_path: Path) -> No
     assert np.isfinite(result.grid.occupancy).all()
 
 
+def write_corrupt_log(path: Path) -> None:
+    """Ten scans (every third with a NaN angle_min, every third with an infinite increment) and
+    ten sonar triples (fields of view 27 degrees, NaN and 0), with poses throughout."""
+    s = 1_000_000_000
+    with LogWriter(path) as w:
+        w.write_transforms("/tf_static", [
+            Transform(0, "base_link", "laser", (0.0, 0.0, 0.3), yaw_quaternion(0.0), True),
+            Transform(0, "base_link", "sonar_0", (0.0, 0.0, 0.2), yaw_quaternion(0.0), True),
+        ], 0)
+        for i in range(10):
+            w.write_pose("/pose", PoseStamped(i * s // 10, "map", (0.1 * i, 0.0, 0.0),
+                                              yaw_quaternion(0.0)))
+        r = np.full(8, 2.0, np.float32)
+        for i in range(10):
+            a_min, step = [(-0.4, 0.1), (math.nan, 0.1), (-0.4, math.inf)][i % 3]
+            w.write_scan("/scan", LaserScan(i * s // 10, "laser", a_min, step, 0.05, 8.0, r))
+            for fov in (math.radians(27.0), math.nan, 0.0):
+                w.write_range("/sonar", RangeReading(i * s // 10, "sonar_0", 1.5, 0.15, 10.0,
+                                                     fov))
+
+
+def test_corrupt_scan_angles_and_sonar_fields_of_view_are_counted(tmp_path: Path) -> None:
+    """A LaserScan with a NaN angle_min or an infinite increment, a Range with a NaN or zero
+    field of view: invalid readings in the health, through the sonar filter too."""
+    log = tmp_path / "corrupt.mcap"
+    write_corrupt_log(log)
+    out = tmp_path / "g.npz"
+    result = CliRunner().invoke(cli, ["build-grid", str(log), "--sensor", "sonar", "--sensor",
+                                      "laser", "--filter-sonar-with-laser", "-o", str(out),
+                                      "--json"])
+    assert result.exit_code == 0, result.output
+    health = load_grid(out).meta["health"]
+    good_scans = 4  # i = 0, 3, 6, 9
+    assert health["laser"]["used"] == 8 * good_scans
+    assert health["laser"]["invalid"] == 8 * (10 - good_scans)
+    assert (health["sonar"]["used"], health["sonar"]["invalid"]) == (10, 2 * 10)
+    assert health["sonar"]["filter"] == {"kept": 10, "removed": 0}  # the sane ones, checked
+
+
 def test_camera_in_one_grid_with_sonar_keeps_the_low_boxes(tmp_path: Path) -> None:
     out = tmp_path / "cs.npz"
     args = ["build-grid", str(SAMPLES / "low_obstacles.mcap"), "--sensor", "camera",

@@ -151,6 +151,28 @@ def test_any_ranges_never_raise_and_twice_is_never_less_certain(
     assert np.isfinite(m.logodds).all()
 
 
+def test_corrupt_angles_and_fields_of_view_are_invalid_readings_not_errors() -> None:
+    # a LaserScan with a NaN angle_min or an infinite angle_increment; a Range with a NaN, zero
+    # or 180-degree field of view, or a NaN pose
+    m = LogOddsMap(SPEC)
+    angles = np.linspace(-1.0, 1.0, 10)
+    angles[[3, 5]] = [np.nan, np.inf]
+    stats = integrate_scan(m, (0.0, 0.0, 0.0), angles, np.full(10, 2.0), 0.05, 8.0,
+                           LaserModel())
+    assert (stats.used, stats.max_range, stats.invalid) == (8, 0, 2)
+    stats = integrate_scan(m, (0.0, 0.0, 0.0), np.full(10, np.nan), np.full(10, 2.0), 0.05,
+                           8.0, LaserModel())
+    assert (stats.used, stats.invalid) == (0, 10)
+    m = LogOddsMap(SPEC)
+    poses = np.zeros((5, 3))
+    poses[4, 0] = np.nan
+    fov = np.radians([30.0, np.nan, 0.0, 180.0, 30.0])
+    stats = integrate_readings(m, poses, np.full(5, 2.0), fov, np.full(5, 0.15),
+                               np.full(5, 10.0), SonarModel())
+    assert (stats.used, stats.max_range, stats.invalid) == (1, 0, 4)
+    assert (m.logodds != 0).any() and np.isfinite(m.logodds).all()
+
+
 def test_clamping_keeps_every_cell_changeable() -> None:
     m = LogOddsMap(SPEC, clamp_min=0.1, clamp_max=0.9)
     angles, ranges = wall_scan()

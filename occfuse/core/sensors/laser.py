@@ -6,7 +6,8 @@ For a scan taken at sensor pose (x, y, θ) with beams at angles ``a_i`` and rang
   and marks the cell of the end point occupied (``l_occ``); nothing beyond is touched;
 - a max-range reading (``inf`` or ``>= range_max``) frees its beam up to ``clear_range`` and
   marks nothing;
-- NaN, negative, ``-inf`` and ``< range_min`` readings are skipped and counted.
+- NaN, negative, ``-inf`` and ``< range_min`` readings, and beams at a non-finite angle, are
+  skipped and counted.
 
 Each cell is updated at most once per scan, and a cell that one beam hits and another passes
 ends as a hit, so thin obstacles are not erased by neighbouring beams. Free space is rasterised
@@ -101,7 +102,12 @@ def integrate_scan(
     if not all(math.isfinite(v) for v in pose):
         raise ValueError(f"laser pose must be finite, got {pose}")
     r = np.asarray(ranges, np.float64)
+    a = np.asarray(angles, np.float64) + pose[2]
     hit, maxr = classify(r, range_min, range_max)
+    if not np.isfinite(a).all():  # a corrupt angle_min / angle_increment: those beams are invalid
+        hit &= np.isfinite(a)
+        maxr &= np.isfinite(a)
+        a = np.nan_to_num(a)
     n_hit, n_max = int(np.count_nonzero(hit)), int(np.count_nonzero(maxr))
     stats = ReadingStats(n_hit, n_max, r.size - n_hit - n_max)
     if n_hit + n_max == 0:
@@ -110,7 +116,6 @@ def integrate_scan(
     res, (ox, oy) = spec.resolution_m, spec.origin_m
     r = np.where(hit, r, 0.0)
     r[maxr] = min(model.clear_range, range_max)
-    a = np.asarray(angles, np.float64) + pose[2]
     # end points in cells from the grid origin (cell (i, j)'s centre is at (j + 0.5, i + 0.5))
     k = 1.0 / res
     gx, gy = (pose[0] - ox) * k, (pose[1] - oy) * k

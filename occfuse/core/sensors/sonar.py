@@ -14,7 +14,8 @@ and the log-odds evidence is ``l_free·E_r·E_a`` (negative) in the empty region
 ``p_occ``. Cells beyond ``R + ε`` and nearer than ``R_min`` are not touched. A reading at or
 beyond the maximum range (a specular dropout more often than open space) follows an explicit
 policy: ``ignore`` it (default) or ``clear`` the cone to ``clear_range`` without marking
-anything. Readings below ``R_min``, NaN or negative are skipped and counted. Clamping in
+anything. Readings below ``R_min``, NaN or negative, and readings with a field of view outside
+(0, π) or a non-finite pose, are skipped and counted. Clamping in
 :class:`~occfuse.core.mapping.LogOddsMap` keeps every cell changeable (no absorbing states).
 """
 
@@ -64,6 +65,16 @@ def classify_ranges(
     return echo, maxr
 
 
+def sane_geometry(poses: np.ndarray, width: np.ndarray) -> np.ndarray:
+    """Readings whose cone can be drawn: beam width in (0, π) and a finite pose (k, 3).
+
+    A corrupt field of view or pose makes a reading invalid, whatever its range.
+    """
+    w = np.asarray(width, np.float64)
+    return (np.isfinite(w) & (w > 0) & (w < math.pi)
+            & np.isfinite(np.asarray(poses, np.float64).reshape(-1, 3)).all(axis=1))
+
+
 def integrate_readings(
     grid: LogOddsMap,
     poses: np.ndarray,
@@ -83,12 +94,15 @@ def integrate_readings(
     r = np.asarray(ranges, np.float64)
     echo, maxr = classify_ranges(r, np.asarray(min_range), np.asarray(max_range),
                                  model.max_range_margin)
+    width = (np.full(r.shape, math.radians(model.beam_width_deg))
+             if model.beam_width_deg is not None else np.asarray(fov, np.float64))
+    sane = sane_geometry(poses, width)
+    echo &= sane
+    maxr &= sane
     stats = ReadingStats(int(echo.sum()), int(maxr.sum()), int((~echo & ~maxr).sum()))
     clear = maxr if model.max_range_policy == "clear" else np.zeros_like(maxr)
     if mark is None:
         mark = np.ones(r.shape, bool)
-    width = (np.full(r.shape, math.radians(model.beam_width_deg))
-             if model.beam_width_deg is not None else np.asarray(fov, np.float64))
     lf, lo = logit(model.p_free) * model.weight, logit(model.p_occ) * model.weight
     for k in np.flatnonzero(echo | clear):
         rk = r[k] if echo[k] else min(model.clear_range, float(max_range[k]))
