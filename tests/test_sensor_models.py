@@ -260,3 +260,47 @@ def test_a_clockwise_scan_maps_like_the_same_scan_counter_clockwise(fov: float,
                        8.0, LaserModel())
         maps.append(m.logodds)
     assert np.array_equal(maps[0], maps[1])
+
+
+ANY_FLOAT = st.floats(allow_nan=True, allow_infinity=True)
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.lists(ANY_FLOAT, min_size=1, max_size=12), ANY_FLOAT, ANY_FLOAT, ANY_FLOAT,
+       ANY_FLOAT, st.floats(-3.0, 3.0), st.floats(-3.0, 3.0))
+def test_any_scan_header_never_raises(ranges: list[float], angle_min: float, step: float,
+                                      range_min: float, range_max: float, x: float,
+                                      y: float) -> None:
+    """Whatever a LaserScan's angle_min, angle_increment, range_min and range_max say."""
+    import warnings
+
+    from occfuse.types import LaserScan
+
+    with np.errstate(over="ignore"):  # (floats beyond float32 become inf, as on the wire)
+        values = np.array(ranges, np.float32)
+    scan = LaserScan(0, "laser", angle_min, step, range_min, range_max, values)
+    m = LogOddsMap(SPEC)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        stats = integrate_scan(m, (x, y, 0.3), scan.angles, scan.ranges, range_min, range_max,
+                               LaserModel())
+    assert stats.used + stats.max_range + stats.invalid == len(ranges)
+    assert np.isfinite(m.logodds).all()
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.lists(st.tuples(ANY_FLOAT, ANY_FLOAT, ANY_FLOAT, ANY_FLOAT, ANY_FLOAT),
+                min_size=1, max_size=6), st.sampled_from(["ignore", "clear"]))
+def test_any_sonar_reading_never_raises(readings: list[tuple[float, ...]], policy: str) -> None:
+    """Whatever a Range message's range, field of view, min_range and max_range, and its pose."""
+    import warnings
+
+    r, fov, rmin, rmax, yaw = (np.array(v, float) for v in zip(*readings, strict=True))
+    poses = np.column_stack([np.zeros_like(yaw), np.zeros_like(yaw), yaw])
+    m = LogOddsMap(SPEC)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        stats = integrate_readings(m, poses, r, fov, rmin, rmax,
+                                   SonarModel(max_range_policy=policy))  # type: ignore[arg-type]
+    assert stats.used + stats.max_range + stats.invalid == len(readings)
+    assert np.isfinite(m.logodds).all()

@@ -30,6 +30,7 @@ import numpy as np
 from occfuse.core.mapping import LogOddsMap, logit
 
 SHIFT = 4  # OpenCV sub-pixel bits
+ABSURD_RANGE_M = 1e9  # a finite reading beyond this is corrupt, not a distance (laser and sonar)
 _ONE = 1 << SHIFT
 
 
@@ -71,13 +72,17 @@ def classify(ranges: np.ndarray, range_min: float, range_max: float) -> tuple[np
                                                                               np.ndarray]:
     """Masks of hits (usable end points) and max-range readings; the rest is invalid.
 
-    A hit is finite, positive, ``>= range_min`` and ``< range_max``; a max-range reading is
-    ``+inf`` or finite ``>= range_max``; NaN, negative and ``-inf`` readings are neither.
+    A hit is finite, positive, ``>= range_min``, ``< range_max`` and at most
+    :data:`ABSURD_RANGE_M`; a max-range reading is ``+inf`` or finite ``>= range_max``; NaN,
+    negative, ``-inf`` and absurdly long readings are neither.
     """
     r = np.asarray(ranges, np.float64)
     # comparisons with NaN are False, and r < range_max excludes +inf
     hit = (r >= range_min) & (r < range_max) if range_min > 0 else (r > 0) & (r < range_max)
+    hit &= r <= ABSURD_RANGE_M
     maxr = r >= range_max if range_max > 0 else r == np.inf
+    if range_max > ABSURD_RANGE_M:  # then only +inf, not an absurd finite value, is "max range"
+        maxr = r == np.inf
     return hit, maxr
 
 
@@ -115,7 +120,9 @@ def integrate_scan(
     spec = grid.spec
     res, (ox, oy) = spec.resolution_m, spec.origin_m
     r = np.where(hit, r, 0.0)
-    r[maxr] = min(model.clear_range, range_max)
+    # max-range readings clear to clear_range, or to a shorter range_max (a header whose
+    # range_max is not positive says nothing about how far that is)
+    r[maxr] = min(model.clear_range, range_max) if range_max > 0 else model.clear_range
     # end points in cells from the grid origin (cell (i, j)'s centre is at (j + 0.5, i + 0.5))
     k = 1.0 / res
     gx, gy = (pose[0] - ox) * k, (pose[1] - oy) * k
@@ -156,10 +163,10 @@ def integrate_scan(
         seg[:, 1, 0], seg[:, 1, 1] = px + rs * su, py + rs * sv
         cv2.polylines(free, list(np.rint(seg).astype(np.int32)), False, 1, thickness=1,
                       lineType=cv2.LINE_8, shift=SHIFT)
-    hc = np.floor(ex[hit]).astype(np.int64) - c0
-    hr = np.floor(ey[hit]).astype(np.int64) - r0
-    inside = (hr >= 0) & (hr < h) & (hc >= 0) & (hc < w)
-    grid.add_scan(r0, c0, free, logit(model.p_free) * model.weight, hr[inside], hc[inside],
+    fc, fr = np.floor(ex[hit]) - c0, np.floor(ey[hit]) - r0
+    inside = (fr >= 0) & (fr < h) & (fc >= 0) & (fc < w)  # before the cast: hits may lie far out
+    grid.add_scan(r0, c0, free, logit(model.p_free) * model.weight,
+                  fr[inside].astype(np.int64), fc[inside].astype(np.int64),
                   logit(model.p_occ) * model.weight)
     return stats
 
@@ -168,8 +175,9 @@ def _is_full_circle(a: np.ndarray) -> bool:
     """Whether the beams go all the way round (the fan then closes on itself)."""
     if a.size < 3:
         return False
-    step = a[1] - a[0]  # negative for a scan that turns clockwise
-    return abs(abs((a[-1] - a[0]) + step) - 2 * math.pi) < 1e-6
+    first, second, last = float(a[0]), float(a[1]), float(a[-1])  # (floats: inf, no warning)
+    step = second - first  # negative for a scan that turns clockwise
+    return abs(abs((last - first) + step) - 2 * math.pi) < 1e-6
 
 
 def _wedge_radii(a: np.ndarray, r: np.ndarray, res: float) -> tuple[np.ndarray, np.ndarray]:

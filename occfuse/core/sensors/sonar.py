@@ -29,7 +29,7 @@ import numpy as np
 
 from occfuse.core.grid import GridSpec
 from occfuse.core.mapping import LogOddsMap, logit
-from occfuse.core.sensors.laser import ReadingStats
+from occfuse.core.sensors.laser import ABSURD_RANGE_M, ReadingStats
 
 
 @dataclass(frozen=True)
@@ -60,8 +60,11 @@ def classify_ranges(
 ) -> tuple[np.ndarray, np.ndarray]:
     """Masks of usable echoes and of max-range readings; the rest is invalid."""
     with np.errstate(invalid="ignore"):
-        maxr = (r == np.inf) | (np.isfinite(r) & (r >= max_range - margin))
-        echo = np.isfinite(r) & (r >= min_range) & (r > 0) & ~maxr
+        maxr = (r == np.inf) | (np.isfinite(r) & (r > 0) & (max_range > 0)
+                                & (r >= max_range - margin))
+        echo = (np.isfinite(r) & np.isfinite(min_range) & (r >= min_range) & (r > 0)
+                & (r <= ABSURD_RANGE_M) & ~maxr)
+        maxr &= np.isfinite(min_range)  # a corrupt min_range: the reading is invalid
     return echo, maxr
 
 
@@ -105,7 +108,8 @@ def integrate_readings(
         mark = np.ones(r.shape, bool)
     lf, lo = logit(model.p_free) * model.weight, logit(model.p_occ) * model.weight
     for k in np.flatnonzero(echo | clear):
-        rk = r[k] if echo[k] else min(model.clear_range, float(max_range[k]))
+        top = float(max_range[k])
+        rk = r[k] if echo[k] else (min(model.clear_range, top) if top > 0 else model.clear_range)
         _cone(grid, poses[k], rk, float(width[k]), float(min_range[k]), model, lf,
               lo if (echo[k] and mark[k]) else 0.0)
     return stats
