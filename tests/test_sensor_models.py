@@ -304,3 +304,19 @@ def test_any_sonar_reading_never_raises(readings: list[tuple[float, ...]], polic
                                    SonarModel(max_range_policy=policy))  # type: ignore[arg-type]
     assert stats.used + stats.max_range + stats.invalid == len(readings)
     assert np.isfinite(m.logodds).all()
+
+
+@settings(max_examples=60, deadline=None)
+@given(ANY_FLOAT, ANY_FLOAT, ANY_FLOAT, ANY_FLOAT, st.booleans())
+def test_the_sonar_filter_never_raises(r: float, width: float, r_min: float, max_range: float,
+                                       is_max: bool) -> None:
+    import warnings
+
+    laser = LogOddsMap(SPEC)
+    angles, ranges = wall_scan()
+    integrate_scan(laser, (0.0, 0.0, 0.0), angles, ranges, 0.05, 8.0, LaserModel())
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        decision = classify_reading(laser.logodds, SPEC, np.zeros(3), r, width, r_min,
+                                    max_range, is_max, SonarFilter())
+    assert decision in (KEEP, REMOVE, FREE_ONLY, UNVERIFIED)

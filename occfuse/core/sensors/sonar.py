@@ -137,6 +137,9 @@ def cone_cells(
     """The cells of ``spec`` inside a cone of ``width`` (rad) out to ``reach`` from ``pose``."""
     half = width / 2.0
     px, py, yaw = float(pose[0]), float(pose[1]), float(pose[2])
+    if (not all(math.isfinite(v) for v in (px, py, yaw)) or not 0 < width < math.pi
+            or not 0 < reach <= 2 * ABSURD_RANGE_M):
+        return None  # no cone to draw: a max-range reading of a sensor whose max_range is inf...
     # the window: the apex and seven points along the arc (as window_of, in plain floats: this
     # runs once per reading, on a handful of numbers)
     res, (ox, oy) = spec.resolution_m, spec.origin_m
