@@ -207,19 +207,32 @@ def file_sha256(path: str | os.PathLike[str]) -> str:
 
 
 def read_poses(reader: LogReader, topic: str) -> PoseTrack:
-    """The pose track of ``topic`` (PoseStamped-like messages), sorted by stamp."""
+    """The pose track of ``topic`` (PoseStamped-like messages), sorted by stamp.
+
+    A pose with a NaN or infinite position or orientation (a localiser that lost track, a
+    corrupt message) is skipped, with a warning that counts them: the readings around it take
+    the neighbouring poses, or are refused by the pose-gap rule.
+    """
     # typed arrays, not lists of Python floats: 32 B a pose, not ~250 (an hour at 20 Hz is 72k)
     stamps, xs, ys, yaws = array("q"), array("d"), array("d"), array("d")
+    corrupt = 0
     for _, msg in reader.read(topic):
         if not isinstance(msg, PoseStamped):
             continue
         p = msg.to_2d()
+        if not all(math.isfinite(v) for v in (p.x, p.y, p.yaw, *msg.orientation)):
+            corrupt += 1
+            continue
         stamps.append(msg.stamp_ns)
         xs.append(p.x)
         ys.append(p.y)
         yaws.append(p.yaw)
+    if corrupt:
+        log.warning("%s: %d pose(s) on %s with NaN or infinite values skipped", reader.path,
+                    corrupt, topic)
     if not stamps:
-        raise LogFormatError(f"pose topic {topic} has no messages", reader.path,
+        what = "has no messages" if not corrupt else "has no finite pose"
+        raise LogFormatError(f"pose topic {topic} {what}", reader.path,
                              "choose another pose topic with poses.topic in the config")
     try:
         return PoseTrack.from_arrays(np.frombuffer(stamps, np.int64), np.frombuffer(xs),

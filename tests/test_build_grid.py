@@ -203,6 +203,41 @@ def test_corrupt_scan_angles_and_sonar_fields_of_view_are_counted(tmp_path: Path
     assert health["sonar"]["filter"] == {"kept": 10, "removed": 0}  # the sane ones, checked
 
 
+def test_corrupt_poses_are_skipped_and_counted(tmp_path: Path) -> None:
+    """NaN or infinite poses (a localiser that lost track) do not fail the build: skipped, with
+    a warning; the readings beside them use the good neighbours or fall in a pose gap."""
+    s = 1_000_000_000
+    log = tmp_path / "poses.mcap"
+    with LogWriter(log) as w:
+        w.write_transforms("/tf_static", [
+            Transform(0, "base_link", "laser", (0.0, 0.0, 0.3), yaw_quaternion(0.0), True)], 0)
+        for i in range(20):
+            bad = {5: ((math.nan, 0.0, 0.0), yaw_quaternion(0.0)),
+                   6: ((0.6, 0.0, 0.0), (0.0, 0.0, math.inf, 1.0))}.get(i)
+            pos, q = bad or ((0.1 * i, 0.0, 0.0), yaw_quaternion(0.0))
+            w.write_pose("/pose", PoseStamped(i * s // 10, "map", pos, q))
+        for i in range(20):
+            w.write_scan("/scan", LaserScan(i * s // 10, "laser", -0.4, 0.1, 0.05, 8.0,
+                                            np.full(8, 2.0, np.float32)))
+    out = tmp_path / "g.npz"
+    result = CliRunner().invoke(cli, ["build-grid", str(log), "--sensor", "laser", "-o",
+                                      str(out)])
+    assert result.exit_code == 0, result.output
+    assert "2 pose(s) on /pose with NaN or infinite values skipped" in result.stderr
+    health = load_grid(out).meta["health"]["laser"]
+    # the scans at 0.5 and 0.6 s lie 0.1 s from the good poses at 0.4 and 0.7 s (gap 0.2 s)
+    assert health["used"] == 20 * 8 and health["pose_gap"] == 0
+    assert np.isfinite(load_grid(out).occupancy).all()
+    # every pose corrupt: a one-line error naming the topic
+    with LogWriter(tmp_path / "all.mcap") as w:
+        w.write_pose("/pose", PoseStamped(0, "map", (math.nan, 0.0, 0.0), yaw_quaternion(0.0)))
+        w.write_scan("/scan", LaserScan(0, "laser", -0.4, 0.1, 0.05, 8.0,
+                                        np.full(8, 2.0, np.float32)))
+    result = CliRunner().invoke(cli, ["build-grid", str(tmp_path / "all.mcap"), "--sensor",
+                                      "laser", "-o", str(tmp_path / "x.npz")])
+    assert result.exit_code == 1 and "pose topic /pose has no finite pose" in result.stderr
+
+
 def test_camera_in_one_grid_with_sonar_keeps_the_low_boxes(tmp_path: Path) -> None:
     out = tmp_path / "cs.npz"
     args = ["build-grid", str(SAMPLES / "low_obstacles.mcap"), "--sensor", "camera",
