@@ -265,6 +265,14 @@ class _Mounts:
             return hit
         tf = self.static.get(frame)
         conf = self.config.get(frame) or self.config.get("*")
+        if tf is not None and not all(math.isfinite(v) for v in (*tf.translation,
+                                                                  *tf.rotation)):
+            key = f"{sensor}.mount" if sensor == "laser" else f"{sensor}.mounts.{frame}"
+            if conf is None:
+                raise LogFormatError(
+                    f"the static transform {tf.parent} -> {frame} has NaN or infinite values",
+                    self.path, f"give {key} (x, y, yaw) in the config")
+            tf = None  # the config's mount stands; nothing to compare it with
         if conf is not None:
             mount = (conf.x, conf.y, conf.yaw)
             if tf is not None:

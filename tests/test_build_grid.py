@@ -238,6 +238,32 @@ def test_corrupt_poses_are_skipped_and_counted(tmp_path: Path) -> None:
     assert result.exit_code == 1 and "pose topic /pose has no finite pose" in result.stderr
 
 
+def test_a_corrupt_static_transform_is_a_data_error_unless_the_config_mounts_it(
+    tmp_path: Path,
+) -> None:
+    s = 1_000_000_000
+    log = tmp_path / "tf.mcap"
+    with LogWriter(log) as w:
+        w.write_transforms("/tf_static", [
+            Transform(0, "base_link", "laser", (math.nan, 0.0, 0.3), yaw_quaternion(0.0), True),
+        ], 0)
+        for i in range(5):
+            w.write_pose("/pose", PoseStamped(i * s // 10, "map", (0.1 * i, 0.0, 0.0),
+                                              yaw_quaternion(0.0)))
+            w.write_scan("/scan", LaserScan(i * s // 10, "laser", -0.4, 0.1, 0.05, 8.0,
+                                            np.full(8, 2.0, np.float32)))
+    args = ["build-grid", str(log), "--sensor", "laser", "-o", str(tmp_path / "g.npz")]
+    result = CliRunner().invoke(cli, args)
+    assert result.exit_code == 1 and "internal error" not in result.stderr
+    assert ("static transform base_link -> laser has NaN or infinite values (give laser.mount"
+            in result.stderr)
+    assert not (tmp_path / "g.npz").exists()
+    config = tmp_path / "mount.yaml"
+    config.write_text("laser:\n  mount: {x: 0.1, y: 0.0, yaw: 0.0}\n")
+    result = CliRunner().invoke(cli, [*args, "-c", str(config)])
+    assert result.exit_code == 0, result.output
+
+
 def test_camera_in_one_grid_with_sonar_keeps_the_low_boxes(tmp_path: Path) -> None:
     out = tmp_path / "cs.npz"
     args = ["build-grid", str(SAMPLES / "low_obstacles.mcap"), "--sensor", "camera",
