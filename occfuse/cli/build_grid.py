@@ -6,7 +6,13 @@ import json
 
 import click
 
-from occfuse.cli.options import grid_output_opts, log_arg, overwrite_opt, salvage_opt
+from occfuse.cli.options import (
+    FiniteFloatRange,
+    grid_output_opts,
+    log_arg,
+    overwrite_opt,
+    salvage_opt,
+)
 from occfuse.cli.progress import progress
 
 
@@ -49,7 +55,7 @@ visibility, model); see README.md.
 @grid_output_opts
 @click.option("--filter-sonar-with-laser", "filter_sonar", is_flag=True,
               help="Drop sonar readings the laser contradicts, keep those it cannot see.")
-@click.option("--resolution", type=click.FloatRange(min=0, min_open=True),
+@click.option("--resolution", type=FiniteFloatRange(min=0, min_open=True),
               help="Cell size in metres (overrides the config).")
 @click.option("--json", "as_json", is_flag=True, help="Print the per-sensor health as JSON.")
 @salvage_opt

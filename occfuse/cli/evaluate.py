@@ -9,6 +9,8 @@ from typing import Any
 
 import click
 
+from occfuse.cli.options import FiniteFloatRange
+
 
 @click.command(
     epilog="""\b
@@ -32,9 +34,9 @@ with a warning.
 @click.option("--grid", "grid_file", type=click.Path(dir_okay=False),
               help="Also score this grid against the pattern.")
 @click.option("--robot-radius", default=0.2, show_default=True,
-              type=click.FloatRange(min=0), help="Metres; collision below it.")
+              type=FiniteFloatRange(min=0), help="Metres; collision below it.")
 @click.option("--cell-size", default=0.1, show_default=True,
-              type=click.FloatRange(min=0, min_open=True), help="Cells of the reported safety, m.")
+              type=FiniteFloatRange(min=0, min_open=True), help="Cells of the reported safety, m.")
 @click.option("--tolerance", default=1, show_default=True, type=click.IntRange(min=0),
               help="Cells, for matching occupied cells of --grid.")
 @click.option("--json", "as_json", is_flag=True, help="Print JSON to stdout.")

@@ -7,7 +7,7 @@ from typing import Any
 
 import click
 
-from occfuse.cli.options import grid_output_opts, overwrite_opt, salvage_opt
+from occfuse.cli.options import FiniteFloatRange, grid_output_opts, overwrite_opt, salvage_opt
 from occfuse.cli.progress import progress
 from occfuse.core.fusion import DEFAULT_ACC, DEFAULT_EVIDENCE_THRESHOLD, DEFAULT_THRESHOLD
 from occfuse.fusion_methods import METHODS
@@ -54,12 +54,12 @@ build-grid sections; options given here override it.
 @click.option("--camera", type=click.Path(dir_okay=False),
               help="With a LOG and the camera: camera.yaml (occfuse calibrate) or *.truth.yaml.")
 @click.option("--profile", help="With a LOG and the camera: gaussian (default) or profile.npz.")
-@click.option("--threshold", type=click.FloatRange(0.5, 1.0, min_open=True),
+@click.option("--threshold", type=FiniteFloatRange(0.5, 1.0, min_open=True),
               help=f"T_Occ of eq. 18-21 [default: {DEFAULT_THRESHOLD}].")
 @click.option("--acc", type=click.IntRange(min=0),
               help=f"Extra inaccuracy of the less accurate sensor, in cells (eq. 20; also the "
               f"neighbourhood of occfuse-evidence) [default: {DEFAULT_ACC}].")
-@click.option("--evidence-threshold", type=click.FloatRange(0.5, 1.0, min_open=True),
+@click.option("--evidence-threshold", type=FiniteFloatRange(0.5, 1.0, min_open=True),
               help="occfuse-evidence: how sure the sonar must be of an obstacle no precise "
               f"sensor sees [default: {DEFAULT_EVIDENCE_THRESHOLD}].")
 @click.option("-c", "--config", "config_path", type=click.Path(dir_okay=False),

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import click
 
-from occfuse.cli.options import overwrite_opt
+from occfuse.cli.options import FiniteFloatRange, overwrite_opt
 from occfuse.cli.progress import progress
 
 
@@ -29,7 +29,7 @@ writes /scan (/scan_rear), /pose (the robot pose from the laser pose), /odom, /t
 @click.argument("log", type=click.Path(dir_okay=False), metavar="LOG")
 @click.option("-o", "--output", required=True, type=click.Path(dir_okay=False),
               help="The .mcap file to write.")
-@click.option("--max-range", type=click.FloatRange(min=0, min_open=True),
+@click.option("--max-range", type=FiniteFloatRange(min=0, min_open=True),
               help="Readings at or beyond this (m) become inf (no return). Default: the log's "
               "PARAM, else 80 m (SICK LMS no-return readings are 81.83 m).")
 @overwrite_opt

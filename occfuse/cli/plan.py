@@ -3,10 +3,11 @@
 from __future__ import annotations
 
 import logging
+import math
 
 import click
 
-from occfuse.cli.options import overwrite_opt
+from occfuse.cli.options import FiniteFloatRange, overwrite_opt
 from occfuse.core.planning import FREE, OCCUPIED, SOLVERS, PlanParams
 
 log = logging.getLogger(__name__)
@@ -18,6 +19,8 @@ def _pair(ctx: click.Context, param: click.Parameter, value: str) -> tuple[float
         a, b = (float(v) for v in value.split(","))
     except ValueError:
         raise click.BadParameter(f"expected two numbers A,B, got {value!r}") from None
+    if not (math.isfinite(a) and math.isfinite(b)):
+        raise click.BadParameter(f"expected two finite numbers A,B, got {value!r}")
     return a, b
 
 
@@ -47,17 +50,17 @@ Exit code 3 when start and goal are not connected (PATH.json then says found: fa
               help="Goal in world coordinates (m), or ROW,COL with --cells.")
 @click.option("--cells", is_flag=True, help="--start and --goal are cells ROW,COL (row 0 at "
               "the lowest y).")
-@click.option("--robot-radius", type=click.FloatRange(min=0), default=0.2, show_default=True,
+@click.option("--robot-radius", type=FiniteFloatRange(min=0), default=0.2, show_default=True,
               help="Grow obstacles by this radius (m).")
-@click.option("--safe-distance", type=click.FloatRange(min=0), default=0.5, show_default=True,
+@click.option("--safe-distance", type=FiniteFloatRange(min=0), default=0.5, show_default=True,
               help="Soften obstacles over this distance (m), eq. 26-27; 0 for eq. 25.")
 @click.option("--solver", type=click.Choice(list(SOLVERS)), default="exact", show_default=True,
               help="How the potential is computed.")
 @click.option("--unknown", type=click.Choice(["obstacle", "free"]), default="obstacle",
               show_default=True, help="How unknown cells are planned.")
-@click.option("--occupied", type=click.FloatRange(0, 1), default=OCCUPIED, show_default=True,
+@click.option("--occupied", type=FiniteFloatRange(0, 1), default=OCCUPIED, show_default=True,
               help="Obstacle where P is above this.")
-@click.option("--free", "free_", type=click.FloatRange(0, 1), default=FREE, show_default=True,
+@click.option("--free", "free_", type=FiniteFloatRange(0, 1), default=FREE, show_default=True,
               help="Free where P is below this (unknown in between).")
 @click.option("-o", "--output", required=True, type=click.Path(dir_okay=False),
               help="The path to write (PATH.json).")
