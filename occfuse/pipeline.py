@@ -34,6 +34,7 @@ from typing import Any
 from occfuse import __version__
 from occfuse.config import load_yaml, parse_section, to_dict
 from occfuse.errors import ConfigError, OccfuseError, UsageError
+from occfuse.io import jsonout
 
 log = logging.getLogger(__name__)
 
@@ -317,7 +318,7 @@ def execute(job: Job, runner: JobRunner) -> JobOutcome:
         result = runner(job)
         manifest["status"] = "ok"
         manifest["seconds_per_stage"] = result.pop("_timings", {})
-        write_text_atomic(out / "metrics.json", json.dumps(result, indent=2, default=str))
+        write_text_atomic(out / "metrics.json", jsonout.dumps(result, indent=2))
         error = None
     except Exception as err:  # noqa: BLE001 - a job's failure must not stop the batch
         manifest["status"] = "failed"
@@ -326,7 +327,7 @@ def execute(job: Job, runner: JobRunner) -> JobOutcome:
         if not isinstance(err, OccfuseError):
             manifest["traceback"] = traceback.format_exc()
     manifest["seconds"] = round(time.perf_counter() - t0, 3)
-    write_text_atomic(out / "manifest.json", json.dumps(manifest, indent=2, default=str))
+    write_text_atomic(out / "manifest.json", jsonout.dumps(manifest, indent=2))
     return JobOutcome(job.name, manifest["status"], manifest["seconds"], error)
 
 

@@ -41,7 +41,9 @@ def cell_text(m: dict[str, Any] | None, radius_cells: float) -> str:
     s = m.get("safety") or {}
     if not s.get("found"):
         return "blocked" if (m.get("plan") or {}).get("error") else "no path"
-    lo, avg = s["min_cells"], s["avg_cells"]
+    # (null in metrics.json: no finite clearance, a pattern without any obstacle)
+    lo = math.inf if s.get("min_cells") is None else s["min_cells"]
+    avg = math.inf if s.get("avg_cells") is None else s["avg_cells"]
     flag = " !" if lo < radius_cells else ""
     return f"{lo:.1f} / {avg:.2f}{flag}"
 

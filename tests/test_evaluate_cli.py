@@ -108,3 +108,26 @@ def test_grids_and_paths_that_do_not_fit_the_pattern_are_refused(tmp_path: Path)
     write_path_json(odom_path, odom)
     result = CliRunner().invoke(cli, ["evaluate", str(odom_path), "--pattern", str(pattern)])
     assert result.exit_code == 1 and "planned in frame 'odom'" in result.stderr
+
+
+def strict_json(text: str) -> object:
+    """Parse as strict JSON readers do: NaN and Infinity are errors."""
+    def refuse(name: str) -> object:
+        raise ValueError(f"{name} is not JSON")
+    return json.loads(text, parse_constant=refuse)
+
+
+def test_json_output_is_strict_json_with_null_for_missing_numbers(tmp_path: Path) -> None:
+    """No obstacle in the pattern: the clearance is infinite; printed as null, not Infinity."""
+    path, _, _ = corridor(tmp_path)
+    empty = tmp_path / "empty.npz"
+    save_grid(Grid(np.zeros((22, 80), np.float32), GridSpec((0.0, 0.0), 0.05, (22, 80))), empty)
+    result = CliRunner().invoke(cli, ["evaluate", str(path), "--pattern", str(empty), "--grid",
+                                      str(empty), "--json"])
+    assert result.exit_code == 0, result.output
+    doc = strict_json(result.stdout)
+    assert isinstance(doc, dict)
+    assert doc["safety"]["min_cells"] is None and doc["safety"]["found"] is True
+    assert doc["grid_quality"]["precision"] is None  # nothing occupied: no precision
+    table = CliRunner().invoke(cli, ["evaluate", str(path), "--pattern", str(empty)])
+    assert table.exit_code == 0 and "inf cells" in table.stdout

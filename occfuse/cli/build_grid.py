@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import json
-
 import click
 
 from occfuse.cli.options import (
@@ -14,6 +12,7 @@ from occfuse.cli.options import (
     salvage_opt,
 )
 from occfuse.cli.progress import progress
+from occfuse.io import jsonout
 
 
 @click.command(
@@ -76,11 +75,11 @@ def build_grid(log: str, sensors: tuple[str, ...], camera: str | None, profile: 
         )
     health = {k: v.as_dict() for k, v in result.health.items()}
     if as_json:
-        click.echo(json.dumps({"output": output, "health": health}, indent=2))
+        click.echo(jsonout.dumps({"output": output, "health": health}, indent=2))
         return
     for name, h in health.items():
         if name == "camera":
-            click.echo(f"camera: {json.dumps(h)}", err=True)
+            click.echo(f"camera: {jsonout.dumps(h)}", err=True)
             continue
         extra = ""
         if "filter" in h:

@@ -2,12 +2,12 @@
 
 from __future__ import annotations
 
-import json
 from typing import Any
 
 import click
 
 from occfuse.cli.options import log_arg, overwrite_opt
+from occfuse.io import jsonout
 
 _camera_opt = click.option("--camera", required=True, type=click.Path(dir_okay=False),
                            help="camera.yaml (from 'calibrate distortion', or K/D + mount).")
@@ -18,7 +18,7 @@ _json_opt = click.option("--json", "as_json", is_flag=True, help="Print the repo
 
 def _report(name: str, data: dict[str, Any], output: str, as_json: bool) -> None:
     if as_json:
-        click.echo(json.dumps({"output": output, name: data}, indent=2))
+        click.echo(jsonout.dumps({"output": output, name: data}, indent=2))
         return
     for key, value in data.items():
         text = f"{value:.4g}" if isinstance(value, float) else str(value)

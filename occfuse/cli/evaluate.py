@@ -2,14 +2,13 @@
 
 from __future__ import annotations
 
-import json
-import math
 import sys
 from typing import Any
 
 import click
 
 from occfuse.cli.options import FiniteFloatRange
+from occfuse.io import jsonout
 
 
 @click.command(
@@ -49,13 +48,9 @@ def evaluate(path_file: str, pattern: str, grid_file: str | None, robot_radius: 
     for warning in result["warnings"]:  # type: ignore[attr-defined]
         click.echo(f"warning: {path_file}: {warning}", err=True)
     if as_json:
-        click.echo(json.dumps(result, indent=2, default=_json_default))
+        click.echo(jsonout.dumps(result, indent=2))
         return
     _print(result)
-
-
-def _json_default(value: Any) -> Any:
-    return None if isinstance(value, float) and math.isnan(value) else str(value)
 
 
 def _print(result: dict[str, Any]) -> None:

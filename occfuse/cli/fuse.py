@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import json
 from typing import Any
 
 import click
@@ -11,6 +10,7 @@ from occfuse.cli.options import FiniteFloatRange, grid_output_opts, overwrite_op
 from occfuse.cli.progress import progress
 from occfuse.core.fusion import DEFAULT_ACC, DEFAULT_EVIDENCE_THRESHOLD, DEFAULT_THRESHOLD
 from occfuse.fusion_methods import METHODS
+from occfuse.io import jsonout
 
 _METHODS_HELP = "\n".join(f"  {name:22s} {m.summary}" for name, m in METHODS.items())
 
@@ -90,7 +90,7 @@ def fuse(inputs: tuple[str, ...], method: str | None, sensors: str | None,
     meta = result.grid.meta
     if as_json:
         keys = ("method", "rule", "params", "inputs", "sources", "spec", "health")
-        click.echo(json.dumps({"output": output, **{k: meta[k] for k in keys if k in meta}},
+        click.echo(jsonout.dumps({"output": output, **{k: meta[k] for k in keys if k in meta}},
                               indent=2))
         return
     params = ", ".join(f"{k} {v}" for k, v in meta["params"].items())

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import json
 import math
 import sys
 from typing import Any
@@ -11,6 +10,7 @@ import click
 
 from occfuse.cli.options import json_opt, log_arg, salvage_opt
 from occfuse.cli.progress import progress
+from occfuse.io import jsonout
 from occfuse.io.loginfo import LogInfo, log_info
 
 
@@ -34,7 +34,7 @@ def info(log: str, as_json: bool, salvage: bool) -> None:
     with progress("scanning log") as update:
         summary = log_info(log, salvage=salvage, progress=update)
     if as_json:
-        click.echo(json.dumps(summary.to_dict(), indent=2))
+        click.echo(jsonout.dumps(summary.to_dict(), indent=2))
         return
     _print_table(summary)
 

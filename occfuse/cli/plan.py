@@ -84,9 +84,11 @@ def plan(grid: str, start: tuple[float, float], goal: tuple[float, float], cells
                                 png=png, potential=potential, overwrite=overwrite)
     for warning in result.warnings:
         log.warning(warning)
+    clear = doc["min_clearance_m"]  # None on a grid without obstacles
+    clearance = f"{clear:.3f} m" if clear is not None else "unbounded (no obstacle in the grid)"
     click.echo(f"path: {len(result.path)} cells, {doc['length_m']:.2f} m, min clearance "
-               f"{doc['min_clearance_m']:.3f} m ({solver}, {result.iterations} iterations); "
-               f"wrote {output}", err=True)
+               f"{clearance} ({solver}, {result.iterations} iterations); wrote {output}",
+               err=True)
 
 
 plan_command = plan
