@@ -102,8 +102,11 @@ def test_rerun_skips_everything_and_a_change_reruns_only_what_it_touches(tmp_pat
     for name in ("table.md", "montage_normal.png", "montage_low.png", "potential_low.png"):
         assert (out / name).exists(), name
     assert manifest["code"] == pipeline.code_identity()
+    def refuse(name: str) -> None:
+        raise ValueError(f"{name} is not JSON")
+
     for doc in out.glob("jobs/*/*/*.json"):  # strict JSON: a missing number is null, not NaN
-        json.loads(doc.read_text(), parse_constant=lambda name: pytest.fail(f"{doc}: {name}"))
+        json.loads(doc.read_text(), parse_constant=refuse)
 
 
 def test_other_code_reruns_every_job(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:

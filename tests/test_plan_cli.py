@@ -140,3 +140,17 @@ def test_reading_junk_path_files_fails_cleanly(tmp_path: Path) -> None:
     bad.write_text("1,2\n")
     with pytest.raises(PathFormatError):
         read_path_csv(bad)
+
+
+@pytest.mark.parametrize("solver", ["exact", "fast", "paper-gs"])
+def test_a_grid_without_obstacles(tmp_path: Path, solver: str) -> None:
+    """Nothing to keep clear of: a straight path, and min clearance null (no finite value)."""
+    grid = tmp_path / "open.npz"
+    save_grid(Grid(np.zeros((20, 20), np.float32), GridSpec((0.0, 0.0), 0.1, (20, 20))), grid)
+    code, err = run(grid, "--start", "0.5,0.5", "--goal", "1.5,1.5", "--solver", solver,
+                    "-o", tmp_path / "p.json")
+    assert code == 0, err
+    assert "unbounded (no obstacle in the grid)" in err
+    doc = json.loads((tmp_path / "p.json").read_text())
+    assert doc["found"] and doc["min_clearance_m"] is None
+    assert doc["length_m"] == pytest.approx(10 * 0.1 * 2 ** 0.5)
