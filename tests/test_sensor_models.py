@@ -320,3 +320,14 @@ def test_the_sonar_filter_never_raises(r: float, width: float, r_min: float, max
         decision = classify_reading(laser.logodds, SPEC, np.zeros(3), r, width, r_min,
                                     max_range, is_max, SonarFilter())
     assert decision in (KEEP, REMOVE, FREE_ONLY, UNVERIFIED)
+
+
+def test_probability_of_an_extreme_clamp_is_exact_and_quiet() -> None:
+    import warnings
+
+    m = LogOddsMap(SPEC, clamp_min=1e-40, clamp_max=0.98)
+    m.logodds[0, 0], m.logodds[0, 1] = logit(1e-40), logit(0.98)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        p = m.probability()
+    assert p[0, 0] == 0.0 and p[0, 1] == pytest.approx(0.98) and p[0, 2] == 0.5

@@ -87,11 +87,13 @@ class LogOddsMap:
         """Occupancy probabilities, float32; exactly 0.5 where nothing was observed.
 
         ``1 / (1 + exp(-l))`` computed in float32 in place (a 1 cm grid of a building has tens
-        of millions of cells); the cells are clamped, so ``exp`` cannot overflow.
+        of millions of cells). ``exp`` overflows to inf only for a clamp below about 1e-38,
+        where P is 0 in float32 anyway, and 1 / (1 + inf) gives just that.
         """
         p = self.logodds.astype(np.float32, copy=True)
         np.negative(p, out=p)
-        np.exp(p, out=p)
+        with np.errstate(over="ignore"):
+            np.exp(p, out=p)
         p += np.float32(1.0)
         np.reciprocal(p, out=p)
         p[self.logodds == 0.0] = 0.5
