@@ -331,3 +331,37 @@ def test_an_interrupt_while_loading_the_commands_is_one_line(
         entry.main()
     assert exit_.value.code == EXIT_INTERRUPTED
     assert capsys.readouterr().err == "error: interrupted; no output was written\n"
+
+
+@posix_only
+def test_ctrl_c_while_loading_waits_for_the_imports_then_exits_130(
+    monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """The signal during the imports only sets a flag (no KeyboardInterrupt inside importlib),
+    and the imports finish before the one-line exit."""
+    import builtins
+
+    from occfuse.cli import entry
+
+    real_import = builtins.__import__
+    finished = []
+
+    def signalled(name: str, *args: object, **kwargs: object) -> object:
+        if name == "occfuse.cli.main":
+            os.kill(os.getpid(), signal.SIGINT)
+            module = real_import(name, *args, **kwargs)  # type: ignore[arg-type]
+            finished.append(name)
+            return module
+        return real_import(name, *args, **kwargs)  # type: ignore[arg-type]
+
+    def leave(code: int) -> None:
+        raise SystemExit(code)
+
+    monkeypatch.setattr(entry.os, "_exit", leave)
+    monkeypatch.setattr(builtins, "__import__", signalled)
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+    with pytest.raises(SystemExit) as exit_:
+        entry.main()
+    assert exit_.value.code == EXIT_INTERRUPTED and finished == ["occfuse.cli.main"]
+    assert capsys.readouterr().err == "error: interrupted; no output was written\n"
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler  # restored
