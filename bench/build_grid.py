@@ -19,6 +19,7 @@ from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
+from timing import best_of
 
 from occfuse.core.grid import GridSpec
 from occfuse.core.mapping import LogOddsMap, logit
@@ -119,16 +120,6 @@ def textbook_loop(grid: np.ndarray, pose: np.ndarray, angles: np.ndarray, ranges
         grid[rr, cc] = min(lmax, max(lmin, grid[rr, cc] + (lo if hit else lf)))
 
 
-def best_of(run: Callable[[], None], repeat: int = 3) -> float:
-    """The shortest of ``repeat`` timings of ``run`` in seconds (as timeit advises)."""
-    times = []
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        run()
-        times.append(time.perf_counter() - t0)
-    return min(times)
-
-
 def laser_case(title: str, poses: np.ndarray, angles: np.ndarray, ranges: np.ndarray) -> None:
     """Time occfuse and the two per-beam loops on the same scans; print scans/s and ratios."""
     model = LaserModel()
@@ -148,9 +139,9 @@ def laser_case(title: str, poses: np.ndarray, angles: np.ndarray, ranges: np.nda
                 step(plain, p, angles, r, logit(0.35), logit(0.75))
         return run
 
-    ours = len(poses) / best_of(ours_once)
-    loop = n_loop / best_of(loop_once(bresenham_loop))
-    book = n_loop / best_of(loop_once(textbook_loop))
+    ours = len(poses) / best_of(ours_once, 3)
+    loop = n_loop / best_of(loop_once(bresenham_loop), 3)
+    book = n_loop / best_of(loop_once(textbook_loop), 3)
     print(f"laser, 360 beams, 8 m, 5 cm cells: {title}")
     print(f"  occfuse (OpenCV wedges + lines)     {ours:8.0f} scans/s   target >= 1000")
     print(f"  per-beam loop, textbook Bresenham   {book:8.1f} scans/s   ratio {ours / book:5.1f} x"

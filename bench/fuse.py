@@ -25,11 +25,10 @@ from __future__ import annotations
 
 import argparse
 import tempfile
-import time
-from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
+from timing import best_of
 
 from occfuse.core.fusion import FUSION_RULES
 from occfuse.core.grid import Grid, GridSpec
@@ -67,16 +66,6 @@ def noise_grids(n: int, seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
     return sonar, laser
 
 
-def best_of(repeat: int, func: Callable[[], object]) -> float:
-    """The shortest wall time of ``repeat`` calls, in seconds."""
-    times = []
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        func()
-        times.append(time.perf_counter() - t0)
-    return min(times)
-
-
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--size", type=int, default=2000)
@@ -94,7 +83,7 @@ def bench(kind: str, sonar: np.ndarray, laser: np.ndarray, repeat: int) -> None:
     rows, cols = sonar.shape
     print(f"{kind}: 2 x {rows} x {cols} float32, best of {repeat}")
     for name, rule in FUSION_RULES.items():
-        secs = best_of(repeat, lambda rule=rule: rule([sonar, laser], threshold=0.75, acc=2))
+        secs = best_of(lambda rule=rule: rule([sonar, laser], threshold=0.75, acc=2), repeat)
         print(f"  rule  {name:18s} {secs * 1e3:8.1f} ms")
     spec = GridSpec((0.0, 0.0), 0.05, sonar.shape)
     with tempfile.TemporaryDirectory() as tmp:
@@ -102,8 +91,8 @@ def bench(kind: str, sonar: np.ndarray, laser: np.ndarray, repeat: int) -> None:
         save_grid(Grid(sonar, spec, meta={"sensors": ["sonar"]}), a)
         save_grid(Grid(laser, spec, meta={"sensors": ["laser"]}), b)
         for method in METHOD_OF_RULE.values():
-            secs = best_of(repeat, lambda m=method: fuse_to_files(
-                [a, b], out, method=m, overwrite=True))
+            secs = best_of(lambda m=method: fuse_to_files(
+                [a, b], out, method=m, overwrite=True), repeat)
             verdict = "ok" if secs < TARGET_S else f"over the {TARGET_S:.0f} s target"
             size = out.stat().st_size / 1e6
             print(f"  stage {method:18s} {secs * 1e3:8.1f} ms  ({verdict}; output {size:.1f} MB)")

@@ -265,9 +265,9 @@ class _Mounts:
             return hit
         tf = self.static.get(frame)
         conf = self.config.get(frame) or self.config.get("*")
+        key = f"{sensor}.mount" if sensor == "laser" else f"{sensor}.mounts.{frame}"
         if tf is not None and not all(math.isfinite(v) for v in (*tf.translation,
                                                                   *tf.rotation)):
-            key = f"{sensor}.mount" if sensor == "laser" else f"{sensor}.mounts.{frame}"
             if conf is None:
                 raise LogFormatError(
                     f"the static transform {tf.parent} -> {frame} has NaN or infinite values",
@@ -288,7 +288,6 @@ class _Mounts:
             p = tf.to_2d()
             mount = (p.x, p.y, p.yaw)
         else:
-            key = f"{sensor}.mount" if sensor == "laser" else f"{sensor}.mounts.{frame}"
             raise LogFormatError(
                 f"no static transform base_link -> {frame} for the {sensor}", self.path,
                 f"give {key} (x, y, yaw) in the config",

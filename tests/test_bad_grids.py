@@ -392,7 +392,12 @@ def test_evaluate_resamples_a_grid_of_another_resolution(tmp_path: Path,
     assert quality[0] == quality[1]
 
 
-@pytest.mark.parametrize("content", ["not json", "{}", '{"format": "occfuse-path"}', "[]"])
+INF_PATH = ('{"format": "occfuse.path/1", "found": true, '
+            '"waypoints": {"world_m": [[0.5, 0.5], [Infinity, 0.5]], "cells": [[0, 0], [0, 1]]}}')
+
+
+@pytest.mark.parametrize("content", ["not json", "{}", '{"format": "occfuse-path"}', "[]",
+                                     INF_PATH, INF_PATH.replace("Infinity", "NaN")])
 def test_evaluate_with_a_bad_path_file(tmp_path: Path, good: dict[str, Path],
                                        content: str) -> None:
     bad = tmp_path / "path.json"

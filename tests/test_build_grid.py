@@ -125,24 +125,43 @@ def test_build_grid_usage_errors_are_one_line(tmp_path: Path, extra: list[str],
     assert not (tmp_path / "g.npz").exists()
 
 
+S = 1_000_000_000  # ns a second
+FLAT = np.full(8, 2.0, np.float32)  # eight beams, all at 2 m
+
+
+def write_mounts(w: LogWriter, laser: tuple[float, float, float] = (0.0, 0.0, 0.3)) -> None:
+    """/tf_static: the laser (at ``laser``) and sonar_0 on base_link."""
+    w.write_transforms("/tf_static", [
+        Transform(0, "base_link", "laser", laser, yaw_quaternion(0.0), True),
+        Transform(0, "base_link", "sonar_0", (0.0, 0.0, 0.2), yaw_quaternion(0.0), True),
+    ], 0)
+
+
+def write_poses(w: LogWriter, n: int, replace: dict[int, tuple | None] | None = None) -> None:
+    """Poses every 0.1 s along x at 0.1 m a step; ``replace[i]`` is ``(position, quaternion)``
+    instead, or ``None`` for no pose at step ``i``."""
+    for i in range(n):
+        pose = (replace or {}).get(i, ((0.1 * i, 0.0, 0.0), yaw_quaternion(0.0)))
+        if pose is not None:
+            w.write_pose("/pose", PoseStamped(i * S // 10, "map", *pose))
+
+
+def scan(i: int, ranges: np.ndarray = FLAT, angle_min: float = -0.4,
+         step: float = 0.1) -> LaserScan:
+    """The scan at step ``i`` (0.1 s apart)."""
+    return LaserScan(i * S // 10, "laser", angle_min, step, 0.05, 8.0, ranges)
+
+
 def write_bad_log(path: Path) -> None:
     """A log whose laser ranges hold NaN, inf, negative values, with a gap in the poses."""
-    s = 1_000_000_000
     with LogWriter(path) as w:
-        w.write_transforms("/tf_static", [
-            Transform(0, "base_link", "laser", (0.0, 0.0, 0.3), yaw_quaternion(0.0), True),
-            Transform(0, "base_link", "sonar_0", (0.0, 0.0, 0.2), yaw_quaternion(0.0), True),
-        ], 0)
+        write_mounts(w)
+        write_poses(w, 20, dict.fromkeys(range(8, 14)))  # the pose gap
+        r = np.array([2.0, np.nan, np.inf, -1.0, 0.0, 30.0, -np.inf, 1.0], np.float32)
         for i in range(20):
-            if 8 <= i < 14:
-                continue  # the pose gap
-            w.write_pose("/pose", PoseStamped(i * s // 10, "map", (0.1 * i, 0.0, 0.0),
-                                              yaw_quaternion(0.0)))
-        for i in range(20):
-            r = np.array([2.0, np.nan, np.inf, -1.0, 0.0, 30.0, -np.inf, 1.0], np.float32)
-            w.write_scan("/scan", LaserScan(i * s // 10, "laser", -0.4, 0.1, 0.05, 8.0, r))
+            w.write_scan("/scan", scan(i, r))
             for value in (1.5, math.nan, -2.0, math.inf, 10.0):
-                w.write_range("/sonar", RangeReading(i * s // 10, "sonar_0", value, 0.15,
+                w.write_range("/sonar", RangeReading(i * S // 10, "sonar_0", value, 0.15,
                                                      10.0, math.radians(27.0)))
 
 
@@ -167,21 +186,14 @@ def test_bad_readings_and_pose_gaps_are_counted_not_raised(tmp_path: Path) -> No
 def write_corrupt_log(path: Path) -> None:
     """Ten scans (every third with a NaN angle_min, every third with an infinite increment) and
     ten sonar triples (fields of view 27 degrees, NaN and 0), with poses throughout."""
-    s = 1_000_000_000
     with LogWriter(path) as w:
-        w.write_transforms("/tf_static", [
-            Transform(0, "base_link", "laser", (0.0, 0.0, 0.3), yaw_quaternion(0.0), True),
-            Transform(0, "base_link", "sonar_0", (0.0, 0.0, 0.2), yaw_quaternion(0.0), True),
-        ], 0)
-        for i in range(10):
-            w.write_pose("/pose", PoseStamped(i * s // 10, "map", (0.1 * i, 0.0, 0.0),
-                                              yaw_quaternion(0.0)))
-        r = np.full(8, 2.0, np.float32)
+        write_mounts(w)
+        write_poses(w, 10)
         for i in range(10):
             a_min, step = [(-0.4, 0.1), (math.nan, 0.1), (-0.4, math.inf)][i % 3]
-            w.write_scan("/scan", LaserScan(i * s // 10, "laser", a_min, step, 0.05, 8.0, r))
+            w.write_scan("/scan", scan(i, angle_min=a_min, step=step))
             for fov in (math.radians(27.0), math.nan, 0.0):
-                w.write_range("/sonar", RangeReading(i * s // 10, "sonar_0", 1.5, 0.15, 10.0,
+                w.write_range("/sonar", RangeReading(i * S // 10, "sonar_0", 1.5, 0.15, 10.0,
                                                      fov))
 
 
@@ -206,19 +218,13 @@ def test_corrupt_scan_angles_and_sonar_fields_of_view_are_counted(tmp_path: Path
 def test_corrupt_poses_are_skipped_and_counted(tmp_path: Path) -> None:
     """NaN or infinite poses (a localiser that lost track) do not fail the build: skipped, with
     a warning; the readings beside them use the good neighbours or fall in a pose gap."""
-    s = 1_000_000_000
     log = tmp_path / "poses.mcap"
     with LogWriter(log) as w:
-        w.write_transforms("/tf_static", [
-            Transform(0, "base_link", "laser", (0.0, 0.0, 0.3), yaw_quaternion(0.0), True)], 0)
+        write_mounts(w)
+        write_poses(w, 20, {5: ((math.nan, 0.0, 0.0), yaw_quaternion(0.0)),
+                            6: ((0.6, 0.0, 0.0), (0.0, 0.0, math.inf, 1.0))})
         for i in range(20):
-            bad = {5: ((math.nan, 0.0, 0.0), yaw_quaternion(0.0)),
-                   6: ((0.6, 0.0, 0.0), (0.0, 0.0, math.inf, 1.0))}.get(i)
-            pos, q = bad or ((0.1 * i, 0.0, 0.0), yaw_quaternion(0.0))
-            w.write_pose("/pose", PoseStamped(i * s // 10, "map", pos, q))
-        for i in range(20):
-            w.write_scan("/scan", LaserScan(i * s // 10, "laser", -0.4, 0.1, 0.05, 8.0,
-                                            np.full(8, 2.0, np.float32)))
+            w.write_scan("/scan", scan(i))
     out = tmp_path / "g.npz"
     result = CliRunner().invoke(cli, ["build-grid", str(log), "--sensor", "laser", "-o",
                                       str(out)])
@@ -230,9 +236,8 @@ def test_corrupt_poses_are_skipped_and_counted(tmp_path: Path) -> None:
     assert np.isfinite(load_grid(out).occupancy).all()
     # every pose corrupt: a one-line error naming the topic
     with LogWriter(tmp_path / "all.mcap") as w:
-        w.write_pose("/pose", PoseStamped(0, "map", (math.nan, 0.0, 0.0), yaw_quaternion(0.0)))
-        w.write_scan("/scan", LaserScan(0, "laser", -0.4, 0.1, 0.05, 8.0,
-                                        np.full(8, 2.0, np.float32)))
+        write_poses(w, 1, {0: ((math.nan, 0.0, 0.0), yaw_quaternion(0.0))})
+        w.write_scan("/scan", scan(0))
     result = CliRunner().invoke(cli, ["build-grid", str(tmp_path / "all.mcap"), "--sensor",
                                       "laser", "-o", str(tmp_path / "x.npz")])
     assert result.exit_code == 1 and "pose topic /pose has no finite pose" in result.stderr
@@ -241,17 +246,12 @@ def test_corrupt_poses_are_skipped_and_counted(tmp_path: Path) -> None:
 def test_a_corrupt_static_transform_is_a_data_error_unless_the_config_mounts_it(
     tmp_path: Path,
 ) -> None:
-    s = 1_000_000_000
     log = tmp_path / "tf.mcap"
     with LogWriter(log) as w:
-        w.write_transforms("/tf_static", [
-            Transform(0, "base_link", "laser", (math.nan, 0.0, 0.3), yaw_quaternion(0.0), True),
-        ], 0)
+        write_mounts(w, laser=(math.nan, 0.0, 0.3))
+        write_poses(w, 5)
         for i in range(5):
-            w.write_pose("/pose", PoseStamped(i * s // 10, "map", (0.1 * i, 0.0, 0.0),
-                                              yaw_quaternion(0.0)))
-            w.write_scan("/scan", LaserScan(i * s // 10, "laser", -0.4, 0.1, 0.05, 8.0,
-                                            np.full(8, 2.0, np.float32)))
+            w.write_scan("/scan", scan(i))
     args = ["build-grid", str(log), "--sensor", "laser", "-o", str(tmp_path / "g.npz")]
     result = CliRunner().invoke(cli, args)
     assert result.exit_code == 1 and "internal error" not in result.stderr

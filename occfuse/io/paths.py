@@ -120,6 +120,8 @@ def read_path_json(path: StrPath) -> PathFile:
         raise PathFormatError(f"not an occfuse path file ({err})", p, _HINT) from err
     if doc.get("format") != FORMAT or not isinstance(found, bool) or len(cells) != len(world):
         raise PathFormatError("not an occfuse path file (format, found or waypoints)", p, _HINT)
+    if not np.isfinite(world).all():
+        raise PathFormatError("waypoints hold NaN or infinite coordinates", p, _HINT)
     return PathFile(found, cells, world, doc)
 
 
