@@ -37,8 +37,9 @@ RNG = np.random.default_rng(0)
 
 def scans(n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """n poses wandering a room, and ranges of 360 beams (0.5-8 m, some max range)."""
-    poses = np.column_stack([RNG.uniform(-2, 2, n), RNG.uniform(-2, 2, n),
-                             RNG.uniform(-math.pi, math.pi, n)])
+    poses = np.column_stack(
+        [RNG.uniform(-2, 2, n), RNG.uniform(-2, 2, n), RNG.uniform(-math.pi, math.pi, n)]
+    )
     ranges = RNG.uniform(0.5, 8.0, (n, 360)).astype(np.float32)
     ranges[RNG.random((n, 360)) < 0.05] = np.inf
     return poses, np.radians(np.arange(-180.0, 180.0, 1.0)), ranges
@@ -56,9 +57,16 @@ def world_scans(n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return poses, np.radians(-180.0 + np.arange(360.0)), ranges
 
 
-def bresenham_loop(grid: np.ndarray, pose: np.ndarray, angles: np.ndarray, ranges: np.ndarray,
-                   lf: float, lo: float, lmin: float = logit(0.02), lmax: float = logit(0.98),
-                   ) -> None:
+def bresenham_loop(
+    grid: np.ndarray,
+    pose: np.ndarray,
+    angles: np.ndarray,
+    ranges: np.ndarray,
+    lf: float,
+    lo: float,
+    lmin: float = logit(0.02),
+    lmax: float = logit(0.98),
+) -> None:
     """The straightforward way: per beam, per cell, in Python, with the same clamped update."""
     res, (ox, oy) = SPEC.resolution_m, SPEC.origin_m
     c0, r0 = int((pose[0] - ox) / res), int((pose[1] - oy) / res)
@@ -102,9 +110,16 @@ def bresenham(c0: int, r0: int, c1: int, r1: int) -> list[tuple[int, int]]:
             r0 += sr
 
 
-def textbook_loop(grid: np.ndarray, pose: np.ndarray, angles: np.ndarray, ranges: np.ndarray,
-                  lf: float, lo: float, lmin: float = logit(0.02), lmax: float = logit(0.98),
-                  ) -> None:
+def textbook_loop(
+    grid: np.ndarray,
+    pose: np.ndarray,
+    angles: np.ndarray,
+    ranges: np.ndarray,
+    lf: float,
+    lo: float,
+    lmin: float = logit(0.02),
+    lmax: float = logit(0.98),
+) -> None:
     """The textbook way: a Bresenham function per beam, then a clamped update per cell."""
     res, (ox, oy) = SPEC.resolution_m, SPEC.origin_m
     c0, r0 = int((pose[0] - ox) / res), int((pose[1] - oy) / res)
@@ -137,6 +152,7 @@ def laser_case(title: str, poses: np.ndarray, angles: np.ndarray, ranges: np.nda
         def run() -> None:
             for p, r in zip(poses[:n_loop], ranges[:n_loop], strict=True):
                 step(plain, p, angles, r, logit(0.35), logit(0.75))
+
         return run
 
     ours = len(poses) / best_of(ours_once, 3)
@@ -144,10 +160,14 @@ def laser_case(title: str, poses: np.ndarray, angles: np.ndarray, ranges: np.nda
     book = n_loop / best_of(loop_once(textbook_loop), 3)
     print(f"laser, 360 beams, 8 m, 5 cm cells: {title}")
     print(f"  occfuse (OpenCV wedges + lines)     {ours:8.0f} scans/s   target >= 1000")
-    print(f"  per-beam loop, textbook Bresenham   {book:8.1f} scans/s   ratio {ours / book:5.1f} x"
-          "   target >= 50")
-    print(f"  per-beam loop, hand-inlined         {loop:8.1f} scans/s   ratio {ours / loop:5.1f} x"
-          "   (a stricter baseline)")
+    print(
+        f"  per-beam loop, textbook Bresenham   {book:8.1f} scans/s   ratio {ours / book:5.1f} x"
+        "   target >= 50"
+    )
+    print(
+        f"  per-beam loop, hand-inlined         {loop:8.1f} scans/s   ratio {ours / loop:5.1f} x"
+        "   (a stricter baseline)"
+    )
 
 
 def main() -> None:

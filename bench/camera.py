@@ -55,9 +55,14 @@ def main() -> None:
         t0 = time.perf_counter()
         pipe = make_pipeline(geom, profile, 0.05, 5.0)
         setup = time.perf_counter() - t0
-        jpegs = [f.data if scale == 1 else cv2.imencode(
-            ".jpg", cv2.resize(f.bgr, (geom.width, geom.height)), [cv2.IMWRITE_JPEG_QUALITY, 90])[1]
-            .tobytes() for f in frames]
+        jpegs = [
+            f.data
+            if scale == 1
+            else cv2.imencode(
+                ".jpg", cv2.resize(f.bgr, (geom.width, geom.height)), [cv2.IMWRITE_JPEG_QUALITY, 90]
+            )[1].tobytes()
+            for f in frames
+        ]
         grid = LogOddsMap(GridSpec((-6.0, -6.0), 0.05, (240, 240)))
         poses = [(0.1 * (i % 20) - 1.0, 0.05 * (i % 7), 0.1 * i) for i in range(len(jpegs))]
         t_dec = t_all = 0.0
@@ -71,10 +76,12 @@ def main() -> None:
                 t_dec += t1 - t0
                 t_all += t2 - t0
         n = 2 * len(jpegs)
-        print(f"{geom.width}x{geom.height}: {n / t_all:6.1f} frames/s "
-              f"(decode {1e3 * t_dec / n:.2f} ms, rest {1e3 * (t_all - t_dec) / n:.2f} ms per "
-              f"frame; lookup built once in {setup:.2f} s, {pipe.lookup.matrix.shape[1]} pixels "
-              f"used, {len(pipe.lookup.beam_angles)} beams)")
+        print(
+            f"{geom.width}x{geom.height}: {n / t_all:6.1f} frames/s "
+            f"(decode {1e3 * t_dec / n:.2f} ms, rest {1e3 * (t_all - t_dec) / n:.2f} ms per "
+            f"frame; lookup built once in {setup:.2f} s, {pipe.lookup.matrix.shape[1]} pixels "
+            f"used, {len(pipe.lookup.beam_angles)} beams)"
+        )
 
 
 if __name__ == "__main__":

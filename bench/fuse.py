@@ -36,8 +36,11 @@ from occfuse.fusion_methods import fuse_to_files
 from occfuse.io.grids import save_grid
 
 TARGET_S = 1.0
-METHOD_OF_RULE = {"two-grid": "two-grid", "two-grid-acc": "two-grid-acc",
-                  "occfuse-evidence": "occfuse-evidence"}
+METHOD_OF_RULE = {
+    "two-grid": "two-grid",
+    "two-grid-acc": "two-grid-acc",
+    "occfuse-evidence": "occfuse-evidence",
+}
 
 
 def sample_grids(n: int) -> tuple[np.ndarray, np.ndarray]:
@@ -91,8 +94,9 @@ def bench(kind: str, sonar: np.ndarray, laser: np.ndarray, repeat: int) -> None:
         save_grid(Grid(sonar, spec, meta={"sensors": ["sonar"]}), a)
         save_grid(Grid(laser, spec, meta={"sensors": ["laser"]}), b)
         for method in METHOD_OF_RULE.values():
-            secs = best_of(lambda m=method: fuse_to_files(
-                [a, b], out, method=m, overwrite=True), repeat)
+            secs = best_of(
+                lambda m=method: fuse_to_files([a, b], out, method=m, overwrite=True), repeat
+            )
             verdict = "ok" if secs < TARGET_S else f"over the {TARGET_S:.0f} s target"
             size = out.stat().st_size / 1e6
             print(f"  stage {method:18s} {secs * 1e3:8.1f} ms  ({verdict}; output {size:.1f} MB)")

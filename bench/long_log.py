@@ -36,11 +36,29 @@ from occfuse.sim.api import simulate_file  # noqa: E402
 OFFICE = ROOT / "configs" / "worlds" / "office.yaml"
 #: one loop (about 100 s at 0.3 m/s): the lower room, up through the door, round the upper room
 #: clear of the cabinet and the desk, back down and round the low boxes' west side
-LOOP = [[4.8, 0.9], [5.3, 2.5], [4.6, 3.6], [3.0, 3.7], [3.0, 5.3], [4.8, 5.6], [5.2, 7.3],
-        [3.5, 7.7], [1.4, 7.4], [1.3, 5.4], [3.0, 5.2], [3.0, 3.7], [1.0, 3.3], [0.8, 1.6],
-        [1.0, 1.0]]
-RUNS = {"laser": ["laser"], "sonar": ["sonar"], "camera": ["camera"],
-        "laser+sonar": ["laser", "sonar"]}
+LOOP = [
+    [4.8, 0.9],
+    [5.3, 2.5],
+    [4.6, 3.6],
+    [3.0, 3.7],
+    [3.0, 5.3],
+    [4.8, 5.6],
+    [5.2, 7.3],
+    [3.5, 7.7],
+    [1.4, 7.4],
+    [1.3, 5.4],
+    [3.0, 5.2],
+    [3.0, 3.7],
+    [1.0, 3.3],
+    [0.8, 1.6],
+    [1.0, 1.0],
+]
+RUNS = {
+    "laser": ["laser"],
+    "sonar": ["sonar"],
+    "camera": ["camera"],
+    "laser+sonar": ["laser", "sonar"],
+}
 
 CHILD = r"""
 import json, sys, time
@@ -68,8 +86,11 @@ def world_file(folder: Path, minutes: float) -> Path:
     doc = {
         "extends": str(OFFICE),
         "name": f"long_{minutes:g}min",
-        "robot": {"start": [1.0, 1.0, 0.0], "waypoints": LOOP * math.ceil(seconds / 60.0),
-                  "duration": seconds},
+        "robot": {
+            "start": [1.0, 1.0, 0.0],
+            "waypoints": LOOP * math.ceil(seconds / 60.0),
+            "duration": seconds,
+        },
         "sensors": {"laser": {"rate": 10.0}, "sonar": {"rate": 10.0}, "camera": {"rate": 5.0}},
     }
     path = folder / f"long_{minutes:g}min.yaml"
@@ -80,9 +101,14 @@ def world_file(folder: Path, minutes: float) -> Path:
 def build_in_child(log: Path, sensors: list[str]) -> dict:
     """Run one build in a fresh interpreter; its figures as a dict."""
     camera = str(log.with_suffix("")) + ".truth.yaml"
-    proc = subprocess.run([sys.executable, "-c", CHILD, str(log), ",".join(sensors), camera],
-                          capture_output=True, text=True, cwd=ROOT,
-                          env={"PYTHONPATH": str(ROOT), "PATH": "/usr/bin:/bin"}, check=False)
+    proc = subprocess.run(
+        [sys.executable, "-c", CHILD, str(log), ",".join(sensors), camera],
+        capture_output=True,
+        text=True,
+        cwd=ROOT,
+        env={"PYTHONPATH": str(ROOT), "PATH": "/usr/bin:/bin"},
+        check=False,
+    )
     if proc.returncode != 0:
         raise RuntimeError(f"build of {sensors} on {log} failed:\n{proc.stderr}")
     return json.loads(proc.stdout.strip().splitlines()[-1])
@@ -97,28 +123,37 @@ def main() -> None:
         folder = args.keep or Path(tmp)
         folder.mkdir(parents=True, exist_ok=True)
         peaks: dict[str, list[float]] = {k: [] for k in RUNS}
-        print(f"{'log':>7} {'run':<12}{'wall s':>9}{'x real':>9}{'peak MiB':>10}{'base MiB':>10}"
-              f"{'messages':>10}")
+        print(
+            f"{'log':>7} {'run':<12}{'wall s':>9}{'x real':>9}{'peak MiB':>10}{'base MiB':>10}"
+            f"{'messages':>10}"
+        )
         for minutes in args.minutes:
             log = folder / f"long_{minutes:g}min.mcap"
             if not log.exists():
                 t0 = time.perf_counter()
                 res = simulate_file(world_file(folder, minutes), log, 0, True)
                 wall = time.perf_counter() - t0
-                print(f"{minutes:>5g} m {'simulate':<12}{wall:>9.1f}{res.duration_s / wall:>9.1f}"
-                      f"{'':>10}{'':>10}{sum(res.counts.values()):>10}   "
-                      f"{log.stat().st_size / 1e6:.0f} MB")
+                print(
+                    f"{minutes:>5g} m {'simulate':<12}{wall:>9.1f}{res.duration_s / wall:>9.1f}"
+                    f"{'':>10}{'':>10}{sum(res.counts.values()):>10}   "
+                    f"{log.stat().st_size / 1e6:.0f} MB"
+                )
             for name, sensors in RUNS.items():
                 r = build_in_child(log, sensors)
                 messages = sum(h["messages"] for h in r["health"].values())
                 peaks[name].append(r["peak_mib"])
-                print(f"{minutes:>5g} m {name:<12}{r['wall']:>9.1f}"
-                      f"{minutes * 60.0 / r['wall']:>9.1f}{r['peak_mib']:>10.1f}"
-                      f"{r['base_mib']:>10.1f}{messages:>10}", flush=True)
+                print(
+                    f"{minutes:>5g} m {name:<12}{r['wall']:>9.1f}"
+                    f"{minutes * 60.0 / r['wall']:>9.1f}{r['peak_mib']:>10.1f}"
+                    f"{r['base_mib']:>10.1f}{messages:>10}",
+                    flush=True,
+                )
         print("\npeak RSS, max / min across lengths (target <= 1.20); laser+sonar target >= 20x")
         for name, values in peaks.items():
-            print(f"  {name:<12}{max(values) / min(values):>6.3f}   "
-                  + "  ".join(f"{v:.1f}" for v in values))
+            print(
+                f"  {name:<12}{max(values) / min(values):>6.3f}   "
+                + "  ".join(f"{v:.1f}" for v in values)
+            )
 
 
 if __name__ == "__main__":

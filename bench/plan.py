@@ -70,12 +70,16 @@ def maze(n: int, seed: int = 0) -> tuple[np.ndarray, tuple[int, int], tuple[int,
     seen = np.zeros((m, m), bool)
     stack, seen[0, 0] = [(0, 0)], True
     carve = lambda r, c: occ.__setitem__(  # noqa: E731
-        (slice(r * pitch + wall, (r + 1) * pitch), slice(c * pitch + wall, (c + 1) * pitch)), 0)
+        (slice(r * pitch + wall, (r + 1) * pitch), slice(c * pitch + wall, (c + 1) * pitch)), 0
+    )
     carve(0, 0)
     while stack:
         r, c = stack[-1]
-        nbrs = [(r + dr, c + dc) for dr, dc in ((0, 1), (1, 0), (0, -1), (-1, 0))
-                if 0 <= r + dr < m and 0 <= c + dc < m and not seen[r + dr, c + dc]]
+        nbrs = [
+            (r + dr, c + dc)
+            for dr, dc in ((0, 1), (1, 0), (0, -1), (-1, 0))
+            if 0 <= r + dr < m and 0 <= c + dc < m and not seen[r + dr, c + dc]
+        ]
         if not nbrs:
             stack.pop()
             continue
@@ -109,8 +113,20 @@ def _run(kind: str, n: int, solver: str, safe: float, queue: mp.Queue) -> None:
     lu = result.log_potential
     low = float(lu[np.isfinite(lu)].min()) / np.log(10)
     rule = bool(np.isfinite(lu[start]))  # the paper's rule: a path iff U(start) > 0
-    queue.put((wall, peak, result.found, rule, len(result.path), result.length_m,
-               result.min_clearance_m, result.completed_steps, result.iterations, low))
+    queue.put(
+        (
+            wall,
+            peak,
+            result.found,
+            rule,
+            len(result.path),
+            result.length_m,
+            result.min_clearance_m,
+            result.completed_steps,
+            result.iterations,
+            low,
+        )
+    )
 
 
 def main() -> None:
@@ -121,9 +137,11 @@ def main() -> None:
     ap.add_argument("--gs-max", type=int, default=2048, help="largest size to run paper-gs on")
     ap.add_argument("--safe-distance", type=float, default=0.5, help="m; 0 for eq. 25")
     args = ap.parse_args()
-    print(f"{'grid':>12} {'solver':>9} {'time s':>8} {'peak GB':>8} {'found':>6} {'U(s)>0':>6} "
-          f"{'cells':>7} {'length m':>9} {'clear m':>8} {'search':>6} {'iters':>6} "
-          f"{'min log10 U':>12}")
+    print(
+        f"{'grid':>12} {'solver':>9} {'time s':>8} {'peak GB':>8} {'found':>6} {'U(s)>0':>6} "
+        f"{'cells':>7} {'length m':>9} {'clear m':>8} {'search':>6} {'iters':>6} "
+        f"{'min log10 U':>12}"
+    )
     ctx = mp.get_context("fork")
     for kind in args.kinds:
         for n in args.sizes:
@@ -131,15 +149,17 @@ def main() -> None:
                 if solver == "paper-gs" and n > args.gs_max:
                     continue
                 queue = ctx.Queue()
-                proc = ctx.Process(target=_run, args=(kind, n, solver, args.safe_distance,
-                                                      queue))
+                proc = ctx.Process(target=_run, args=(kind, n, solver, args.safe_distance, queue))
                 proc.start()
                 out = queue.get()
                 proc.join()
                 wall, peak, found, rule, cells, length, clear, search, iters, low = out
-                print(f"{kind + ' ' + str(n):>12} {solver:>9} {wall:8.2f} {peak:8.2f} "
-                      f"{found!s:>6} {rule!s:>6} {cells:7d} {length:9.1f} {clear:8.3f} "
-                      f"{search:6d} {iters:6d} {low:12.1f}", flush=True)
+                print(
+                    f"{kind + ' ' + str(n):>12} {solver:>9} {wall:8.2f} {peak:8.2f} "
+                    f"{found!s:>6} {rule!s:>6} {cells:7d} {length:9.1f} {clear:8.3f} "
+                    f"{search:6d} {iters:6d} {low:12.1f}",
+                    flush=True,
+                )
 
 
 if __name__ == "__main__":

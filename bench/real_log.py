@@ -36,8 +36,10 @@ def main() -> None:
     scans = report.written.get("/scan", 0)
     print(f"log          {src.name}: {report.lines} lines, {scans} scans")
     print(f"import       {t1 - t0:6.2f} s  ({scans / (t1 - t0):7.0f} scans/s)")
-    print(f"map (5 cm)   {t2 - t1:6.2f} s  ({scans / (t2 - t1):7.0f} scans/s), "
-          f"grid {result.grid.spec.shape[1]} x {result.grid.spec.shape[0]} cells")
+    print(
+        f"map (5 cm)   {t2 - t1:6.2f} s  ({scans / (t2 - t1):7.0f} scans/s), "
+        f"grid {result.grid.spec.shape[1]} x {result.grid.spec.shape[0]} cells"
+    )
     print(f"total        {t2 - t0:6.2f} s   target < 60 s")
 
 

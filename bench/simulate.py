@@ -28,8 +28,10 @@ def main() -> None:
             result = simulate(world, out, seed=0)
             wall = time.perf_counter() - t0
             size = out.stat().st_size / 1e6
-            print(f"{name:<16}{result.duration_s:>8.1f}{wall:>9.2f}"
-                  f"{result.duration_s / wall:>13.1f}{size:>7.2f}")
+            print(
+                f"{name:<16}{result.duration_s:>8.1f}{wall:>9.2f}"
+                f"{result.duration_s / wall:>13.1f}{size:>7.2f}"
+            )
 
 
 if __name__ == "__main__":

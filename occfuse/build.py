@@ -169,8 +169,11 @@ class SensorHealth:
         total = self.readings.used + self.readings.max_range + self.readings.invalid
         total += self.pose_gap + self.blind + self.filter.get("removed", 0)
         d: dict[str, Any] = {
-            "messages": self.messages, "readings": total, "used": self.readings.used,
-            "max_range": self.readings.max_range, "invalid": self.readings.invalid,
+            "messages": self.messages,
+            "readings": total,
+            "used": self.readings.used,
+            "max_range": self.readings.max_range,
+            "invalid": self.readings.invalid,
             "pose_gap": self.pose_gap,
         }
         if self.blind_scans:
@@ -228,15 +231,23 @@ def read_poses(reader: LogReader, topic: str) -> PoseTrack:
         ys.append(p.y)
         yaws.append(p.yaw)
     if corrupt:
-        log.warning("%s: %d pose(s) on %s with NaN or infinite values skipped", reader.path,
-                    corrupt, topic)
+        log.warning(
+            "%s: %d pose(s) on %s with NaN or infinite values skipped", reader.path, corrupt, topic
+        )
     if not stamps:
         what = "has no messages" if not corrupt else "has no finite pose"
-        raise LogFormatError(f"pose topic {topic} {what}", reader.path,
-                             "choose another pose topic with poses.topic in the config")
+        raise LogFormatError(
+            f"pose topic {topic} {what}",
+            reader.path,
+            "choose another pose topic with poses.topic in the config",
+        )
     try:
-        return PoseTrack.from_arrays(np.frombuffer(stamps, np.int64), np.frombuffer(xs),
-                                     np.frombuffer(ys), np.frombuffer(yaws))
+        return PoseTrack.from_arrays(
+            np.frombuffer(stamps, np.int64),
+            np.frombuffer(xs),
+            np.frombuffer(ys),
+            np.frombuffer(yaws),
+        )
     except Exception as err:
         raise LogFormatError(f"poses on {topic}: {err}", reader.path) from err
 
@@ -254,8 +265,9 @@ def _static_mounts(reader: LogReader) -> dict[str, Transform]:
 class _Mounts:
     """Sensor frame -> (x, y, yaw) on base_link, from the config or ``/tf_static``."""
 
-    def __init__(self, static: dict[str, Transform], config: dict[str, MountSection],
-                 path: Path) -> None:
+    def __init__(
+        self, static: dict[str, Transform], config: dict[str, MountSection], path: Path
+    ) -> None:
         self.static, self.config, self.path = static, config, path
         self.cache: dict[str, tuple[float, float, float]] = {}
 
@@ -266,30 +278,40 @@ class _Mounts:
         tf = self.static.get(frame)
         conf = self.config.get(frame) or self.config.get("*")
         key = f"{sensor}.mount" if sensor == "laser" else f"{sensor}.mounts.{frame}"
-        if tf is not None and not all(math.isfinite(v) for v in (*tf.translation,
-                                                                  *tf.rotation)):
+        if tf is not None and not all(math.isfinite(v) for v in (*tf.translation, *tf.rotation)):
             if conf is None:
                 raise LogFormatError(
                     f"the static transform {tf.parent} -> {frame} has NaN or infinite values",
-                    self.path, f"give {key} (x, y, yaw) in the config")
+                    self.path,
+                    f"give {key} (x, y, yaw) in the config",
+                )
             tf = None  # the config's mount stands; nothing to compare it with
         if conf is not None:
             mount = (conf.x, conf.y, conf.yaw)
             if tf is not None:
                 p = tf.to_2d()
                 if max(abs(p.x - conf.x), abs(p.y - conf.y), abs(p.yaw - conf.yaw)) > 1e-3:
-                    log.warning("%s: the config's mount of %s (%s) differs from /tf_static "
-                                "(%.3f, %.3f, %.3f); using the config",
-                                self.path, frame, mount, p.x, p.y, p.yaw)
+                    log.warning(
+                        "%s: the config's mount of %s (%s) differs from /tf_static "
+                        "(%.3f, %.3f, %.3f); using the config",
+                        self.path,
+                        frame,
+                        mount,
+                        p.x,
+                        p.y,
+                        p.yaw,
+                    )
         elif tf is not None:
             if tf.parent not in ("base_link", "base_footprint"):
-                log.warning("%s: %s is mounted on %s, taken as base_link", self.path, frame,
-                            tf.parent)
+                log.warning(
+                    "%s: %s is mounted on %s, taken as base_link", self.path, frame, tf.parent
+                )
             p = tf.to_2d()
             mount = (p.x, p.y, p.yaw)
         else:
             raise LogFormatError(
-                f"no static transform base_link -> {frame} for the {sensor}", self.path,
+                f"no static transform base_link -> {frame} for the {sensor}",
+                self.path,
                 f"give {key} (x, y, yaw) in the config",
             )
         self.cache[frame] = mount
@@ -301,12 +323,19 @@ def compose(robot: np.ndarray, mount: tuple[float, float, float] | np.ndarray) -
     one for all, or one per row as an (n, 3) array."""
     m = np.asarray(mount, float).reshape(-1, 3)
     c, s = np.cos(robot[:, 2]), np.sin(robot[:, 2])
-    return np.stack([robot[:, 0] + c * m[:, 0] - s * m[:, 1],
-                     robot[:, 1] + s * m[:, 0] + c * m[:, 1], robot[:, 2] + m[:, 2]], axis=1)
+    return np.stack(
+        [
+            robot[:, 0] + c * m[:, 0] - s * m[:, 1],
+            robot[:, 1] + s * m[:, 0] + c * m[:, 1],
+            robot[:, 2] + m[:, 2],
+        ],
+        axis=1,
+    )
 
 
-def compose_one(robot: tuple[float, float, float], mount: tuple[float, float, float] | np.ndarray
-                ) -> tuple[float, float, float]:
+def compose_one(
+    robot: tuple[float, float, float], mount: tuple[float, float, float] | np.ndarray
+) -> tuple[float, float, float]:
     """:func:`compose` for one robot pose and one mounting, in plain floats."""
     mx, my, myaw = (float(v) for v in np.asarray(mount, float).reshape(3))
     c, s = math.cos(robot[2]), math.sin(robot[2])
@@ -317,16 +346,20 @@ def grid_spec_for(track: PoseTrack, conf: GridSection) -> GridSpec:
     """The grid's spec: the config's, or the trajectory plus ``extent_range``, cell-aligned."""
     res = conf.resolution
     if conf.origin is not None and conf.size is not None:
-        shape = (max(1, math.ceil(conf.size[1] / res - 1e-9)),
-                 max(1, math.ceil(conf.size[0] / res - 1e-9)))
+        shape = (
+            max(1, math.ceil(conf.size[1] / res - 1e-9)),
+            max(1, math.ceil(conf.size[0] / res - 1e-9)),
+        )
         return GridSpec(conf.origin, res, shape)
     lo = track.xy.min(axis=0) - conf.extent_range
     hi = track.xy.max(axis=0) + conf.extent_range
     origin = np.round(np.floor(lo / res) * res, 9)  # 9 decimals: no 0.150000000000002
     shape = np.ceil((hi - origin) / res - 1e-9).astype(int)
     if int(shape[0]) * int(shape[1]) > 400_000_000:
-        raise UsageError(f"the grid would have {int(shape[0]) * int(shape[1])} cells",
-                         hint="set grid.origin and grid.size, or a coarser grid.resolution")
+        raise UsageError(
+            f"the grid would have {int(shape[0]) * int(shape[1])} cells",
+            hint="set grid.origin and grid.size, or a coarser grid.resolution",
+        )
     return GridSpec((float(origin[0]), float(origin[1])), res, (int(shape[1]), int(shape[0])))
 
 
@@ -370,8 +403,10 @@ def build_grid(
     if not sensors:
         raise UsageError("no sensor given", hint="pass --sensor laser, sonar or camera")
     if "camera" in sensors and camera is None:
-        raise UsageError("--sensor camera needs --camera CAMERA.yaml",
-                         hint="make one with occfuse calibrate, or give a *.truth.yaml")
+        raise UsageError(
+            "--sensor camera needs --camera CAMERA.yaml",
+            hint="make one with occfuse calibrate, or give a *.truth.yaml",
+        )
     if filter_sonar and "sonar" not in sensors:
         raise UsageError("--filter-sonar-with-laser needs --sensor sonar")
     reader = LogReader(log_path, salvage=salvage)
@@ -384,22 +419,31 @@ def build_grid(
     track = read_poses(reader, reader.select_topic("pose", config.poses.topic))
     static = _static_mounts(reader)
     laser_mounts = {"*": config.laser.mount} if config.laser.mount else {}
-    mounts = {"laser": _Mounts(static, laser_mounts, reader.path),
-              "sonar": _Mounts(static, dict(config.sonar.mounts), reader.path)}
+    mounts = {
+        "laser": _Mounts(static, laser_mounts, reader.path),
+        "sonar": _Mounts(static, dict(config.sonar.mounts), reader.path),
+    }
     spec = grid_spec_for(track, config.grid)
     clamp = (config.mapping.clamp_min, config.mapping.clamp_max)
     out = LogOddsMap(spec, *clamp)
     laser_only = out if sensors == ("laser",) else LogOddsMap(spec, *clamp)
-    builder = _Builder(out, laser_only if filter_sonar else None, track, mounts, config,
-                       tuple(s for s in sensors if s in RANGE_SENSORS),
-                       int(config.poses.max_gap * 1e9))
+    builder = _Builder(
+        out,
+        laser_only if filter_sonar else None,
+        track,
+        mounts,
+        config,
+        tuple(s for s in sensors if s in RANGE_SENSORS),
+        int(config.poses.max_gap * 1e9),
+    )
     wanted = [t for t in (topics["laser"], topics["sonar"]) if t is not None]
     cam = None
     if "camera" in sensors:
         from occfuse.camera_stage import integrate_camera
 
-        cam = integrate_camera(reader, track, out, camera, profile, config.camera,
-                               int(config.poses.max_gap * 1e9))
+        cam = integrate_camera(
+            reader, track, out, camera, profile, config.camera, int(config.poses.max_gap * 1e9)
+        )
         if debug_dir is not None:
             cam.debug_index = debug_frame
         topics["camera"] = str(cam.topic)
@@ -416,9 +460,12 @@ def build_grid(
             progress(min(max((msg_stamp(msg) - t_start) / (t_end - t_start), 0.0), 1.0))
     builder.flush()
     meta = {
-        "occfuse_version": __version__, "stage": "build-grid", "sensors": list(sensors),
+        "occfuse_version": __version__,
+        "stage": "build-grid",
+        "sensors": list(sensors),
         "method": "one-grid-filtered" if filter_sonar else "one-grid",
-        "filter_sonar_with_laser": filter_sonar, "topics": topics,
+        "filter_sonar_with_laser": filter_sonar,
+        "topics": topics,
         "config": to_dict(config),
         "inputs": [{"path": str(log_path), "sha256": file_sha256(log_path)}],
         "health": {k: v.as_dict() for k, v in builder.health.items()},
@@ -445,9 +492,16 @@ def msg_stamp(msg: Any) -> int:
 class _Builder:
     """Integrates scans and sonar rings as they stream by."""
 
-    def __init__(self, out: LogOddsMap, laser_map: LogOddsMap | None, track: PoseTrack,
-                 mounts: dict[str, _Mounts], config: BuildConfig, sensors: tuple[str, ...],
-                 max_gap: int) -> None:
+    def __init__(
+        self,
+        out: LogOddsMap,
+        laser_map: LogOddsMap | None,
+        track: PoseTrack,
+        mounts: dict[str, _Mounts],
+        config: BuildConfig,
+        sensors: tuple[str, ...],
+        max_gap: int,
+    ) -> None:
         self.out, self.laser_map, self.track = out, laser_map, track
         self.mounts, self.config, self.sensors, self.max_gap = mounts, config, sensors, max_gap
         self.health = {s: SensorHealth() for s in sensors}
@@ -471,8 +525,14 @@ class _Builder:
                 self.health["laser"].blind_scans += 1
                 self.health["laser"].blind += scan.ranges.shape[0]
             return
-        args = (compose_one(pose, self.mounts["laser"].get(scan.frame_id, "laser")), scan.angles,
-                scan.ranges, scan.range_min, scan.range_max, model)
+        args = (
+            compose_one(pose, self.mounts["laser"].get(scan.frame_id, "laser")),
+            scan.angles,
+            scan.ranges,
+            scan.range_min,
+            scan.range_max,
+            model,
+        )
         if in_out:
             self.health["laser"].readings.add(integrate_scan(self.out, *args))
         if self.laser_map is not None and self.laser_map is not self.out:
@@ -507,14 +567,22 @@ class _Builder:
         mark = np.ones(len(ring), bool)
         if self.laser_map is not None:
             use, mark = self._filter(poses, ranges, fov, rmin, rmax, h)
-        stats = integrate_readings(self.out, poses[use], ranges[use], fov[use], rmin[use],
-                                   rmax[use], model, mark[use])
+        stats = integrate_readings(
+            self.out, poses[use], ranges[use], fov[use], rmin[use], rmax[use], model, mark[use]
+        )
         h.readings.add(stats)
         if self.laser_map is not None:
             h.filter["removed"] = h.filter.get("removed", 0) + int((~use).sum())
 
-    def _filter(self, poses: np.ndarray, ranges: np.ndarray, fov: np.ndarray, rmin: np.ndarray,
-                rmax: np.ndarray, h: SensorHealth) -> tuple[np.ndarray, np.ndarray]:
+    def _filter(
+        self,
+        poses: np.ndarray,
+        ranges: np.ndarray,
+        fov: np.ndarray,
+        rmin: np.ndarray,
+        rmax: np.ndarray,
+        h: SensorHealth,
+    ) -> tuple[np.ndarray, np.ndarray]:
         assert self.laser_map is not None
         model, params = self.config.sonar.model, self.config.filter
         echo, maxr = classify_ranges(ranges, rmin, rmax, model.max_range_margin)
@@ -526,9 +594,17 @@ class _Builder:
         lmap = self.laser_map
         # readings of corrupt geometry are left to integrate_readings, which counts them invalid
         for k in np.flatnonzero((echo | maxr) & sane_geometry(poses, width)):
-            d = classify_reading(lmap.logodds, lmap.spec, poses[k], float(ranges[k]),
-                                 float(width[k]), float(rmin[k]), float(rmax[k]),
-                                 bool(maxr[k]), params)
+            d = classify_reading(
+                lmap.logodds,
+                lmap.spec,
+                poses[k],
+                float(ranges[k]),
+                float(width[k]),
+                float(rmin[k]),
+                float(rmax[k]),
+                bool(maxr[k]),
+                params,
+            )
             name = DECISIONS[d]
             if d != REMOVE:
                 h.filter[name] = h.filter.get(name, 0) + 1

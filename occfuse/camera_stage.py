@@ -92,13 +92,13 @@ def camera_file(camera: StrPath | CameraFile, reader: LogReader | None = None) -
         mount = _tf_mount(reader)
         if mount is not None:
             log.info("camera mount from /tf_static: %s", mount)
-            cf = CameraFile(cf.width, cf.height, cf.distortion, False, None, mount,
-                            cf.calibration)
+            cf = CameraFile(cf.width, cf.height, cf.distortion, False, None, mount, cf.calibration)
     return cf
 
 
-def camera_geometry(camera: StrPath | CameraFile, reader: LogReader | None = None
-                    ) -> CameraGeometry:
+def camera_geometry(
+    camera: StrPath | CameraFile, reader: LogReader | None = None
+) -> CameraGeometry:
     """The :class:`CameraGeometry` of a camera file (completed from the log where needed)."""
     cf = camera_file(camera, reader)
     return cf.geometry(camera if not isinstance(camera, CameraFile) else None)
@@ -109,15 +109,16 @@ def floor_patch_gaussian(images: Iterable[np.ndarray], quantile: float = 0.99) -
     pixels = []
     for bgr in images:
         h, w = bgr.shape[:2]
-        patch = bgr[int(0.85 * h):, int(0.3 * w): int(0.7 * w)]
+        patch = bgr[int(0.85 * h) :, int(0.3 * w) : int(0.7 * w)]
         pixels.append(cv2.cvtColor(patch, cv2.COLOR_BGR2HSV_FULL).reshape(-1, 3))
     if not pixels:
         raise LogFormatError("no images to take the floor colour from")
     return fit_gaussian(np.concatenate(pixels), quantile)
 
 
-def resolve_profile(profile: ProfileArg, reader: LogReader, topic: str
-                    ) -> GaussianProfile | HistogramProfile:
+def resolve_profile(
+    profile: ProfileArg, reader: LogReader, topic: str
+) -> GaussianProfile | HistogramProfile:
     """``gaussian`` (floor colour from the first images), ``gaussian:PROFILE.npz``, a
     ``profile.npz`` (its histograms), or a profile object."""
     if isinstance(profile, GaussianProfile | HistogramProfile):
@@ -186,9 +187,16 @@ class CameraIntegrator:
     each :class:`~occfuse.types.Image` on the camera topic ``cam.image(msg)``; ``cam.health``.
     """
 
-    def __init__(self, pipeline: CameraPipeline, out: LogOddsMap, track: PoseTrack,
-                 max_gap_ns: int = 200_000_000, every: int = 1, topic: str | None = None,
-                 brightness: tuple[float, float] = (0.0, 255.0)) -> None:
+    def __init__(
+        self,
+        pipeline: CameraPipeline,
+        out: LogOddsMap,
+        track: PoseTrack,
+        max_gap_ns: int = 200_000_000,
+        every: int = 1,
+        topic: str | None = None,
+        brightness: tuple[float, float] = (0.0, 255.0),
+    ) -> None:
         self.pipeline, self.out, self.track, self.topic = pipeline, out, track, topic
         self.brightness = brightness
         self.max_gap, self.every = max_gap_ns, max(1, every)
@@ -210,8 +218,10 @@ class CameraIntegrator:
         bgr = msg.bgr
         lk = self.pipeline.lookup
         if bgr.shape[1] != lk.width or bgr.shape[0] < lk.row0 + lk.matrix.shape[1] // lk.width:
-            raise LogFormatError(f"image of {bgr.shape[1]}x{bgr.shape[0]} px does not match the "
-                                 "camera calibration", hint="calibrate this camera")
+            raise LogFormatError(
+                f"image of {bgr.shape[1]}x{bgr.shape[0]} px does not match the camera calibration",
+                hint="calibrate this camera",
+            )
         fault = exposure_fault(bgr[lk.row0 :], self.brightness)
         if fault is not None:
             setattr(h, fault, getattr(h, fault) + 1)
@@ -224,17 +234,27 @@ class CameraIntegrator:
             self.debug = (bgr, res)
 
 
-def camera_pipeline(geom: CameraGeometry, profile: GaussianProfile | HistogramProfile,
-                    resolution: float, options: CameraOptions = DEFAULT_OPTIONS) -> CameraPipeline:
+def camera_pipeline(
+    geom: CameraGeometry,
+    profile: GaussianProfile | HistogramProfile,
+    resolution: float,
+    options: CameraOptions = DEFAULT_OPTIONS,
+) -> CameraPipeline:
     """The per-image pipeline for a camera, profile and grid resolution."""
-    return make_pipeline(geom, profile, resolution, options.max_range, options.visibility,
-                         options.model)
+    return make_pipeline(
+        geom, profile, resolution, options.max_range, options.visibility, options.model
+    )
 
 
-def integrate_camera(reader: LogReader, track: PoseTrack, out: LogOddsMap,
-                     camera: StrPath | CameraFile, profile: ProfileArg = "gaussian",
-                     options: CameraOptions = DEFAULT_OPTIONS, max_gap_ns: int = 200_000_000,
-                     ) -> CameraIntegrator:
+def integrate_camera(
+    reader: LogReader,
+    track: PoseTrack,
+    out: LogOddsMap,
+    camera: StrPath | CameraFile,
+    profile: ProfileArg = "gaussian",
+    options: CameraOptions = DEFAULT_OPTIONS,
+    max_gap_ns: int = 200_000_000,
+) -> CameraIntegrator:
     """Set up a :class:`CameraIntegrator` for ``out`` from a log, camera file and profile.
 
     Feed it the images of ``options.topic`` (or the log's image topic); ``integrator.topic``
@@ -244,8 +264,7 @@ def integrate_camera(reader: LogReader, track: PoseTrack, out: LogOddsMap,
     geom = camera_geometry(camera, reader)
     prof = resolve_profile(profile, reader, topic)
     pipe = camera_pipeline(geom, prof, out.spec.resolution_m, options)
-    return CameraIntegrator(pipe, out, track, max_gap_ns, options.every, topic,
-                            options.brightness)
+    return CameraIntegrator(pipe, out, track, max_gap_ns, options.every, topic, options.brightness)
 
 
 @dataclass
@@ -257,10 +276,16 @@ class CameraGridResult:
     debug_files: list[Path] = field(default_factory=list)
 
 
-def camera_grid(log_path: StrPath, camera: StrPath | CameraFile, profile: ProfileArg = "gaussian",
-                config: BuildConfig | None = None, options: CameraOptions = DEFAULT_OPTIONS,
-                debug_dir: StrPath | None = None, debug_frame: int = 0,
-                progress: Callable[[float], None] | None = None) -> CameraGridResult:
+def camera_grid(
+    log_path: StrPath,
+    camera: StrPath | CameraFile,
+    profile: ProfileArg = "gaussian",
+    config: BuildConfig | None = None,
+    options: CameraOptions = DEFAULT_OPTIONS,
+    debug_dir: StrPath | None = None,
+    debug_frame: int = 0,
+    progress: Callable[[float], None] | None = None,
+) -> CameraGridResult:
     """``build-grid --sensor camera``: the occupancy grid of a log's camera alone.
 
     Parameters
@@ -281,8 +306,9 @@ def camera_grid(log_path: StrPath, camera: StrPath | CameraFile, profile: Profil
     track = read_poses(reader, reader.select_topic("pose", config.poses.topic))
     spec = grid_spec_for(track, config.grid)
     out = LogOddsMap(spec, config.mapping.clamp_min, config.mapping.clamp_max)
-    integ = integrate_camera(reader, track, out, camera, profile, options,
-                             int(config.poses.max_gap * 1e9))
+    integ = integrate_camera(
+        reader, track, out, camera, profile, options, int(config.poses.max_gap * 1e9)
+    )
     if debug_dir is not None:
         integ.debug_index = debug_frame
     topic = str(integ.topic)
@@ -293,17 +319,25 @@ def camera_grid(log_path: StrPath, camera: StrPath | CameraFile, profile: Profil
             if progress is not None and i % 20 == 0 and t1 > t0:
                 progress(min(max((msg.stamp_ns - t0) / (t1 - t0), 0.0), 1.0))
     if integ.health.used == 0:
-        raise LogFormatError(f"no camera image on {topic} could be placed", log_path,
-                             "check the pose topic and the image stamps")
+        raise LogFormatError(
+            f"no camera image on {topic} could be placed",
+            log_path,
+            "check the pose topic and the image stamps",
+        )
     files: list[Path] = []
     if debug_dir is not None and integ.debug is not None:
         files = write_debug_images(debug_dir, integ.pipeline, *integ.debug)
     meta = {
-        "occfuse_version": __version__, "stage": "build-grid", "sensors": ["camera"],
-        "method": "camera", "topics": {"image": topic},
-        "profile": profile if isinstance(profile, str | os.PathLike) and not isinstance(
-            profile, GaussianProfile) else type(profile).__name__,
-        "camera_model": to_dict(options.model), "visibility": to_dict(options.visibility),
+        "occfuse_version": __version__,
+        "stage": "build-grid",
+        "sensors": ["camera"],
+        "method": "camera",
+        "topics": {"image": topic},
+        "profile": profile
+        if isinstance(profile, str | os.PathLike) and not isinstance(profile, GaussianProfile)
+        else type(profile).__name__,
+        "camera_model": to_dict(options.model),
+        "visibility": to_dict(options.visibility),
         "config": to_dict(config),
         "inputs": [{"path": str(log_path), "sha256": file_sha256(log_path)}],
         "health": {"camera": integ.health.as_dict()},
@@ -315,14 +349,13 @@ def camera_grid(log_path: StrPath, camera: StrPath | CameraFile, profile: Profil
 # ---- debug images (the paper's Figs. 3-7) ------------------------------------------------------
 
 
-def debug_images(pipe: CameraPipeline, bgr: np.ndarray, res: FrameResult
-                 ) -> dict[str, np.ndarray]:
+def debug_images(pipe: CameraPipeline, bgr: np.ndarray, res: FrameResult) -> dict[str, np.ndarray]:
     """Images for one frame: ``undistorted`` (Fig. 3), ``birdseye`` (Fig. 5), ``cells`` (Fig. 6
     left: per-cell pOcc, white free) and ``postprocessed`` (Fig. 6/7 right: the beams' free space
     up to each border, borders black). Bird's-eye images have the robot at the bottom, forward up.
     """
     lk = pipe.lookup
-    crop = bgr[lk.row0:].astype(np.float32)
+    crop = bgr[lk.row0 :].astype(np.float32)
     birds = lk.to_cells(crop)
     view = lk.in_view[..., None]
     birds = np.where(view, birds, 128).clip(0, 255).astype(np.uint8)
@@ -345,9 +378,13 @@ def debug_images(pipe: CameraPipeline, bgr: np.ndarray, res: FrameResult
         return np.ascontiguousarray(np.rot90(a, 1))
 
     geom = pipe.geometry
-    return {"undistorted": undistort_image(geom, bgr) if geom is not None else bgr,
-            "birdseye": up(birds), "cells": up(cells.astype(np.uint8)),
-            "postprocessed": up(post.astype(np.uint8)), "original": bgr}
+    return {
+        "undistorted": undistort_image(geom, bgr) if geom is not None else bgr,
+        "birdseye": up(birds),
+        "cells": up(cells.astype(np.uint8)),
+        "postprocessed": up(post.astype(np.uint8)),
+        "original": bgr,
+    }
 
 
 def undistort_image(geom: CameraGeometry, bgr: np.ndarray) -> np.ndarray:
@@ -356,12 +393,14 @@ def undistort_image(geom: CameraGeometry, bgr: np.ndarray) -> np.ndarray:
     uu, vv = np.meshgrid(np.arange(w, dtype=float), np.arange(h, dtype=float))
     obs = geom.distortion.distort(np.column_stack([uu.ravel(), vv.ravel()]), 2.0 * (w + h))
     maps = obs.reshape(h, w, 2).astype(np.float32)
-    return cv2.remap(bgr, maps[..., 0], maps[..., 1], cv2.INTER_LINEAR,
-                     borderMode=cv2.BORDER_CONSTANT)
+    return cv2.remap(
+        bgr, maps[..., 0], maps[..., 1], cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT
+    )
 
 
-def write_debug_images(folder: StrPath, pipe: CameraPipeline, bgr: np.ndarray,
-                       res: FrameResult) -> list[Path]:
+def write_debug_images(
+    folder: StrPath, pipe: CameraPipeline, bgr: np.ndarray, res: FrameResult
+) -> list[Path]:
     """Write :func:`debug_images` as PNGs into ``folder`` (created if missing)."""
     d = Path(folder)
     d.mkdir(parents=True, exist_ok=True)
@@ -379,8 +418,9 @@ def write_debug_images(folder: StrPath, pipe: CameraPipeline, bgr: np.ndarray,
 # ---- calibrate ----------------------------------------------------------------------------
 
 
-def calibrate_distortion(png: StrPath, out: StrPath, overwrite: bool = False,
-                         camera: StrPath | None = None) -> cal.DistortionFit:
+def calibrate_distortion(
+    png: StrPath, out: StrPath, overwrite: bool = False, camera: StrPath | None = None
+) -> cal.DistortionFit:
     """``calibrate distortion``: fit eq. 1-3 to the straight-line pattern image, write camera.yaml.
 
     An existing ``camera`` file's other parts (floor, mount) are kept.
@@ -391,14 +431,18 @@ def calibrate_distortion(png: StrPath, out: StrPath, overwrite: bool = False,
         raise ConfigError("cannot read the pattern image", png, "give a PNG or JPEG file")
     lines = cal.detect_pattern_lines(img)
     if len(lines) < 4:
-        raise CalibrationError(f"found only {len(lines)} straight lines in the pattern", png,
-                               "use an image of the paper's line pattern (Fig. 2)")
+        raise CalibrationError(
+            f"found only {len(lines)} straight lines in the pattern",
+            png,
+            "use an image of the paper's line pattern (Fig. 2)",
+        )
     fit = cal.fit_distortion(lines, img.shape[1], img.shape[0])
     base = load_camera(camera) if camera is not None else CameraFile()
     calib = dict(base.calibration)
     calib["distortion"] = fit.report()
-    cf = CameraFile(img.shape[1], img.shape[0], fit.distortion, False, base.floor, base.mount,
-                    calib)
+    cf = CameraFile(
+        img.shape[1], img.shape[0], fit.distortion, False, base.floor, base.mount, calib
+    )
     save_camera(out, cf, overwrite=True)
     return fit
 
@@ -413,8 +457,12 @@ def _laser_mount(reader: LogReader) -> tuple[float, float, float]:
     return 0.0, 0.0, 0.0
 
 
-def calibrate_ground(log_path: StrPath, camera: StrPath, out: StrPath, overwrite: bool = False,
-                     ) -> cal.GroundFit:
+def calibrate_ground(
+    log_path: StrPath,
+    camera: StrPath,
+    out: StrPath,
+    overwrite: bool = False,
+) -> cal.GroundFit:
     """``calibrate ground``: fit eq. 4-7 from the reference-box passes of a still robot.
 
     For every image the red box's floor contact (the lowest box pixel per column, corrected by
@@ -425,11 +473,13 @@ def calibrate_ground(log_path: StrPath, camera: StrPath, out: StrPath, overwrite
     reader = LogReader(log_path)
     cf = camera_file(camera, reader)
     if cf.distortion is None or cf.width is None:
-        raise ConfigError("camera.yaml has no distortion", camera,
-                          "run occfuse calibrate distortion first")
+        raise ConfigError(
+            "camera.yaml has no distortion", camera, "run occfuse calibrate distortion first"
+        )
     lmount = _laser_mount(reader)
-    scans: list[LaserScan] = [m for _, m in reader.read(reader.select_topic("laser"))
-                              if isinstance(m, LaserScan)]
+    scans: list[LaserScan] = [
+        m for _, m in reader.read(reader.select_topic("laser")) if isinstance(m, LaserScan)
+    ]
     stamps = np.array([s.stamp_ns for s in scans])
     if not scans:
         raise LogFormatError("no laser scans to locate the reference box", log_path)
@@ -440,18 +490,25 @@ def calibrate_ground(log_path: StrPath, camera: StrPath, out: StrPath, overwrite
         if not isinstance(msg, Image) or not len(scans):
             continue
         scan = scans[int(np.argmin(np.abs(stamps - msg.stamp_ns)))]
-        o = cal.box_observation(msg.bgr, cf.distortion, scan.angles, scan.ranges, background,
-                                lmount)
+        o = cal.box_observation(
+            msg.bgr, cf.distortion, scan.angles, scan.ranges, background, lmount
+        )
         if o is not None:
             obs.append(o)
     if len(obs) < 3:
-        raise CalibrationError(f"the reference box was found in only {len(obs)} images",
-                               log_path, "record the red reference box at several positions")
+        raise CalibrationError(
+            f"the reference box was found in only {len(obs)} images",
+            log_path,
+            "record the red reference box at several positions",
+        )
     fit = cal.fit_ground(cal.group_observations(obs))
     calib = dict(cf.calibration)
     calib["ground"] = fit.report()
-    save_camera(out, CameraFile(cf.width, cf.height, cf.distortion, False, fit.floor, cf.mount,
-                                calib), overwrite=True)
+    save_camera(
+        out,
+        CameraFile(cf.width, cf.height, cf.distortion, False, fit.floor, cf.mount, calib),
+        overwrite=True,
+    )
     return fit
 
 
@@ -467,13 +524,24 @@ class ProfileReport:
 
     def as_dict(self) -> dict[str, Any]:
         """Plain data."""
-        return {"images": self.images, "free_pixels": self.free, "occupied_pixels": self.occupied,
-                "empty_bins": self.empty_bins, "gaussian": to_dict(self.gaussian)}
+        return {
+            "images": self.images,
+            "free_pixels": self.free,
+            "occupied_pixels": self.occupied,
+            "empty_bins": self.empty_bins,
+            "gaussian": to_dict(self.gaussian),
+        }
 
 
-def calibrate_profile(log_path: StrPath, camera: StrPath | CameraFile, labels: str = "laser",
-                      out: StrPath = "profile.npz", overwrite: bool = False, images: int = 30,
-                      max_range: float = 5.0) -> ProfileReport:
+def calibrate_profile(
+    log_path: StrPath,
+    camera: StrPath | CameraFile,
+    labels: str = "laser",
+    out: StrPath = "profile.npz",
+    overwrite: bool = False,
+    images: int = 30,
+    max_range: float = 5.0,
+) -> ProfileReport:
     """``calibrate profile``: eq. 13's histograms and eq. 11-12's floor colour from a log.
 
     Pixels are labelled free/occupied by the first obstacle along their azimuth from the
@@ -492,8 +560,9 @@ def calibrate_profile(log_path: StrPath, camera: StrPath | CameraFile, labels: s
     table = cal.PixelTable.build(geom, max_range)
     if labels == "laser":
         lmount = _laser_mount(reader)
-        scans = [m for _, m in reader.read(reader.select_topic("laser"))
-                 if isinstance(m, LaserScan)]
+        scans = [
+            m for _, m in reader.read(reader.select_topic("laser")) if isinstance(m, LaserScan)
+        ]
         stamps = np.array([s.stamp_ns for s in scans])
 
         def label(img: Image) -> np.ndarray:
@@ -508,21 +577,26 @@ def calibrate_profile(log_path: StrPath, camera: StrPath | CameraFile, labels: s
         def label(img: Image) -> np.ndarray:
             pose = track.at(img.stamp_ns)
             return table.labels_from_pattern(pattern.occupancy, pattern.spec, tuple(pose))
+
     hist = HistogramProfile()
     free_px = []
     n_free = n_occ = 0
     for img in chosen:
         lab = label(img)
-        hsv = cv2.cvtColor(img.bgr, cv2.COLOR_BGR2HSV_FULL)[table.row0:].reshape(-1, 3)
+        hsv = cv2.cvtColor(img.bgr, cv2.COLOR_BGR2HSV_FULL)[table.row0 :].reshape(-1, 3)
         hist = cal.add_to_histogram(hist, hsv, lab)
         n_free += int((lab == 0).sum())
         n_occ += int((lab == 1).sum())
         free_px.append(hsv[lab == 0][::7])
     gauss = fit_gaussian(np.concatenate(free_px))
     report = ProfileReport(len(chosen), n_free, n_occ, hist.empty_bins(), gauss)
-    meta = {"occfuse_version": __version__, "stage": "calibrate-profile", "labels": str(labels),
-            "inputs": [{"path": str(log_path), "sha256": file_sha256(log_path)}],
-            "report": report.as_dict()}
+    meta = {
+        "occfuse_version": __version__,
+        "stage": "calibrate-profile",
+        "labels": str(labels),
+        "inputs": [{"path": str(log_path), "sha256": file_sha256(log_path)}],
+        "report": report.as_dict(),
+    }
     save_profile(out, ProfileFile(hist, gauss, meta), overwrite=True)
     return report
 
@@ -533,8 +607,19 @@ def truth_geometry(truth_yaml: StrPath) -> CameraGeometry:
 
 
 __all__ = [
-    "CalibrationError", "CameraGridResult", "CameraHealth", "CameraIntegrator", "CameraOptions",
-    "PaperDistortion", "calibrate_distortion", "calibrate_ground", "calibrate_profile",
-    "camera_geometry", "camera_grid", "camera_pipeline", "integrate_camera", "resolve_profile",
+    "CalibrationError",
+    "CameraGridResult",
+    "CameraHealth",
+    "CameraIntegrator",
+    "CameraOptions",
+    "PaperDistortion",
+    "calibrate_distortion",
+    "calibrate_ground",
+    "calibrate_profile",
+    "camera_geometry",
+    "camera_grid",
+    "camera_pipeline",
+    "integrate_camera",
+    "resolve_profile",
     "write_debug_images",
 ]

@@ -101,8 +101,12 @@ class FusionMethod:
 
 
 def _method(name: str, rule: str | None, filter_sonar: bool | None, summary: str) -> FusionMethod:
-    params = {None: (), "two-grid": ("threshold",), "two-grid-acc": ("threshold", "acc"),
-              "occfuse-evidence": ("threshold", "acc", "evidence_threshold")}[rule]
+    params = {
+        None: (),
+        "two-grid": ("threshold",),
+        "two-grid-acc": ("threshold", "acc"),
+        "occfuse-evidence": ("threshold", "acc", "evidence_threshold"),
+    }[rule]
     return FusionMethod(name, rule, filter_sonar, params, summary)
 
 
@@ -112,13 +116,25 @@ METHODS: dict[str, FusionMethod] = {
         _method("one-grid", None, False, "all sensors into one grid (III-A)"),
         _method("one-grid-filtered", None, True, "one grid, sonar filtered by the laser (III-A)"),
         _method("two-grid", "two-grid", False, "a grid per sensor; eq. 18, Bayes eq. 19 (III-B)"),
-        _method("two-grid-acc", "two-grid-acc", False,
-                "a grid per sensor; different accuracy, eq. 20-21 (III-C)"),
+        _method(
+            "two-grid-acc",
+            "two-grid-acc",
+            False,
+            "a grid per sensor; different accuracy, eq. 20-21 (III-C)",
+        ),
         _method("two-grid-filtered", "two-grid", True, "two-grid, sonar filtered by the laser"),
-        _method("two-grid-filtered-acc", "two-grid-acc", True,
-                "two-grid-acc, sonar filtered by the laser"),
-        _method("occfuse-evidence", "occfuse-evidence", None,
-                "ours: each sensor clears only what it can see"),
+        _method(
+            "two-grid-filtered-acc",
+            "two-grid-acc",
+            True,
+            "two-grid-acc, sonar filtered by the laser",
+        ),
+        _method(
+            "occfuse-evidence",
+            "occfuse-evidence",
+            None,
+            "ours: each sensor clears only what it can see",
+        ),
     )
 }
 """Fusion methods by name; the keys are the CLI's and the config's choices."""
@@ -158,13 +174,16 @@ class FuseResult:
 def get_method(name: str | None) -> FusionMethod:
     """The method called ``name``, or a :class:`UsageError` listing the known ones."""
     if name is None:
-        raise UsageError("no fusion method given", hint="pass --method (or fusion.method in "
-                         f"the config): {', '.join(METHODS)}")
+        raise UsageError(
+            "no fusion method given",
+            hint=f"pass --method (or fusion.method in the config): {', '.join(METHODS)}",
+        )
     try:
         return METHODS[name]
     except KeyError:
-        raise UsageError(f"unknown fusion method {name!r}",
-                         hint=f"use one of {', '.join(METHODS)}") from None
+        raise UsageError(
+            f"unknown fusion method {name!r}", hint=f"use one of {', '.join(METHODS)}"
+        ) from None
 
 
 def rule_params(method: FusionMethod, section: FusionSection) -> dict[str, Any]:
@@ -187,13 +206,17 @@ def parse_sensors(text: str | Sequence[str]) -> tuple[str, ...]:
     names = [s.strip().lower() for s in items if s.strip()]
     unknown = [s for s in names if s not in ACCURACY_ORDER]
     if unknown:
-        raise UsageError(f"unknown sensor {unknown[0]!r}",
-                         hint=f"use a comma-separated list of {', '.join(ACCURACY_ORDER)}")
+        raise UsageError(
+            f"unknown sensor {unknown[0]!r}",
+            hint=f"use a comma-separated list of {', '.join(ACCURACY_ORDER)}",
+        )
     if len(set(names)) != len(names):
         raise UsageError(f"a sensor is named twice in {','.join(names)}")
     if len(names) < 2:
-        raise UsageError(f"fusion needs at least two sensors, got {','.join(names) or 'none'}",
-                         hint="for one sensor use occfuse build-grid")
+        raise UsageError(
+            f"fusion needs at least two sensors, got {','.join(names) or 'none'}",
+            hint="for one sensor use occfuse build-grid",
+        )
     return tuple(s for s in ACCURACY_ORDER if s in names)
 
 
@@ -221,9 +244,11 @@ def sources_for(method: FusionMethod, sensors: Sequence[str]) -> list[Source]:
     sensors = parse_sensors(sensors)
     filt = method.filters(sensors)
     if filt and not ("sonar" in sensors and "laser" in sensors):
-        raise UsageError(f"method {method.name} filters the sonar by the laser, which needs "
-                         f"both; got --sensors {','.join(sensors)}",
-                         hint="add sonar and laser to --sensors, or use the unfiltered method")
+        raise UsageError(
+            f"method {method.name} filters the sonar by the laser, which needs "
+            f"both; got --sensors {','.join(sensors)}",
+            hint="add sonar and laser to --sensors, or use the unfiltered method",
+        )
     if method.rule is None:
         return [Source(sensors, filt)]
     return [Source((s,), filt and s == "sonar") for s in sensors]
@@ -246,18 +271,25 @@ def common_spec(grids: Sequence[Grid], names: Sequence[str]) -> GridSpec:
     lo_r, lo_c, hi_r, hi_c = 0, 0, rows0, cols0
     for grid, name in zip(grids[1:], names[1:], strict=True):
         if grid.frame_id != first.frame_id:
-            raise GridError(f"frame {grid.frame_id!r} differs from {names[0]}'s "
-                            f"{first.frame_id!r}", name, "build both grids in the same frame")
+            raise GridError(
+                f"frame {grid.frame_id!r} differs from {names[0]}'s {first.frame_id!r}",
+                name,
+                "build both grids in the same frame",
+            )
         if not first.spec.aligned_with(grid.spec):
-            raise GridError(f"{grid.spec} does not line up with {names[0]}'s {first.spec}",
-                            name, _ALIGN_HINT)
+            raise GridError(
+                f"{grid.spec} does not line up with {names[0]}'s {first.spec}", name, _ALIGN_HINT
+            )
         dr, dc = first.spec.cell_offset(grid.spec)
         lo_r, lo_c = min(lo_r, dr), min(lo_c, dc)
         hi_r, hi_c = max(hi_r, dr + grid.spec.shape[0]), max(hi_c, dc + grid.spec.shape[1])
         if (hi_r - lo_r) * (hi_c - lo_c) > MAX_FUSED_CELLS:  # far apart: padding would not fit
-            raise GridError(f"{grid.spec} lies so far from {names[0]}'s {first.spec} that "
-                            f"together they span {hi_r - lo_r}x{hi_c - lo_c} cells", name,
-                            "check the grids' origins: are they of the same map?")
+            raise GridError(
+                f"{grid.spec} lies so far from {names[0]}'s {first.spec} that "
+                f"together they span {hi_r - lo_r}x{hi_c - lo_c} cells",
+                name,
+                "check the grids' origins: are they of the same map?",
+            )
     ox, oy = first.spec.origin_m
     res = first.spec.resolution_m
     return GridSpec((ox + lo_c * res, oy + lo_r * res), res, (hi_r - lo_r, hi_c - lo_c))
@@ -266,8 +298,9 @@ def common_spec(grids: Sequence[Grid], names: Sequence[str]) -> GridSpec:
 # --- fusing -----------------------------------------------------------------------------------
 
 
-def fuse_grids(grids: Sequence[Grid], names: Sequence[str], rule: str,
-               params: dict[str, Any]) -> tuple[Grid, dict[str, Grid]]:
+def fuse_grids(
+    grids: Sequence[Grid], names: Sequence[str], rule: str, params: dict[str, Any]
+) -> tuple[Grid, dict[str, Grid]]:
     """``grids`` aligned on :func:`common_spec` and combined by ``rule``.
 
     Returns the fused grid (without meta) and the aligned sources by name.
@@ -281,24 +314,38 @@ def fuse_grids(grids: Sequence[Grid], names: Sequence[str], rule: str,
 def _check_grid_inputs(method: FusionMethod, grids: Sequence[Grid], names: Sequence[str]) -> None:
     """Refuse what grid files cannot give: one-grid methods, unfiltered sonar for -filtered."""
     if method.rule is None:
-        raise UsageError(f"method {method.name} builds one grid from a log, not from grids",
-                         hint=f"run occfuse fuse LOG --sensors sonar,laser --method {method.name}")
+        raise UsageError(
+            f"method {method.name} builds one grid from a log, not from grids",
+            hint=f"run occfuse fuse LOG --sensors sonar,laser --method {method.name}",
+        )
     if len(grids) < 2:
         raise UsageError(f"fusion needs at least two grids, got {len(grids)}")
     for grid, name in zip(grids, names, strict=True):
         sensors = grid.meta.get("sensors") or []
         filtered = grid.meta.get("filter_sonar_with_laser")
         if method.filter_sonar and "sonar" in sensors and filtered is False:
-            raise UsageError(f"method {method.name} needs a filtered sonar grid; this one was "
-                             "built without filtration", name,
-                             "rebuild it with build-grid --filter-sonar-with-laser")
-    order = [next((ACCURACY_ORDER.index(s) for s in g.meta.get("sensors") or []
-                   if s in ACCURACY_ORDER), None) for g in grids]
+            raise UsageError(
+                f"method {method.name} needs a filtered sonar grid; this one was "
+                "built without filtration",
+                name,
+                "rebuild it with build-grid --filter-sonar-with-laser",
+            )
+    order = [
+        next(
+            (ACCURACY_ORDER.index(s) for s in g.meta.get("sensors") or [] if s in ACCURACY_ORDER),
+            None,
+        )
+        for g in grids
+    ]
     known = [o for o in order if o is not None]
     if method.rule != "two-grid" and known != sorted(known):
-        log.warning("%s: the grids are not ordered from the least to the most accurate sensor "
-                    "(%s); %s uses them in the order given", names[0],
-                    " ".join(names), method.name)
+        log.warning(
+            "%s: the grids are not ordered from the least to the most accurate sensor "
+            "(%s); %s uses them in the order given",
+            names[0],
+            " ".join(names),
+            method.name,
+        )
 
 
 def _unique(names: Sequence[str]) -> list[str]:
@@ -311,20 +358,31 @@ def _unique(names: Sequence[str]) -> list[str]:
     return out
 
 
-def _provenance(method: FusionMethod, params: dict[str, Any], spec: GridSpec,
-                inputs: list[dict[str, Any]], extra: dict[str, Any]) -> dict[str, Any]:
+def _provenance(
+    method: FusionMethod,
+    params: dict[str, Any],
+    spec: GridSpec,
+    inputs: list[dict[str, Any]],
+    extra: dict[str, Any],
+) -> dict[str, Any]:
     """The fused grid's meta: method, rule, parameters, inputs with hashes, spec."""
     x, y = spec.origin_m
     return {
-        "occfuse_version": __version__, "stage": "fuse", "method": method.name,
-        "rule": method.rule, "params": params, "order": "least to most accurate",
+        "occfuse_version": __version__,
+        "stage": "fuse",
+        "method": method.name,
+        "rule": method.rule,
+        "params": params,
+        "order": "least to most accurate",
         "spec": {"origin": [x, y], "resolution": spec.resolution_m, "shape": list(spec.shape)},
-        "inputs": inputs, **extra,
+        "inputs": inputs,
+        **extra,
     }
 
 
-def fuse_grid_files(paths: Sequence[PathLike], method_name: str | None,
-                    section: FusionSection | None = None) -> FuseResult:
+def fuse_grid_files(
+    paths: Sequence[PathLike], method_name: str | None, section: FusionSection | None = None
+) -> FuseResult:
     """Fuse grid files (GRID1 the least accurate) by a method of :data:`METHODS`."""
     from occfuse.build import file_sha256
     from occfuse.io.grids import load_grid
@@ -337,16 +395,30 @@ def fuse_grid_files(paths: Sequence[PathLike], method_name: str | None,
     _check_grid_inputs(method, grids, names)
     assert method.rule is not None
     grid, sources = fuse_grids(grids, names, method.rule, params)
-    inputs = [{"path": str(p), "sha256": file_sha256(p), "sensors": g.meta.get("sensors"),
-               "method": g.meta.get("method")} for p, g in zip(paths, grids, strict=True)]
+    inputs = [
+        {
+            "path": str(p),
+            "sha256": file_sha256(p),
+            "sensors": g.meta.get("sensors"),
+            "method": g.meta.get("method"),
+        }
+        for p, g in zip(paths, grids, strict=True)
+    ]
     meta = _provenance(method, params, grid.spec, inputs, {})
     return FuseResult(Grid(grid.occupancy, grid.spec, grid.frame_id, meta), sources)
 
 
-def fuse_log(log_path: PathLike, sensors: str | Sequence[str], method_name: str | None,
-             config: BuildConfig | None = None, section: FusionSection | None = None,
-             salvage: bool = False, progress: Callable[[float], None] | None = None,
-             camera: PathLike | None = None, profile: PathLike | str = "gaussian") -> FuseResult:
+def fuse_log(
+    log_path: PathLike,
+    sensors: str | Sequence[str],
+    method_name: str | None,
+    config: BuildConfig | None = None,
+    section: FusionSection | None = None,
+    salvage: bool = False,
+    progress: Callable[[float], None] | None = None,
+    camera: PathLike | None = None,
+    profile: PathLike | str = "gaussian",
+) -> FuseResult:
     """Build the source grids ``method`` needs from a log and fuse them (a Table I row).
 
     The grids are built by :func:`occfuse.build.build_grid` with the same models and config as
@@ -363,14 +435,25 @@ def fuse_log(log_path: PathLike, sensors: str | Sequence[str], method_name: str 
     sources = sources_for(method, sensors)
     uses_camera = any("camera" in src.sensors for src in sources)
     if uses_camera and camera is None:
-        raise UsageError("--sensors camera needs --camera CAMERA.yaml", log_path,
-                         "make one with occfuse calibrate, or give the log's *.truth.yaml")
+        raise UsageError(
+            "--sensors camera needs --camera CAMERA.yaml",
+            log_path,
+            "make one with occfuse calibrate, or give the log's *.truth.yaml",
+        )
     built, health = [], {}
     for i, src in enumerate(sources):
         step = None if progress is None else _sub_progress(progress, i, len(sources))
         if "camera" in src.sensors:
-            result = build_grid(log_path, src.sensors, config, src.filter_sonar, salvage, step,
-                                camera=camera, profile=profile)
+            result = build_grid(
+                log_path,
+                src.sensors,
+                config,
+                src.filter_sonar,
+                salvage,
+                step,
+                camera=camera,
+                profile=profile,
+            )
         else:
             result = build_grid(log_path, src.sensors, config, src.filter_sonar, salvage, step)
         built.append(result.grid)
@@ -385,20 +468,21 @@ def fuse_log(log_path: PathLike, sensors: str | Sequence[str], method_name: str 
         assert camera is not None
         inputs.append({"path": str(camera), "sha256": file_sha256(camera), "role": "camera"})
         if Path(profile).is_file():
-            inputs.append({"path": str(profile), "sha256": file_sha256(profile),
-                           "role": "profile"})
+            inputs.append({"path": str(profile), "sha256": file_sha256(profile), "role": "profile"})
     extra = {
         "sensors": list(parse_sensors(sensors)),
-        "sources": [{"name": s.name, "sensors": list(s.sensors),
-                     "filter_sonar_with_laser": s.filter_sonar} for s in sources],
-        "config": {**to_dict(config), "fusion": to_dict(section)}, "health": health,
+        "sources": [
+            {"name": s.name, "sensors": list(s.sensors), "filter_sonar_with_laser": s.filter_sonar}
+            for s in sources
+        ],
+        "config": {**to_dict(config), "fusion": to_dict(section)},
+        "health": health,
     }
     meta = _provenance(method, params, grid.spec, inputs, extra)
     return FuseResult(Grid(grid.occupancy, grid.spec, grid.frame_id, meta), by_name, health)
 
 
-def _sub_progress(progress: Callable[[float], None], i: int,
-                  n: int) -> Callable[[float], None]:
+def _sub_progress(progress: Callable[[float], None], i: int, n: int) -> Callable[[float], None]:
     """Progress of step ``i`` of ``n`` mapped onto the whole run's [0, 1]."""
     return lambda done: progress((i + done) / n)
 
@@ -466,30 +550,50 @@ def fuse_to_files(
         raise UsageError("--layers needs an .npz output", output, "write -o FUSED.npz")
     check_outputs(grid_output_paths(output, png, map_yaml, mcap_out), overwrite)
     config, section = load_fuse_config(config_path)
-    section = _override(section, method=method, threshold=threshold, acc=acc,
-                        evidence_threshold=evidence_threshold)
+    section = _override(
+        section, method=method, threshold=threshold, acc=acc, evidence_threshold=evidence_threshold
+    )
     if len(inputs) == 1 and is_log(inputs[0]):
         if sensors is None:
-            raise UsageError("fusing a log needs --sensors", inputs[0],
-                             "e.g. --sensors sonar,laser")
-        result = fuse_log(inputs[0], sensors, None, config, section, salvage, progress,
-                          camera, "gaussian" if profile is None else profile)
+            raise UsageError(
+                "fusing a log needs --sensors", inputs[0], "e.g. --sensors sonar,laser"
+            )
+        result = fuse_log(
+            inputs[0],
+            sensors,
+            None,
+            config,
+            section,
+            salvage,
+            progress,
+            camera,
+            "gaussian" if profile is None else profile,
+        )
     else:
         logs = [p for p in inputs if is_log(p)]
         if logs:
-            raise UsageError("a log can only be fused on its own", logs[0],
-                             "give one LOG, or only grid files")
+            raise UsageError(
+                "a log can only be fused on its own", logs[0], "give one LOG, or only grid files"
+            )
         if sensors is not None or camera is not None or profile is not None:
-            raise UsageError("--sensors, --camera and --profile are for a LOG; grid files "
-                             "carry their own sensors")
+            raise UsageError(
+                "--sensors, --camera and --profile are for a LOG; grid files "
+                "carry their own sensors"
+            )
         result = fuse_grid_files(inputs, None, section)
     write_fused(result, output, layers, png, map_yaml, mcap_out, overwrite)
     return result
 
 
-def write_fused(result: FuseResult, output: PathLike, layers: bool = False,
-                png: PathLike | None = None, map_yaml: PathLike | None = None,
-                mcap_out: PathLike | None = None, overwrite: bool = False) -> None:
+def write_fused(
+    result: FuseResult,
+    output: PathLike,
+    layers: bool = False,
+    png: PathLike | None = None,
+    map_yaml: PathLike | None = None,
+    mcap_out: PathLike | None = None,
+    overwrite: bool = False,
+) -> None:
     """Write the fused grid, with its source grids as layers in the ``.npz`` if asked."""
     from occfuse.io.grid_mcap import save_grid_mcap
     from occfuse.io.grids import save_grid
@@ -501,8 +605,13 @@ def write_fused(result: FuseResult, output: PathLike, layers: bool = False,
     names = list(result.sources)
     grid = result.grid
     meta = {**grid.meta, "layers": names}
-    _save_npz_with_layers(Grid(grid.occupancy, grid.spec, grid.frame_id, meta),
-                          [result.sources[n] for n in names], names, output, overwrite)
+    _save_npz_with_layers(
+        Grid(grid.occupancy, grid.spec, grid.frame_id, meta),
+        [result.sources[n] for n in names],
+        names,
+        output,
+        overwrite,
+    )
     for extra in (png, map_yaml):
         if extra is not None:
             save_grid(result.grid, extra, overwrite)
@@ -510,8 +619,9 @@ def write_fused(result: FuseResult, output: PathLike, layers: bool = False,
         save_grid_mcap(result.grid, mcap_out, overwrite)
 
 
-def _save_npz_with_layers(grid: Grid, layers: Sequence[Grid], names: Sequence[str],
-                          path: PathLike, overwrite: bool) -> None:
+def _save_npz_with_layers(
+    grid: Grid, layers: Sequence[Grid], names: Sequence[str], path: PathLike, overwrite: bool
+) -> None:
     """The grid's ``.npz`` plus ``layers`` (k, rows, cols) float32 and ``layer_names`` (k,).
 
     ``load_grid`` reads only the standard keys, so the file stays an ordinary grid.
@@ -521,5 +631,9 @@ def _save_npz_with_layers(grid: Grid, layers: Sequence[Grid], names: Sequence[st
     from occfuse.io.grids import save_npz
 
     layers_arr = np.stack([g.occupancy for g in layers]).astype(np.float32)
-    save_npz(grid, path, overwrite,
-             {"layers": layers_arr, "layer_names": np.array(list(names), dtype=str)})
+    save_npz(
+        grid,
+        path,
+        overwrite,
+        {"layers": layers_arr, "layer_names": np.array(list(names), dtype=str)},
+    )

@@ -166,8 +166,11 @@ def load_pipeline(path: str | os.PathLike[str]) -> tuple[Pipeline, Path]:
     known = pipe.inputs.situations
     for i, name in enumerate(pipe.matrix.situations):
         if name not in known:
-            raise ConfigError(f"matrix.situations[{i}]: {name!r} is not declared in "
-                              f"inputs.situations", p, f"declared: {', '.join(known)}")
+            raise ConfigError(
+                f"matrix.situations[{i}]: {name!r} is not declared in inputs.situations",
+                p,
+                f"declared: {', '.join(known)}",
+            )
     labels = [m.label for m in pipe.matrix.methods]
     dupes = {x for x in labels if labels.count(x) > 1}
     if dupes:
@@ -239,8 +242,9 @@ class Job:
         return f"{self.situation}/{self.method['label']}"
 
 
-def make_jobs(pipe: Pipeline, base: Path, out: Path,
-              calibration: dict[str, str] | None = None) -> list[Job]:
+def make_jobs(
+    pipe: Pipeline, base: Path, out: Path, calibration: dict[str, str] | None = None
+) -> list[Job]:
     """Expand the matrix into jobs, each with its content hash."""
     jobs = []
     stages = to_dict(pipe.stages)
@@ -251,10 +255,15 @@ def make_jobs(pipe: Pipeline, base: Path, out: Path,
             files["pattern"] = str((base / sit.pattern).resolve())
         files.update(calibration or {})
         for m in pipe.matrix.methods:
-            params = {"stages": stages, "start": sit.start, "goal": sit.goal,
-                      "situation_label": sit.label or sname}
-            job = Job(sname, to_dict(m), params, files,
-                      str(out / "jobs" / slug(sname) / slug(m.label)))
+            params = {
+                "stages": stages,
+                "start": sit.start,
+                "goal": sit.goal,
+                "situation_label": sit.label or sname,
+            }
+            job = Job(
+                sname, to_dict(m), params, files, str(out / "jobs" / slug(sname) / slug(m.label))
+            )
             job.key = job_key(job)
             jobs.append(job)
     return jobs
@@ -263,10 +272,13 @@ def make_jobs(pipe: Pipeline, base: Path, out: Path,
 def job_key(job: Job) -> str:
     """The content hash that decides whether a job must run again."""
     content = {
-        "version": code_identity(), "situation": job.situation, "method": job.method,
+        "version": code_identity(),
+        "situation": job.situation,
+        "method": job.method,
         "params": job.params,
-        "inputs": {k: input_hash(Path(v)) if Path(v).exists() else v
-                   for k, v in sorted(job.inputs.items())},
+        "inputs": {
+            k: input_hash(Path(v)) if Path(v).exists() else v for k, v in sorted(job.inputs.items())
+        },
     }
     text = json.dumps(content, sort_keys=True, default=str)
     return hashlib.sha256(text.encode()).hexdigest()
@@ -279,8 +291,11 @@ def is_done(job: Job) -> bool:
         data = json.loads(manifest.read_text())
     except (OSError, ValueError):
         return False
-    return bool(data.get("key") == job.key and data.get("status") == "ok"
-                and (Path(job.out_dir) / "metrics.json").exists())
+    return bool(
+        data.get("key") == job.key
+        and data.get("status") == "ok"
+        and (Path(job.out_dir) / "metrics.json").exists()
+    )
 
 
 @dataclass
@@ -308,11 +323,16 @@ def execute(job: Job, runner: JobRunner) -> JobOutcome:
     out.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
     manifest: dict[str, Any] = {
-        "key": job.key, "occfuse_version": __version__, "code": code_identity(),
+        "key": job.key,
+        "occfuse_version": __version__,
+        "code": code_identity(),
         "job": job.name,
-        "method": job.method, "effective_config": job.params,
-        "inputs": {k: {"path": v, "sha256": input_hash(Path(v)) if Path(v).exists() else None}
-                   for k, v in job.inputs.items()},
+        "method": job.method,
+        "effective_config": job.params,
+        "inputs": {
+            k: {"path": v, "sha256": input_hash(Path(v)) if Path(v).exists() else None}
+            for k, v in job.inputs.items()
+        },
     }
     try:
         result = runner(job)
@@ -367,8 +387,9 @@ def run_jobs(
     return [outcomes[j.name] for j in jobs]
 
 
-def _dispatch(todo: list[Job], workers: int, scheduler: str | None,
-              runner: Callable[[Job], JobOutcome]) -> Iterable[JobOutcome]:
+def _dispatch(
+    todo: list[Job], workers: int, scheduler: str | None, runner: Callable[[Job], JobOutcome]
+) -> Iterable[JobOutcome]:
     if not todo:
         return
     if scheduler is not None:
@@ -384,14 +405,17 @@ def _dispatch(todo: list[Job], workers: int, scheduler: str | None,
     # the parent waits for the running jobs alone, not for a queue the pool has prefetched.
     queue = iter(todo)
     with ProcessPoolExecutor(max_workers=workers, initializer=_ignore_sigint) as pool:
-        running = {pool.submit(_interruptible, runner, job)
-                   for job in itertools.islice(queue, workers)}
+        running = {
+            pool.submit(_interruptible, runner, job) for job in itertools.islice(queue, workers)
+        }
         try:
             while running:
                 done, running = wait(running, return_when=FIRST_COMPLETED)
                 for fut in done:
-                    running.update(pool.submit(_interruptible, runner, job)
-                                   for job in itertools.islice(queue, 1))
+                    running.update(
+                        pool.submit(_interruptible, runner, job)
+                        for job in itertools.islice(queue, 1)
+                    )
                     yield fut.result()
         except BaseException:
             pool.shutdown(wait=True, cancel_futures=True)
@@ -412,13 +436,15 @@ def _interruptible(runner: Callable[[Job], JobOutcome], job: Job) -> JobOutcome:
         signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
-def _dispatch_dask(todo: list[Job], address: str,
-                   runner: Callable[[Job], JobOutcome]) -> Iterable[JobOutcome]:
+def _dispatch_dask(
+    todo: list[Job], address: str, runner: Callable[[Job], JobOutcome]
+) -> Iterable[JobOutcome]:
     try:
         from distributed import Client, as_completed
     except ImportError as err:
-        raise UsageError("--scheduler needs Dask distributed",
-                         hint="pip install 'occfuse[dask]'") from err
+        raise UsageError(
+            "--scheduler needs Dask distributed", hint="pip install 'occfuse[dask]'"
+        ) from err
     try:
         client = Client(address, timeout=10)
     except (OSError, TimeoutError) as err:

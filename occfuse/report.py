@@ -48,8 +48,9 @@ def cell_text(m: dict[str, Any] | None, radius_cells: float) -> str:
     return f"{lo:.1f} / {avg:.2f}{flag}"
 
 
-def table_rows(pipe: Pipeline, jobs: list[Job]) -> tuple[list[str], list[list[str]],
-                                                         list[dict[str, Any]]]:
+def table_rows(
+    pipe: Pipeline, jobs: list[Job]
+) -> tuple[list[str], list[list[str]], list[dict[str, Any]]]:
     """Header, markdown rows and flat CSV records of the safety table."""
     ev = pipe.stages.evaluate
     radius_cells = ev.robot_radius / ev.cell_size
@@ -62,19 +63,29 @@ def table_rows(pipe: Pipeline, jobs: list[Job]) -> tuple[list[str], list[list[st
         for s in sits:
             met = by[(s, m.label)] or {}
             saf, q = met.get("safety") or {}, met.get("grid_quality") or {}
-            records.append({
-                "method": m.label, "fusion": m.method, "sensors": "+".join(m.sensors),
-                "situation": s, "found": saf.get("found"),
-                "min_safety_cells": saf.get("min_cells"), "avg_safety_cells": saf.get("avg_cells"),
-                "min_safety_m": saf.get("min_m"), "avg_safety_m": saf.get("avg_m"),
-                "collision": saf.get("collision"), "below_diameter": saf.get("below_diameter"),
-                "path_length_m": saf.get("length_m"),
-                "plan_error": (met.get("plan") or {}).get("error"),
-                "f1": q.get("f1"), "iou": q.get("iou"),
-                "kappa": q.get("kappa"), "coverage": q.get("coverage"),
-                "obstacles_called_free": q.get("obstacles_called_free"),
-                "failed": met == {},
-            })
+            records.append(
+                {
+                    "method": m.label,
+                    "fusion": m.method,
+                    "sensors": "+".join(m.sensors),
+                    "situation": s,
+                    "found": saf.get("found"),
+                    "min_safety_cells": saf.get("min_cells"),
+                    "avg_safety_cells": saf.get("avg_cells"),
+                    "min_safety_m": saf.get("min_m"),
+                    "avg_safety_m": saf.get("avg_m"),
+                    "collision": saf.get("collision"),
+                    "below_diameter": saf.get("below_diameter"),
+                    "path_length_m": saf.get("length_m"),
+                    "plan_error": (met.get("plan") or {}).get("error"),
+                    "f1": q.get("f1"),
+                    "iou": q.get("iou"),
+                    "kappa": q.get("kappa"),
+                    "coverage": q.get("coverage"),
+                    "obstacles_called_free": q.get("obstacles_called_free"),
+                    "failed": met == {},
+                }
+            )
     return header, rows, records
 
 
@@ -83,14 +94,18 @@ def write_report(pipe: Pipeline, jobs: list[Job], out: Path) -> list[Path]:
     header, rows, records = table_rows(pipe, jobs)
     ev = pipe.stages.evaluate
     lines = [
-        f"# {pipe.name}", "",
+        f"# {pipe.name}",
+        "",
         f"Path safety (eq. 28-29): minimum / average distance from the path to the nearest "
         f"pattern obstacle, in cells of {ev.cell_size:g} m. `!` marks a collision (minimum "
         f"below the robot radius, {ev.robot_radius:g} m = {ev.robot_radius / ev.cell_size:g} "
         "cells). `no path`: start and goal are not connected on the grid; `blocked`: the grid "
-        "puts an obstacle on the start or the goal.", "",
-        "| " + " | ".join(header) + " |", "|" + "---|" * len(header),
-        *["| " + " | ".join(r) + " |" for r in rows], "",
+        "puts an obstacle on the start or the goal.",
+        "",
+        "| " + " | ".join(header) + " |",
+        "|" + "---|" * len(header),
+        *["| " + " | ".join(r) + " |" for r in rows],
+        "",
     ]
     files = [out / "table.md", out / "table.csv"]
     write_text_atomic(files[0], "\n".join(lines))
@@ -98,8 +113,12 @@ def write_report(pipe: Pipeline, jobs: list[Job], out: Path) -> list[Path]:
     writer = csv.DictWriter(buf, fieldnames=list(records[0]) if records else ["method"])
     writer.writeheader()
     for rec in records:
-        writer.writerow({k: ("" if v is None or (isinstance(v, float) and math.isnan(v)) else v)
-                         for k, v in rec.items()})
+        writer.writerow(
+            {
+                k: ("" if v is None or (isinstance(v, float) and math.isnan(v)) else v)
+                for k, v in rec.items()
+            }
+        )
     write_text_atomic(files[1], buf.getvalue())
     files += _figures(pipe, jobs, out)
     return files
@@ -126,11 +145,11 @@ def _tile(job: Job, pattern_path: str | None, label: str) -> np.ndarray | None:
         pass
     top_up = np.ascontiguousarray(np.flipud(img)).astype(np.uint8)
     scale = max(1, 240 // max(top_up.shape[:2]))
-    top_up = np.asarray(cv2.resize(top_up, None, fx=scale, fy=scale,
-                                   interpolation=cv2.INTER_NEAREST), np.uint8)
+    top_up = np.asarray(
+        cv2.resize(top_up, None, fx=scale, fy=scale, interpolation=cv2.INTER_NEAREST), np.uint8
+    )
     bar = np.full((18, top_up.shape[1], 3), 255, np.uint8)
-    cv2.putText(bar, label[:48], (3, 13), cv2.FONT_HERSHEY_SIMPLEX, 0.38, (0, 0, 0), 1,
-                cv2.LINE_AA)
+    cv2.putText(bar, label[:48], (3, 13), cv2.FONT_HERSHEY_SIMPLEX, 0.38, (0, 0, 0), 1, cv2.LINE_AA)
     return np.vstack([bar, top_up])
 
 
@@ -143,14 +162,24 @@ def _figures(pipe: Pipeline, jobs: list[Job], out: Path) -> list[Path]:
         if tiles:
             h = max(t.shape[0] for t in tiles)
             w = max(t.shape[1] for t in tiles)
-            tiles = [cv2.copyMakeBorder(t, 0, h - t.shape[0], 0, w - t.shape[1] + 4,
-                                        cv2.BORDER_CONSTANT, value=(255, 255, 255))
-                     for t in tiles]
+            tiles = [
+                cv2.copyMakeBorder(
+                    t,
+                    0,
+                    h - t.shape[0],
+                    0,
+                    w - t.shape[1] + 4,
+                    cv2.BORDER_CONSTANT,
+                    value=(255, 255, 255),
+                )
+                for t in tiles
+            ]
             per_row = 4
             while len(tiles) % per_row:
                 tiles.append(np.full_like(tiles[0], 255))
-            sheet = np.vstack([np.hstack(tiles[i : i + per_row])
-                               for i in range(0, len(tiles), per_row)])
+            sheet = np.vstack(
+                [np.hstack(tiles[i : i + per_row]) for i in range(0, len(tiles), per_row)]
+            )
             path = out / f"montage_{sname}.png"
             write_bytes_atomic(path, cv2.imencode(".png", sheet)[1].tobytes())
             files.append(path)

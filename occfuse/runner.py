@@ -53,8 +53,15 @@ def calibrate(pipe: Pipeline, base: Path, out: Path) -> dict[str, str]:
         files["camera"] = str((base / c.camera).resolve())
     if c.profile != "gaussian":
         files["profile"] = str((base / c.profile).resolve())
-    steps = {k: v for k, v in (("distortion", c.distortion_pattern), ("ground", c.ground_log),
-                               ("profile", c.profile_log)) if v is not None}
+    steps = {
+        k: v
+        for k, v in (
+            ("distortion", c.distortion_pattern),
+            ("ground", c.ground_log),
+            ("profile", c.profile_log),
+        )
+        if v is not None
+    }
     if not steps:
         return files
     from occfuse import camera_stage
@@ -64,21 +71,22 @@ def calibrate(pipe: Pipeline, base: Path, out: Path) -> dict[str, str]:
     camera, profile = folder / "camera.yaml", folder / "profile.npz"
     key_src = {k: input_hash(base / v) for k, v in steps.items()}
     key_src.update({k: input_hash(Path(v)) for k, v in files.items()})
-    key = hashlib.sha256(json.dumps({"v": code_identity(), **key_src}, sort_keys=True)
-                         .encode()).hexdigest()
+    key = hashlib.sha256(
+        json.dumps({"v": code_identity(), **key_src}, sort_keys=True).encode()
+    ).hexdigest()
     manifest = folder / "manifest.json"
     done = manifest.exists() and json.loads(manifest.read_text()).get("key") == key
     if not done:
         if "distortion" in steps:
-            camera_stage.calibrate_distortion(base / steps["distortion"], camera, True,
-                                              files.get("camera"))
+            camera_stage.calibrate_distortion(
+                base / steps["distortion"], camera, True, files.get("camera")
+            )
         elif "camera" in files:
             camera.write_bytes(Path(files["camera"]).read_bytes())
         if "ground" in steps:
             camera_stage.calibrate_ground(base / steps["ground"], camera, camera, True)
         if "profile" in steps:
-            camera_stage.calibrate_profile(base / steps["profile"], camera, "laser", profile,
-                                           True)
+            camera_stage.calibrate_profile(base / steps["profile"], camera, "laser", profile, True)
         write_text_atomic(manifest, json.dumps({"key": key, "inputs": key_src}, indent=2))
     files["camera"] = str(camera)
     if "profile" in steps:

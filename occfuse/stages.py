@@ -79,13 +79,24 @@ def build_grid_to_files(
     config = load_build_config(config_path)
     if resolution is not None:
         config = dataclasses.replace(
-            config, grid=dataclasses.replace(config.grid, resolution=resolution))
+            config, grid=dataclasses.replace(config.grid, resolution=resolution)
+        )
     if debug_dir is not None:
         from pathlib import Path
 
         Path(debug_dir).mkdir(parents=True, exist_ok=True)
-    result = build_grid(log, sensors, config, filter_sonar, salvage, progress, camera, profile,
-                        debug_dir, debug_frame)
+    result = build_grid(
+        log,
+        sensors,
+        config,
+        filter_sonar,
+        salvage,
+        progress,
+        camera,
+        profile,
+        debug_dir,
+        debug_frame,
+    )
     write_grid_outputs(result.grid, output, png, map_yaml, mcap_out, overwrite)
     return result
 
@@ -116,28 +127,47 @@ def evaluate_files(
 
     path = read_path_json(path_file)
     pattern = load_grid(pattern_file)
-    warnings = check_against_pattern(pattern, pattern_file, path_file,
-                                     path.waypoints_m if path.found else None,
-                                     (path.document.get("grid") or {}).get("frame_id"))
+    warnings = check_against_pattern(
+        pattern,
+        pattern_file,
+        path_file,
+        path.waypoints_m if path.found else None,
+        (path.document.get("grid") or {}).get("frame_id"),
+    )
     clear = clearance_map(pattern.occupancy > 0.5, pattern.spec.resolution_m)
-    safety = path_safety(path.waypoints_m if path.found else path.waypoints_m[:0], clear,
-                         pattern.spec.origin_m, pattern.spec.resolution_m, robot_radius,
-                         cell_size).as_dict()
-    result: dict[str, object] = {"path": str(path_file), "pattern": str(pattern_file),
-                                 "robot_radius": robot_radius, "safety": safety}
+    safety = path_safety(
+        path.waypoints_m if path.found else path.waypoints_m[:0],
+        clear,
+        pattern.spec.origin_m,
+        pattern.spec.resolution_m,
+        robot_radius,
+        cell_size,
+    ).as_dict()
+    result: dict[str, object] = {
+        "path": str(path_file),
+        "pattern": str(pattern_file),
+        "robot_radius": robot_radius,
+        "safety": safety,
+    }
     if grid_file is not None:
         loaded = load_grid(grid_file)
         check_grid_against_pattern(pattern, pattern_file, loaded, grid_file)
         grid = resample_nearest(loaded, pattern.spec)
         result["grid"] = str(grid_file)
-        result["grid_quality"] = grid_quality(grid.occupancy, pattern.occupancy,
-                                              tolerance).as_dict()
+        result["grid_quality"] = grid_quality(
+            grid.occupancy, pattern.occupancy, tolerance
+        ).as_dict()
     result["warnings"] = warnings
     return result
 
 
-def check_against_pattern(pattern: Grid, pattern_file: PathLike, path_file: PathLike,
-                          waypoints_m: object | None, frame_id: object | None) -> list[str]:
+def check_against_pattern(
+    pattern: Grid,
+    pattern_file: PathLike,
+    path_file: PathLike,
+    waypoints_m: object | None,
+    frame_id: object | None,
+) -> list[str]:
     """Check a path can be scored on ``pattern``; the warnings for a path partly outside it.
 
     Raises
@@ -150,9 +180,12 @@ def check_against_pattern(pattern: Grid, pattern_file: PathLike, path_file: Path
     from occfuse.errors import GridError
 
     if frame_id is not None and frame_id != pattern.frame_id:
-        raise GridError(f"the path was planned in frame {frame_id!r} but the pattern "
-                        f"{pattern_file} is in {pattern.frame_id!r}", path_file,
-                        "evaluate against a pattern of the same map")
+        raise GridError(
+            f"the path was planned in frame {frame_id!r} but the pattern "
+            f"{pattern_file} is in {pattern.frame_id!r}",
+            path_file,
+            "evaluate against a pattern of the same map",
+        )
     if waypoints_m is None:
         return []
     pts = np.asarray(waypoints_m, float).reshape(-1, 2)
@@ -162,17 +195,23 @@ def check_against_pattern(pattern: Grid, pattern_file: PathLike, path_file: Path
     outside = int((~pattern.spec.contains(rows, cols)).sum())
     xmin, ymin, xmax, ymax = pattern.spec.extent
     if outside == pts.shape[0]:
-        raise GridError(f"every waypoint lies outside the pattern {pattern_file} (x {xmin:g} .. "
-                        f"{xmax:g} m, y {ymin:g} .. {ymax:g} m)", path_file,
-                        "evaluate against the pattern of the map the path was planned on")
+        raise GridError(
+            f"every waypoint lies outside the pattern {pattern_file} (x {xmin:g} .. "
+            f"{xmax:g} m, y {ymin:g} .. {ymax:g} m)",
+            path_file,
+            "evaluate against the pattern of the map the path was planned on",
+        )
     if outside:
-        return [f"{outside} of {pts.shape[0]} waypoints lie outside the pattern (x {xmin:g} .. "
-                f"{xmax:g} m, y {ymin:g} .. {ymax:g} m): scored at clearance 0"]
+        return [
+            f"{outside} of {pts.shape[0]} waypoints lie outside the pattern (x {xmin:g} .. "
+            f"{xmax:g} m, y {ymin:g} .. {ymax:g} m): scored at clearance 0"
+        ]
     return []
 
 
-def check_grid_against_pattern(pattern: Grid, pattern_file: PathLike, grid: Grid,
-                               grid_file: PathLike) -> None:
+def check_grid_against_pattern(
+    pattern: Grid, pattern_file: PathLike, grid: Grid, grid_file: PathLike
+) -> None:
     """Check a grid can be scored on ``pattern``: same frame, and some cells in common.
 
     Raises
@@ -183,13 +222,19 @@ def check_grid_against_pattern(pattern: Grid, pattern_file: PathLike, grid: Grid
     from occfuse.errors import GridError
 
     if grid.frame_id != pattern.frame_id:
-        raise GridError(f"frame {grid.frame_id!r} differs from the pattern's "
-                        f"{pattern.frame_id!r} ({pattern_file})", grid_file,
-                        "evaluate against a pattern of the same map")
+        raise GridError(
+            f"frame {grid.frame_id!r} differs from the pattern's "
+            f"{pattern.frame_id!r} ({pattern_file})",
+            grid_file,
+            "evaluate against a pattern of the same map",
+        )
     ax0, ay0, ax1, ay1 = grid.spec.extent
     bx0, by0, bx1, by1 = pattern.spec.extent
     if min(ax1, bx1) <= max(ax0, bx0) or min(ay1, by1) <= max(ay0, by0):
-        raise GridError(f"the grid (x {ax0:g} .. {ax1:g} m, y {ay0:g} .. {ay1:g} m) does not "
-                        f"overlap the pattern {pattern_file} (x {bx0:g} .. {bx1:g} m, y "
-                        f"{by0:g} .. {by1:g} m)", grid_file,
-                        "check the grid's origin: is it of the same map?")
+        raise GridError(
+            f"the grid (x {ax0:g} .. {ax1:g} m, y {ay0:g} .. {ay1:g} m) does not "
+            f"overlap the pattern {pattern_file} (x {bx0:g} .. {bx1:g} m, y "
+            f"{by0:g} .. {by1:g} m)",
+            grid_file,
+            "check the grid's origin: is it of the same map?",
+        )

@@ -39,8 +39,9 @@ def occupancy() -> np.ndarray:
     return occ
 
 
-def good_grid(origin: tuple[float, float] = (0.0, 0.0), resolution: float = 0.1,
-              frame_id: str = "map") -> Grid:
+def good_grid(
+    origin: tuple[float, float] = (0.0, 0.0), resolution: float = 0.1, frame_id: str = "map"
+) -> Grid:
     occ = occupancy()
     return Grid(occ, GridSpec(origin, resolution, occ.shape), frame_id, {"sensors": ["laser"]})
 
@@ -52,8 +53,9 @@ def good(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
     save_grid(good_grid(), folder / "good.npz")
     save_grid(good_grid(), folder / "good.yaml")
     path = folder / "path.json"
-    code, err = run("plan", folder / "good.npz", "--start", "0.5,0.5", "--goal", "3.5,0.5",
-                    "-o", path)
+    code, err = run(
+        "plan", folder / "good.npz", "--start", "0.5,0.5", "--goal", "3.5,0.5", "-o", path
+    )
     assert code == 0, err
     return {"npz": folder / "good.npz", "yaml": folder / "good.yaml", "path": path}
 
@@ -61,7 +63,8 @@ def good(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
 def run(*args: str | Path) -> tuple[int, str]:
     result = CliRunner().invoke(cli, [str(a) for a in args])
     assert result.exception is None or isinstance(result.exception, SystemExit), repr(
-        result.exception)
+        result.exception
+    )
     return result.exit_code, result.stderr
 
 
@@ -85,8 +88,11 @@ def npz(**changes: Any) -> Maker:
 
     def make(folder: Path) -> Path:
         arrays: dict[str, Any] = {
-            "occupancy": occupancy(), "resolution": np.array(0.1),
-            "origin": np.array([0.0, 0.0]), "frame_id": np.array("map"), "meta": np.array("{}"),
+            "occupancy": occupancy(),
+            "resolution": np.array(0.1),
+            "origin": np.array([0.0, 0.0]),
+            "frame_id": np.array("map"),
+            "meta": np.array("{}"),
         }
         arrays.update(changes)
         path = folder / "bad.npz"
@@ -136,8 +142,14 @@ def bad_npy_header(folder: Path) -> Path:
 
 def object_array(folder: Path) -> Path:
     path = folder / "bad.npz"
-    np.savez(path, occupancy=np.array([{"a": 1}], dtype=object), resolution=np.array(0.1),
-             origin=np.array([0.0, 0.0]), frame_id=np.array("map"), meta=np.array("{}"))
+    np.savez(
+        path,
+        occupancy=np.array([{"a": 1}], dtype=object),
+        resolution=np.array(0.1),
+        origin=np.array([0.0, 0.0]),
+        frame_id=np.array("map"),
+        meta=np.array("{}"),
+    )
     return path
 
 
@@ -180,13 +192,22 @@ BAD_NPZ: dict[str, Maker] = {
 }
 
 
-def map_yaml(image: str | None = "map.pgm", pixels: np.ndarray | bytes | None = None,
-             **changes: Any) -> Maker:
+def map_yaml(
+    image: str | None = "map.pgm", pixels: np.ndarray | bytes | None = None, **changes: Any
+) -> Maker:
     """A map_server YAML with some keys changed, beside an image of ``pixels``."""
 
     def make(folder: Path) -> Path:
-        doc = {"image": image, "mode": "trinary", "resolution": 0.1, "origin": [0.0, 0.0, 0.0],
-               "negate": 0, "occupied_thresh": 0.65, "free_thresh": 0.196, **changes}
+        doc = {
+            "image": image,
+            "mode": "trinary",
+            "resolution": 0.1,
+            "origin": [0.0, 0.0, 0.0],
+            "negate": 0,
+            "occupied_thresh": 0.65,
+            "free_thresh": 0.196,
+            **changes,
+        }
         if pixels is None:
             save_grid(good_grid(), folder / "map.yaml")
         elif isinstance(pixels, bytes):
@@ -232,14 +253,17 @@ BAD_MAPS: dict[str, Maker] = {
     "image a list": map_yaml(image=["map.pgm"]),
     "image a folder": map_yaml(image="."),
     "colour image": map_yaml(image="colour.png", pixels=colour()),
-    "colour with alpha": map_yaml(image="rgba.png",
-                                  pixels=np.dstack([colour(), np.full((40, 40), 255, np.uint8)])),
+    "colour with alpha": map_yaml(
+        image="rgba.png", pixels=np.dstack([colour(), np.full((40, 40), 255, np.uint8)])
+    ),
     "pgm truncated": map_yaml(image="cut.pgm", pixels=pgm_bytes()[:800]),
     "pgm header only": map_yaml(image="head.pgm", pixels=pgm_bytes()[:12]),
     "pgm empty": map_yaml(image="empty.pgm", pixels=b""),
     "pgm garbage": map_yaml(image="junk.pgm", pixels=b"P5\n-3 x\n255\n" + bytes(50)),
-    "pgm of 10**12 pixels": map_yaml(image="huge.pgm",  # cv2.error, not None, from OpenCV
-                                     pixels=b"P5\n1000000 1000000\n255\n" + bytes(50)),
+    "pgm of 10**12 pixels": map_yaml(
+        image="huge.pgm",  # cv2.error, not None, from OpenCV
+        pixels=b"P5\n1000000 1000000\n255\n" + bytes(50),
+    ),
     "yaw": map_yaml(origin=[0.0, 0.0, 0.5]),
     "origin of 2": map_yaml(origin=[0.0, 0.0]),
     "origin text": map_yaml(origin="0 0 0"),
@@ -300,8 +324,17 @@ def test_the_commands_are_not_fooled_by_a_good_suffix(tmp_path: Path) -> None:
         flipped = bytearray(data)
         flipped[offset] ^= 0x5A
         path.write_bytes(bytes(flipped))
-        code, err = run("plan", path, "--start", "0.5,0.5", "--goal", "3.5,0.5", "-o",
-                        tmp_path / "p.json", "--overwrite")
+        code, err = run(
+            "plan",
+            path,
+            "--start",
+            "0.5,0.5",
+            "--goal",
+            "3.5,0.5",
+            "-o",
+            tmp_path / "p.json",
+            "--overwrite",
+        )
         if code == 0:  # a byte the format does not check (a date, padding): the same grid
             got = load_grid(path)
             assert np.array_equal(got.occupancy, want.occupancy) and got.spec == want.spec
@@ -330,11 +363,29 @@ def test_every_flipped_byte_of_an_npz(tmp_path: Path) -> None:
 def test_no_opencv_message_on_a_truncated_image(tmp_path: Path) -> None:
     """OpenCV logs its own line on stderr (from C, so only a real process shows it)."""
     bad = BAD_MAPS["pgm truncated"](tmp_path)
-    env = {**os.environ,
-           "PYTHONPATH": os.pathsep.join(filter(None, [str(ROOT), os.environ.get("PYTHONPATH")]))}
-    proc = subprocess.run([sys.executable, "-m", "occfuse.cli.main", "plan", str(bad), "--start",
-                           "0.5,0.5", "--goal", "3.5,0.5", "-o", str(tmp_path / "p.json")],
-                          env=env, capture_output=True, text=True, timeout=120)
+    env = {
+        **os.environ,
+        "PYTHONPATH": os.pathsep.join(filter(None, [str(ROOT), os.environ.get("PYTHONPATH")])),
+    }
+    proc = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "occfuse.cli.main",
+            "plan",
+            str(bad),
+            "--start",
+            "0.5,0.5",
+            "--goal",
+            "3.5,0.5",
+            "-o",
+            str(tmp_path / "p.json"),
+        ],
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert_clear_error(proc.returncode, proc.stderr, bad)
 
 
@@ -342,16 +393,26 @@ def test_no_opencv_message_on_a_truncated_image(tmp_path: Path) -> None:
 # Grids that do not fit together.
 
 
-@pytest.mark.parametrize(("case", "grid", "message"), [
-    ("other resolution", good_grid(resolution=0.05), "does not line up"),
-    ("half a cell off", good_grid(origin=(0.05, 0.0)), "does not line up"),
-    ("a third of a cell off", good_grid(origin=(0.0, 1.0 / 30)), "does not line up"),
-    ("other frame", good_grid(frame_id="odom"), "frame 'odom' differs"),
-    ("far apart", good_grid(origin=(1e7, 1e7)), "far"),
-], ids=["other resolution", "half a cell off", "a third of a cell off", "other frame",
-        "far apart"])
-def test_fuse_of_mismatched_grids(tmp_path: Path, good: dict[str, Path], case: str,
-                                  grid: Grid, message: str) -> None:
+@pytest.mark.parametrize(
+    ("case", "grid", "message"),
+    [
+        ("other resolution", good_grid(resolution=0.05), "does not line up"),
+        ("half a cell off", good_grid(origin=(0.05, 0.0)), "does not line up"),
+        ("a third of a cell off", good_grid(origin=(0.0, 1.0 / 30)), "does not line up"),
+        ("other frame", good_grid(frame_id="odom"), "frame 'odom' differs"),
+        ("far apart", good_grid(origin=(1e7, 1e7)), "far"),
+    ],
+    ids=[
+        "other resolution",
+        "half a cell off",
+        "a third of a cell off",
+        "other frame",
+        "far apart",
+    ],
+)
+def test_fuse_of_mismatched_grids(
+    tmp_path: Path, good: dict[str, Path], case: str, grid: Grid, message: str
+) -> None:
     other = tmp_path / "other.npz"
     save_grid(grid, other)
     out = tmp_path / "fused.npz"
@@ -374,8 +435,9 @@ def test_fuse_of_aligned_grids_pads_with_unknown(tmp_path: Path, good: dict[str,
     assert np.isclose(fused.spec.origin_m[1], -2.0) and fused.spec.origin_m[0] == 0.0
 
 
-def test_evaluate_resamples_a_grid_of_another_resolution(tmp_path: Path,
-                                                         good: dict[str, Path]) -> None:
+def test_evaluate_resamples_a_grid_of_another_resolution(
+    tmp_path: Path, good: dict[str, Path]
+) -> None:
     """``evaluate --grid`` scores a grid on the pattern's cells (nearest cell), by design.
 
     The same map at half the cell size scores as the map itself.
@@ -385,32 +447,55 @@ def test_evaluate_resamples_a_grid_of_another_resolution(tmp_path: Path,
     save_grid(Grid(occ, GridSpec((0.0, 0.0), 0.05, occ.shape), "map", {}), fine)
     quality = []
     for grid in (fine, good["npz"]):
-        result = CliRunner().invoke(cli, ["evaluate", str(good["path"]), "--pattern",
-                                          str(good["npz"]), "--grid", str(grid), "--json"])
+        result = CliRunner().invoke(
+            cli,
+            [
+                "evaluate",
+                str(good["path"]),
+                "--pattern",
+                str(good["npz"]),
+                "--grid",
+                str(grid),
+                "--json",
+            ],
+        )
         assert result.exit_code == 0, result.stderr
         quality.append(json.loads(result.stdout)["grid_quality"])
     assert quality[0] == quality[1]
 
 
-INF_PATH = ('{"format": "occfuse.path/1", "found": true, '
-            '"waypoints": {"world_m": [[0.5, 0.5], [Infinity, 0.5]], "cells": [[0, 0], [0, 1]]}}')
+INF_PATH = (
+    '{"format": "occfuse.path/1", "found": true, '
+    '"waypoints": {"world_m": [[0.5, 0.5], [Infinity, 0.5]], "cells": [[0, 0], [0, 1]]}}'
+)
 
 
-@pytest.mark.parametrize("content", ["not json", "{}", '{"format": "occfuse-path"}', "[]",
-                                     INF_PATH, INF_PATH.replace("Infinity", "NaN")])
-def test_evaluate_with_a_bad_path_file(tmp_path: Path, good: dict[str, Path],
-                                       content: str) -> None:
+@pytest.mark.parametrize(
+    "content",
+    [
+        "not json",
+        "{}",
+        '{"format": "occfuse-path"}',
+        "[]",
+        INF_PATH,
+        INF_PATH.replace("Infinity", "NaN"),
+    ],
+)
+def test_evaluate_with_a_bad_path_file(tmp_path: Path, good: dict[str, Path], content: str) -> None:
     bad = tmp_path / "path.json"
     bad.write_text(content)
     code, err = run("evaluate", bad, "--pattern", good["npz"])
     assert_clear_error(code, err, bad)
 
 
-@pytest.mark.parametrize(("content", "message"), [
-    (b"", "the file is empty"),
-    (b"hello world" * 20, "not an .npz archive (no zip signature)"),
-    (b"\x89PNG\r\n\x1a\n" + bytes(40), "not an .npz archive (no zip signature)"),
-])
+@pytest.mark.parametrize(
+    ("content", "message"),
+    [
+        (b"", "the file is empty"),
+        (b"hello world" * 20, "not an .npz archive (no zip signature)"),
+        (b"\x89PNG\r\n\x1a\n" + bytes(40), "not an .npz archive (no zip signature)"),
+    ],
+)
 def test_a_file_that_is_no_npz_says_so(tmp_path: Path, content: bytes, message: str) -> None:
     path = tmp_path / "grid.npz"
     path.write_bytes(content)

@@ -84,9 +84,23 @@ def test_raw_sonar_closes_the_door_and_filtered_sonar_laser_opens_it(
 
 def test_build_grid_cli_writes_every_format_with_provenance(tmp_path: Path) -> None:
     out = tmp_path / "g.npz"
-    args = ["build-grid", str(SAMPLES / "normal.mcap"), "--sensor", "laser", "-o", str(out),
-            "--png", str(tmp_path / "g.png"), "--map-yaml", str(tmp_path / "map.yaml"),
-            "--mcap-out", str(tmp_path / "g.mcap"), "--resolution", "0.1", "--json"]
+    args = [
+        "build-grid",
+        str(SAMPLES / "normal.mcap"),
+        "--sensor",
+        "laser",
+        "-o",
+        str(out),
+        "--png",
+        str(tmp_path / "g.png"),
+        "--map-yaml",
+        str(tmp_path / "map.yaml"),
+        "--mcap-out",
+        str(tmp_path / "g.mcap"),
+        "--resolution",
+        "0.1",
+        "--json",
+    ]
     result = CliRunner().invoke(cli, args)
     assert result.exit_code == 0, result.output
     health = json.loads(result.stdout)["health"]["laser"]
@@ -106,15 +120,19 @@ def test_build_grid_cli_writes_every_format_with_provenance(tmp_path: Path) -> N
 @pytest.mark.parametrize(
     ("extra", "config", "message"),
     [
-        (["--sensor", "sonar", "--sensor", "laser"], "laser: {modle: {}}\n",
-         "unknown key laser.modle"),
+        (
+            ["--sensor", "sonar", "--sensor", "laser"],
+            "laser: {modle: {}}\n",
+            "unknown key laser.modle",
+        ),
         (["--sensor", "laser"], "laser: {topic: /nope}\n", "topic /nope not found"),
         (["--sensor", "laser"], "grid: {resolution: fine}\n", "grid.resolution: expected float"),
         (["--sensor", "laser", "--filter-sonar-with-laser"], None, "needs --sensor sonar"),
     ],
 )
-def test_build_grid_usage_errors_are_one_line(tmp_path: Path, extra: list[str],
-                                              config: str | None, message: str) -> None:
+def test_build_grid_usage_errors_are_one_line(
+    tmp_path: Path, extra: list[str], config: str | None, message: str
+) -> None:
     args = ["build-grid", str(SAMPLES / "normal.mcap"), *extra, "-o", str(tmp_path / "g.npz")]
     if config is not None:
         (tmp_path / "c.yaml").write_text(config)
@@ -131,10 +149,14 @@ FLAT = np.full(8, 2.0, np.float32)  # eight beams, all at 2 m
 
 def write_mounts(w: LogWriter, laser: tuple[float, float, float] = (0.0, 0.0, 0.3)) -> None:
     """/tf_static: the laser (at ``laser``) and sonar_0 on base_link."""
-    w.write_transforms("/tf_static", [
-        Transform(0, "base_link", "laser", laser, yaw_quaternion(0.0), True),
-        Transform(0, "base_link", "sonar_0", (0.0, 0.0, 0.2), yaw_quaternion(0.0), True),
-    ], 0)
+    w.write_transforms(
+        "/tf_static",
+        [
+            Transform(0, "base_link", "laser", laser, yaw_quaternion(0.0), True),
+            Transform(0, "base_link", "sonar_0", (0.0, 0.0, 0.2), yaw_quaternion(0.0), True),
+        ],
+        0,
+    )
 
 
 def write_poses(w: LogWriter, n: int, replace: dict[int, tuple | None] | None = None) -> None:
@@ -146,8 +168,9 @@ def write_poses(w: LogWriter, n: int, replace: dict[int, tuple | None] | None = 
             w.write_pose("/pose", PoseStamped(i * S // 10, "map", *pose))
 
 
-def scan(i: int, ranges: np.ndarray = FLAT, angle_min: float = -0.4,
-         step: float = 0.1) -> LaserScan:
+def scan(
+    i: int, ranges: np.ndarray = FLAT, angle_min: float = -0.4, step: float = 0.1
+) -> LaserScan:
     """The scan at step ``i`` (0.1 s apart)."""
     return LaserScan(i * S // 10, "laser", angle_min, step, 0.05, 8.0, ranges)
 
@@ -161,8 +184,10 @@ def write_bad_log(path: Path) -> None:
         for i in range(20):
             w.write_scan("/scan", scan(i, r))
             for value in (1.5, math.nan, -2.0, math.inf, 10.0):
-                w.write_range("/sonar", RangeReading(i * S // 10, "sonar_0", value, 0.15,
-                                                     10.0, math.radians(27.0)))
+                w.write_range(
+                    "/sonar",
+                    RangeReading(i * S // 10, "sonar_0", value, 0.15, 10.0, math.radians(27.0)),
+                )
 
 
 def test_bad_readings_and_pose_gaps_are_counted_not_raised(tmp_path: Path) -> None:
@@ -193,8 +218,7 @@ def write_corrupt_log(path: Path) -> None:
             a_min, step = [(-0.4, 0.1), (math.nan, 0.1), (-0.4, math.inf)][i % 3]
             w.write_scan("/scan", scan(i, angle_min=a_min, step=step))
             for fov in (math.radians(27.0), math.nan, 0.0):
-                w.write_range("/sonar", RangeReading(i * S // 10, "sonar_0", 1.5, 0.15, 10.0,
-                                                     fov))
+                w.write_range("/sonar", RangeReading(i * S // 10, "sonar_0", 1.5, 0.15, 10.0, fov))
 
 
 def test_corrupt_scan_angles_and_sonar_fields_of_view_are_counted(tmp_path: Path) -> None:
@@ -203,9 +227,21 @@ def test_corrupt_scan_angles_and_sonar_fields_of_view_are_counted(tmp_path: Path
     log = tmp_path / "corrupt.mcap"
     write_corrupt_log(log)
     out = tmp_path / "g.npz"
-    result = CliRunner().invoke(cli, ["build-grid", str(log), "--sensor", "sonar", "--sensor",
-                                      "laser", "--filter-sonar-with-laser", "-o", str(out),
-                                      "--json"])
+    result = CliRunner().invoke(
+        cli,
+        [
+            "build-grid",
+            str(log),
+            "--sensor",
+            "sonar",
+            "--sensor",
+            "laser",
+            "--filter-sonar-with-laser",
+            "-o",
+            str(out),
+            "--json",
+        ],
+    )
     assert result.exit_code == 0, result.output
     health = load_grid(out).meta["health"]
     good_scans = 4  # i = 0, 3, 6, 9
@@ -221,13 +257,18 @@ def test_corrupt_poses_are_skipped_and_counted(tmp_path: Path) -> None:
     log = tmp_path / "poses.mcap"
     with LogWriter(log) as w:
         write_mounts(w)
-        write_poses(w, 20, {5: ((math.nan, 0.0, 0.0), yaw_quaternion(0.0)),
-                            6: ((0.6, 0.0, 0.0), (0.0, 0.0, math.inf, 1.0))})
+        write_poses(
+            w,
+            20,
+            {
+                5: ((math.nan, 0.0, 0.0), yaw_quaternion(0.0)),
+                6: ((0.6, 0.0, 0.0), (0.0, 0.0, math.inf, 1.0)),
+            },
+        )
         for i in range(20):
             w.write_scan("/scan", scan(i))
     out = tmp_path / "g.npz"
-    result = CliRunner().invoke(cli, ["build-grid", str(log), "--sensor", "laser", "-o",
-                                      str(out)])
+    result = CliRunner().invoke(cli, ["build-grid", str(log), "--sensor", "laser", "-o", str(out)])
     assert result.exit_code == 0, result.output
     assert "2 pose(s) on /pose with NaN or infinite values skipped" in result.stderr
     health = load_grid(out).meta["health"]["laser"]
@@ -238,8 +279,17 @@ def test_corrupt_poses_are_skipped_and_counted(tmp_path: Path) -> None:
     with LogWriter(tmp_path / "all.mcap") as w:
         write_poses(w, 1, {0: ((math.nan, 0.0, 0.0), yaw_quaternion(0.0))})
         w.write_scan("/scan", scan(0))
-    result = CliRunner().invoke(cli, ["build-grid", str(tmp_path / "all.mcap"), "--sensor",
-                                      "laser", "-o", str(tmp_path / "x.npz")])
+    result = CliRunner().invoke(
+        cli,
+        [
+            "build-grid",
+            str(tmp_path / "all.mcap"),
+            "--sensor",
+            "laser",
+            "-o",
+            str(tmp_path / "x.npz"),
+        ],
+    )
     assert result.exit_code == 1 and "pose topic /pose has no finite pose" in result.stderr
 
 
@@ -255,8 +305,10 @@ def test_a_corrupt_static_transform_is_a_data_error_unless_the_config_mounts_it(
     args = ["build-grid", str(log), "--sensor", "laser", "-o", str(tmp_path / "g.npz")]
     result = CliRunner().invoke(cli, args)
     assert result.exit_code == 1 and "internal error" not in result.stderr
-    assert ("static transform base_link -> laser has NaN or infinite values (give laser.mount"
-            in result.stderr)
+    assert (
+        "static transform base_link -> laser has NaN or infinite values (give laser.mount"
+        in result.stderr
+    )
     assert not (tmp_path / "g.npz").exists()
     config = tmp_path / "mount.yaml"
     config.write_text("laser:\n  mount: {x: 0.1, y: 0.0, yaw: 0.0}\n")
@@ -266,9 +318,18 @@ def test_a_corrupt_static_transform_is_a_data_error_unless_the_config_mounts_it(
 
 def test_camera_in_one_grid_with_sonar_keeps_the_low_boxes(tmp_path: Path) -> None:
     out = tmp_path / "cs.npz"
-    args = ["build-grid", str(SAMPLES / "low_obstacles.mcap"), "--sensor", "camera",
-            "--sensor", "sonar", "--camera", str(SAMPLES / "low_obstacles.truth.yaml"),
-            "-o", str(out)]
+    args = [
+        "build-grid",
+        str(SAMPLES / "low_obstacles.mcap"),
+        "--sensor",
+        "camera",
+        "--sensor",
+        "sonar",
+        "--camera",
+        str(SAMPLES / "low_obstacles.truth.yaml"),
+        "-o",
+        str(out),
+    ]
     result = CliRunner().invoke(cli, args)
     assert result.exit_code == 0, result.output
     grid = align_to(load_grid(out), load_grid(SAMPLES / "low_obstacles.pattern.npz").spec)

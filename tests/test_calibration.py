@@ -19,8 +19,9 @@ SAMPLES = Path(__file__).resolve().parents[1] / "sample_logs"
 
 
 @pytest.fixture(scope="module")
-def calibrated(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, cal.DistortionFit,
-                                                                    cal.GroundFit]:
+def calibrated(
+    tmp_path_factory: pytest.TempPathFactory,
+) -> tuple[Path, cal.DistortionFit, cal.GroundFit]:
     d = tmp_path_factory.mktemp("cal")
     cam = d / "camera.yaml"
     dfit = cs.calibrate_distortion(SAMPLES / "calib_pattern.png", cam)
@@ -76,8 +77,9 @@ def test_ground_reproduces_the_floor(calibrated: tuple) -> None:
 
 def test_profile_counts(tmp_path: Path) -> None:
     out = tmp_path / "p.npz"
-    rep = cs.calibrate_profile(SAMPLES / "calib_profile.mcap", SAMPLES / "calib_profile.truth.yaml",
-                               "laser", out, images=5)
+    rep = cs.calibrate_profile(
+        SAMPLES / "calib_profile.mcap", SAMPLES / "calib_profile.truth.yaml", "laser", out, images=5
+    )
     assert rep.free > rep.occupied > 0
     assert 0 < rep.empty_bins < 20**3
     pf = load_profile(out)
@@ -89,10 +91,12 @@ def test_cli_distortion(tmp_path: Path) -> None:
     from occfuse.cli.calibrate import calibrate
 
     out = tmp_path / "camera.yaml"
-    res = CliRunner().invoke(calibrate, ["distortion", str(SAMPLES / "calib_pattern.png"),
-                                         "-o", str(out), "--json"])
+    res = CliRunner().invoke(
+        calibrate, ["distortion", str(SAMPLES / "calib_pattern.png"), "-o", str(out), "--json"]
+    )
     assert res.exit_code == 0, res.output
     assert '"rms_after_px"' in res.output and out.exists()
-    res = CliRunner().invoke(calibrate, ["distortion", str(SAMPLES / "calib_pattern.png"),
-                                         "-o", str(out)])
+    res = CliRunner().invoke(
+        calibrate, ["distortion", str(SAMPLES / "calib_pattern.png"), "-o", str(out)]
+    )
     assert res.exit_code != 0  # no --overwrite

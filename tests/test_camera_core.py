@@ -45,8 +45,9 @@ def truth_geometry(spec: CameraSpec = SPEC) -> CameraGeometry:
     t = calibration_truth(spec)
     p = t["paper"]
     fp = FloorParams(p["delta_u"], p["delta_v"], p["X"], p["Y"], p["xcam"], p["ycam"], p["alpha"])
-    return CameraGeometry(t["width"], t["height"],
-                          PaperDistortion(t["uc"], t["vc"], t["p1"], t["p2"], t["p3"]), fp)
+    return CameraGeometry(
+        t["width"], t["height"], PaperDistortion(t["uc"], t["vc"], t["p1"], t["p2"], t["p3"]), fp
+    )
 
 
 def test_core_camera_imports_are_pure() -> None:
@@ -54,8 +55,13 @@ def test_core_camera_imports_are_pure() -> None:
     bad = {"occfuse.io", "click", "yaml", "mcap", "rich", "occfuse.sim", "occfuse.cli"}
     for f in files:
         for node in ast.walk(ast.parse(f.read_text())):
-            names = ([a.name for a in node.names] if isinstance(node, ast.Import) else
-                     [node.module or ""] if isinstance(node, ast.ImportFrom) else [])
+            names = (
+                [a.name for a in node.names]
+                if isinstance(node, ast.Import)
+                else [node.module or ""]
+                if isinstance(node, ast.ImportFrom)
+                else []
+            )
             for n in names:
                 assert not any(n == b or n.startswith(b + ".") for b in bad), (f, n)
 
@@ -88,8 +94,10 @@ def test_paper_frame_maps_onto_rep103_in_one_function() -> None:
     # eq. 6-7 literal with the paper's heading ωrob = yaw - π/2
     x0, y0, a, pose = 0.3, 1.7, 0.2, (1.0, -2.0, 0.7)
     om = pose[2] - math.pi / 2
-    lit = (pose[0] + x0 * math.cos(a + om) - y0 * math.sin(a + om),
-           pose[1] + x0 * math.sin(a + om) + y0 * math.cos(a + om))
+    lit = (
+        pose[0] + x0 * math.cos(a + om) - y0 * math.sin(a + om),
+        pose[1] + x0 * math.sin(a + om) + y0 * math.cos(a + om),
+    )
     assert np.allclose(paper_to_world(np.array(x0), np.array(y0), a, pose), lit)
     assert np.allclose(base_to_paper(*paper_to_base(np.array(x0), np.array(y0), a), a), (x0, y0))
 
@@ -101,8 +109,9 @@ def test_a_world_point_lands_in_its_cell() -> None:
     uv, ok = model.project(world, pose)
     assert ok.all()
     xy, valid = geom.pixel_to_base(uv)
-    x, y = paper_to_world(*base_to_paper(xy[:, 0], xy[:, 1], geom.floor.alpha),
-                          geom.floor.alpha, pose)
+    x, y = paper_to_world(
+        *base_to_paper(xy[:, 0], xy[:, 1], geom.floor.alpha), geom.floor.alpha, pose
+    )
     assert valid.all()
     np.testing.assert_allclose(np.column_stack([x, y]), world[:, :2], atol=1e-6)
     cells = np.floor(np.column_stack([x, y]) / 0.05)
@@ -112,8 +121,9 @@ def test_a_world_point_lands_in_its_cell() -> None:
 def test_floor_from_pinhole_is_the_truth() -> None:
     t = calibration_truth(SPEC)
     m = SPEC.mount
-    fp = floor_from_pinhole(t["fx"], t["fy"], t["cx"], t["cy"], (t["uc"], t["vc"]), m.z, t["pitch"],
-                            m.x, m.y, m.yaw)
+    fp = floor_from_pinhole(
+        t["fx"], t["fy"], t["cx"], t["cy"], (t["uc"], t["vc"]), m.z, t["pitch"], m.x, m.y, m.yaw
+    )
     for k, v in t["paper"].items():
         if k != "omega_offset":
             assert getattr(fp, k) == pytest.approx(v, abs=1e-9)
@@ -121,11 +131,13 @@ def test_floor_from_pinhole_is_the_truth() -> None:
 
 def test_mount_from_optical_frame() -> None:
     th, psi = 0.5, 0.3  # optical z = (cos th cos psi, cos th sin psi, -sin th)
-    rot = np.column_stack([[math.sin(psi), -math.cos(psi), 0.0],
-                           [-math.sin(th) * math.cos(psi), -math.sin(th) * math.sin(psi),
-                            -math.cos(th)],
-                           [math.cos(th) * math.cos(psi), math.cos(th) * math.sin(psi),
-                            -math.sin(th)]])
+    rot = np.column_stack(
+        [
+            [math.sin(psi), -math.cos(psi), 0.0],
+            [-math.sin(th) * math.cos(psi), -math.sin(th) * math.sin(psi), -math.cos(th)],
+            [math.cos(th) * math.cos(psi), math.cos(th) * math.sin(psi), -math.sin(th)],
+        ]
+    )
     from scipy.spatial.transform import Rotation
 
     q = Rotation.from_matrix(rot).as_quat()
@@ -197,8 +209,12 @@ def test_bayes_accumulation_by_hand() -> None:
 
 def test_border_needs_three_succeeding_cells() -> None:
     assert first_run(np.array([[0, 1, 1, 0, 1, 1, 1, 0]], bool), 3).tolist() == [4]
-    p = np.array([[0.05, 0.95, 0.05, 0.05, 0.9, 0.9, 0.9, 0.9],   # one occluding cell: ignored
-                  [0.05, 0.05, 0.05, 0.05, 0.05, 0.05, 0.05, 0.05]])
+    p = np.array(
+        [
+            [0.05, 0.95, 0.05, 0.05, 0.9, 0.9, 0.9, 0.9],  # one occluding cell: ignored
+            [0.05, 0.05, 0.05, 0.05, 0.05, 0.05, 0.05, 0.05],
+        ]
+    )
     ok = np.ones_like(p, bool)
     dist = 0.05 * np.arange(8) + 0.5
     beams, _ = beam_ranges(p, ok, dist)

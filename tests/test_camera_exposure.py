@@ -29,14 +29,25 @@ def test_sample_frames_are_used_and_faulty_frames_rejected(tmp_path: Path) -> No
         "robot: {duration: 12.0}\n"
         "faults:\n"
         "  - {sensor: camera, kind: overexposed, start: 2.0, end: 4.0}\n"
-        "  - {sensor: camera, kind: underexposed, start: 6.0, end: 8.0}\n")
+        "  - {sensor: camera, kind: underexposed, start: 6.0, end: 8.0}\n"
+    )
     log = tmp_path / "f.mcap"
     runner = CliRunner()
     assert runner.invoke(cli, ["simulate", str(world), "-o", str(log)]).exit_code == 0
     out = tmp_path / "cam.npz"
-    result = runner.invoke(cli, ["build-grid", str(log), "--sensor", "camera", "--camera",
-                                 str(ROOT / "sample_logs" / "low_obstacles.truth.yaml"),
-                                 "-o", str(out)])
+    result = runner.invoke(
+        cli,
+        [
+            "build-grid",
+            str(log),
+            "--sensor",
+            "camera",
+            "--camera",
+            str(ROOT / "sample_logs" / "low_obstacles.truth.yaml"),
+            "-o",
+            str(out),
+        ],
+    )
     assert result.exit_code == 0, result.output
     health = load_grid(out).meta["health"]["camera"]
     # 5 Hz: 10 frames in each 2 s fault window

@@ -46,20 +46,30 @@ def low(tmp_path_factory: pytest.TempPathFactory) -> tuple[Grid, Path]:
 @pytest.fixture(scope="module")
 def profiles(tmp_path_factory: pytest.TempPathFactory) -> Path:
     out = tmp_path_factory.mktemp("prof") / "profile.npz"
-    cs.calibrate_profile(SAMPLES / "calib_profile.mcap", SAMPLES / "calib_profile.truth.yaml",
-                         str(SAMPLES / "calib_profile.pattern.yaml"), out, images=30)
+    cs.calibrate_profile(
+        SAMPLES / "calib_profile.mcap",
+        SAMPLES / "calib_profile.truth.yaml",
+        str(SAMPLES / "calib_profile.pattern.yaml"),
+        out,
+        images=30,
+    )
     return out
 
 
 def test_low_boxes_are_in_the_camera_grid(low: tuple[Grid, Path]) -> None:
     grid, _ = low
     assert _f1("low_obstacles", grid) >= 0.75
-    world = yaml.safe_load((Path(__file__).resolve().parents[1] / "configs" / "worlds" /
-                            "low_obstacles.yaml").read_text())
+    world = yaml.safe_load(
+        (
+            Path(__file__).resolve().parents[1] / "configs" / "worlds" / "low_obstacles.yaml"
+        ).read_text()
+    )
     boxes = [o for o in world.get("obstacles", []) if o.get("height", 1) < 0.3]
     if not boxes:
-        boxes = [{"polygon": [[1.5, 1.8], [2.0, 1.8], [2.0, 2.2], [1.5, 2.2]]},
-                 {"polygon": [[3.8, 1.4], [4.2, 1.4], [4.2, 1.8], [3.8, 1.8]]}]
+        boxes = [
+            {"polygon": [[1.5, 1.8], [2.0, 1.8], [2.0, 2.2], [1.5, 2.2]]},
+            {"polygon": [[3.8, 1.4], [4.2, 1.4], [4.2, 1.8], [3.8, 1.8]]},
+        ]
     for box in boxes:
         poly = np.array(box["polygon"], float)
         lo, hi = poly.min(0) - 0.1, poly.max(0) + 0.1
@@ -105,19 +115,26 @@ def test_camera_yaml_round_trip_and_standard_calibration(tmp_path: Path) -> None
     again = load_camera(tmp_path / "c.yaml").geometry()
     assert again == truth
     t = yaml.safe_load((SAMPLES / "normal.truth.yaml").read_text())["camera"]
-    ros = {"image_width": 320, "image_height": 240,
-           "camera_matrix": {"rows": 3, "cols": 3,
-                             "data": [t["fx"], 0, t["cx"], 0, t["fy"], t["cy"], 0, 0, 1]},
-           "distortion_model": "plumb_bob",
-           "distortion_coefficients": {"rows": 1, "cols": 5, "data": t["plumb_bob"]},
-           "mount": {"x": 0.1, "y": 0.0, "z": 0.75, "yaw": 0.0, "pitch_deg": 30.0}}
+    ros = {
+        "image_width": 320,
+        "image_height": 240,
+        "camera_matrix": {
+            "rows": 3,
+            "cols": 3,
+            "data": [t["fx"], 0, t["cx"], 0, t["fy"], t["cy"], 0, 0, 1],
+        },
+        "distortion_model": "plumb_bob",
+        "distortion_coefficients": {"rows": 1, "cols": 5, "data": t["plumb_bob"]},
+        "mount": {"x": 0.1, "y": 0.0, "z": 0.75, "yaw": 0.0, "pitch_deg": 30.0},
+    }
     std = parse_camera(ros).geometry()
     uv = np.array([[10.0, 230.0], [160.0, 120.0], [300.0, 100.0], [40.0, 60.0]])
     a, _ = truth.pixel_to_base(uv)
     b, _ = std.pixel_to_base(uv)
     assert np.abs(a - b).max() < 0.02
     # intrinsics from the log's CameraInfo, mount from /tf_static
-    info = cs.camera_geometry(parse_camera({"camera": {"distortion": "camera_info"}}),
-                              LogReader(SAMPLES / "normal.mcap"))
+    info = cs.camera_geometry(
+        parse_camera({"camera": {"distortion": "camera_info"}}), LogReader(SAMPLES / "normal.mcap")
+    )
     c, _ = info.pixel_to_base(uv)
     assert np.abs(a - c).max() < 0.02

@@ -28,28 +28,36 @@ def flaser(n: int, r: float, x: float, y: float, th: float, t: float) -> str:
     return f"FLASER {n} {ranges} {x} {y} {th} {x} {y} {th} {t} host {t}"
 
 
-LOG = "\n".join([
-    "# CARMEN Logfile",
-    "PARAM robot_frontlaser_offset 0.25 nohost 0",
-    "ODOM 1.0 2.0 0.5 0.1 0.0 0.0 10.0 host 10.0",
-    flaser(180, 2.0, 1.0, 2.0, 0.5, 10.1),
-    "ODOM 1.0 oops 0.5 0.1 0.0 0.0 10.2 host 10.2",  # malformed: not a number
-    "FLASER 3 1 2 3 4",  # malformed: too few fields
-    "TRUEPOS 1.1 2.1 0.6 1.0 2.0 0.5 10.3 host 10.3",
-    "NEFF 15",
-    "ROBOTLASER1 0 -1.5708 3.1416 0.0175 50.0 0.01 0 5 1.0 1.5 81.0 2.0 2.5 0 "
-    "1.2 2.0 0.0 1.0 2.0 0.0 0.1 0.0 1.0 1.0 0.0 10.4 host 10.4",
-    "RLASER 4 1.0 1.0 1.0 99.0 0 0 3.14 0 0 3.14 10.5 host 10.5",
-    "",
-])
+LOG = "\n".join(
+    [
+        "# CARMEN Logfile",
+        "PARAM robot_frontlaser_offset 0.25 nohost 0",
+        "ODOM 1.0 2.0 0.5 0.1 0.0 0.0 10.0 host 10.0",
+        flaser(180, 2.0, 1.0, 2.0, 0.5, 10.1),
+        "ODOM 1.0 oops 0.5 0.1 0.0 0.0 10.2 host 10.2",  # malformed: not a number
+        "FLASER 3 1 2 3 4",  # malformed: too few fields
+        "TRUEPOS 1.1 2.1 0.6 1.0 2.0 0.5 10.3 host 10.3",
+        "NEFF 15",
+        "ROBOTLASER1 0 -1.5708 3.1416 0.0175 50.0 0.01 0 5 1.0 1.5 81.0 2.0 2.5 0 "
+        "1.2 2.0 0.0 1.0 2.0 0.0 0.1 0.0 1.0 1.0 0.0 10.4 host 10.4",
+        "RLASER 4 1.0 1.0 1.0 99.0 0 0 3.14 0 0 3.14 10.5 host 10.5",
+        "",
+    ]
+)
 
 
 def test_each_line_type_becomes_its_topic(tmp_path: Path) -> None:
     src = tmp_path / "a.log"
     src.write_text(LOG)
     report = import_carmen(src, tmp_path / "a.mcap")
-    assert report.messages == {"PARAM": 1, "ODOM": 1, "FLASER": 1, "TRUEPOS": 1,
-                               "ROBOTLASER1": 1, "RLASER": 1}
+    assert report.messages == {
+        "PARAM": 1,
+        "ODOM": 1,
+        "FLASER": 1,
+        "TRUEPOS": 1,
+        "ROBOTLASER1": 1,
+        "RLASER": 1,
+    }
     assert report.malformed == 2
     assert [n for n, _ in report.malformed_lines] == [5, 6]
     reader = LogReader(tmp_path / "a.mcap")
@@ -120,14 +128,23 @@ def structure(log: Path) -> dict[str, float]:
     g = build_grid(log, ["laser"], cfg).grid
     occ, free = g.occupancy > 0.65, g.occupancy < 0.35
     lab, _ = ndimage.label(ndimage.binary_dilation(occ, np.ones((3, 3))), np.ones((3, 3)))
-    spans = sorted((max(s[0].stop - s[0].start, s[1].stop - s[1].start) * 0.1
-                    for s in ndimage.find_objects(lab)), reverse=True)
+    spans = sorted(
+        (
+            max(s[0].stop - s[0].start, s[1].stop - s[1].start) * 0.1
+            for s in ndimage.find_objects(lab)
+        ),
+        reverse=True,
+    )
     thickness = float(np.quantile(ndimage.distance_transform_edt(occ)[occ], 0.99))
     fl, nf = ndimage.label(free)
     main = fl == 1 + int(np.argmax(ndimage.sum(free, fl, range(1, nf + 1))))
     ring = ndimage.binary_dilation(main, np.ones((3, 3))) & ~main
-    return {"longest": spans[0], "fifth": spans[4], "thickness": thickness,
-            "enclosed": float((occ & ring).sum() / ring.sum())}
+    return {
+        "longest": spans[0],
+        "fifth": spans[4],
+        "thickness": thickness,
+        "enclosed": float((occ & ring).sum() / ring.sum()),
+    }
 
 
 def test_the_real_log_maps_to_long_thin_walls_enclosing_the_rooms() -> None:
@@ -154,8 +171,14 @@ def test_the_structure_test_fails_on_a_smeared_map(tmp_path: Path) -> None:
                 walk += rng.normal(0, [0.03, 0.03, 0.01])
                 p = m.to_2d()
                 yaw = p.yaw + walk[2]
-                w.write_pose(topic, PoseStamped(m.stamp_ns, "map",
-                                                (p.x + walk[0], p.y + walk[1], 0.0),
-                                                (0.0, 0.0, math.sin(yaw / 2), math.cos(yaw / 2))))
+                w.write_pose(
+                    topic,
+                    PoseStamped(
+                        m.stamp_ns,
+                        "map",
+                        (p.x + walk[0], p.y + walk[1], 0.0),
+                        (0.0, 0.0, math.sin(yaw / 2), math.cos(yaw / 2)),
+                    ),
+                )
     s = structure(drifted)
     assert s["thickness"] > 1.5 or s["enclosed"] < 0.65

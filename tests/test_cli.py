@@ -127,16 +127,30 @@ def test_interrupt_exits_130(monkeypatch: pytest.MonkeyPatch) -> None:
     assert "interrupted" in err
 
 
-@pytest.mark.parametrize("args", [
-    ["plan", "g.npz", "--start", "nan,5", "--goal", "1,1", "-o", "p.json"],
-    ["plan", "g.npz", "--start", "1,1", "--goal", "inf,1", "-o", "p.json"],
-    ["plan", "g.npz", "--start", "1,1", "--goal", "2,2", "--robot-radius", "nan", "-o", "p.json"],
-    ["evaluate", "p.json", "--pattern", "g.npz", "--cell-size", "nan"],
-    ["evaluate", "p.json", "--pattern", "g.npz", "--robot-radius", "inf"],
-    ["build-grid", "log.mcap", "--sensor", "laser", "--resolution", "nan", "-o", "g.npz"],
-    ["fuse", "a.npz", "b.npz", "--method", "two-grid", "--threshold", "nan", "-o", "f.npz"],
-    ["import", "carmen", "x.clf", "--max-range", "inf", "-o", "x.mcap"],
-])
+@pytest.mark.parametrize(
+    "args",
+    [
+        ["plan", "g.npz", "--start", "nan,5", "--goal", "1,1", "-o", "p.json"],
+        ["plan", "g.npz", "--start", "1,1", "--goal", "inf,1", "-o", "p.json"],
+        [
+            "plan",
+            "g.npz",
+            "--start",
+            "1,1",
+            "--goal",
+            "2,2",
+            "--robot-radius",
+            "nan",
+            "-o",
+            "p.json",
+        ],
+        ["evaluate", "p.json", "--pattern", "g.npz", "--cell-size", "nan"],
+        ["evaluate", "p.json", "--pattern", "g.npz", "--robot-radius", "inf"],
+        ["build-grid", "log.mcap", "--sensor", "laser", "--resolution", "nan", "-o", "g.npz"],
+        ["fuse", "a.npz", "b.npz", "--method", "two-grid", "--threshold", "nan", "-o", "f.npz"],
+        ["import", "carmen", "x.clf", "--max-range", "inf", "-o", "x.mcap"],
+    ],
+)
 def test_non_finite_numbers_are_usage_errors(tmp_path: Path, args: list[str]) -> None:
     """NaN and inf pass click's range checks; every numeric option refuses them (exit 2)."""
     result = CliRunner().invoke(cli, args)

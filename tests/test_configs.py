@@ -16,8 +16,9 @@ from occfuse.sim.world import CameraSpec, load_world
 ROOT = Path(__file__).resolve().parents[1]
 
 
-@pytest.mark.parametrize("path", sorted((ROOT / "configs" / "worlds").rglob("*.yaml")),
-                         ids=lambda p: p.name)
+@pytest.mark.parametrize(
+    "path", sorted((ROOT / "configs" / "worlds").rglob("*.yaml")), ids=lambda p: p.name
+)
 def test_world_files_load(path: Path) -> None:
     world = load_world(path)
     assert world.walls or world.obstacles

@@ -20,10 +20,19 @@ OFFICE = ROOT / "configs" / "worlds" / "office.yaml"
 
 def occfuse(cwd: Path, hash_seed: int, *args: str | Path) -> None:
     """Run ``python -m occfuse.cli.main ARGS`` in ``cwd``; fail the test on a non-zero exit."""
-    env = {**os.environ, "PYTHONHASHSEED": str(hash_seed),
-           "PYTHONPATH": os.pathsep.join(filter(None, [str(ROOT), os.environ.get("PYTHONPATH")]))}
-    proc = subprocess.run([sys.executable, "-m", "occfuse.cli.main", *map(str, args)], cwd=cwd,
-                          env=env, capture_output=True, text=True, timeout=300)
+    env = {
+        **os.environ,
+        "PYTHONHASHSEED": str(hash_seed),
+        "PYTHONPATH": os.pathsep.join(filter(None, [str(ROOT), os.environ.get("PYTHONPATH")])),
+    }
+    proc = subprocess.run(
+        [sys.executable, "-m", "occfuse.cli.main", *map(str, args)],
+        cwd=cwd,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
     assert proc.returncode == 0, proc.stderr
 
 
@@ -39,20 +48,38 @@ def twice(tmp_path: Path, *args: str | Path, output: str = "out.npz") -> tuple[b
 
 
 def test_build_grid_laser_is_byte_identical(tmp_path: Path) -> None:
-    a, b = twice(tmp_path, "build-grid", SAMPLES / "normal.mcap", "--sensor", "laser",
-                 "--resolution", "0.1")
+    a, b = twice(
+        tmp_path, "build-grid", SAMPLES / "normal.mcap", "--sensor", "laser", "--resolution", "0.1"
+    )
     assert a == b
 
 
 def test_build_grid_filtered_sonar_is_byte_identical(tmp_path: Path) -> None:
-    a, b = twice(tmp_path, "build-grid", SAMPLES / "doorway.mcap", "--sensor", "sonar",
-                 "--filter-sonar-with-laser", "--resolution", "0.1")
+    a, b = twice(
+        tmp_path,
+        "build-grid",
+        SAMPLES / "doorway.mcap",
+        "--sensor",
+        "sonar",
+        "--filter-sonar-with-laser",
+        "--resolution",
+        "0.1",
+    )
     assert a == b
 
 
 def test_build_grid_camera_is_byte_identical(tmp_path: Path) -> None:
-    a, b = twice(tmp_path, "build-grid", SAMPLES / "low_obstacles.mcap", "--sensor", "camera",
-                 "--camera", SAMPLES / "low_obstacles.truth.yaml", "--resolution", "0.1")
+    a, b = twice(
+        tmp_path,
+        "build-grid",
+        SAMPLES / "low_obstacles.mcap",
+        "--sensor",
+        "camera",
+        "--camera",
+        SAMPLES / "low_obstacles.truth.yaml",
+        "--resolution",
+        "0.1",
+    )
     assert a == b
 
 
@@ -60,32 +87,76 @@ def test_fuse_of_grids_and_of_a_log_is_byte_identical(tmp_path: Path) -> None:
     grids = tmp_path / "grids"
     grids.mkdir()
     log = SAMPLES / "doorway.mcap"
-    occfuse(grids, 0, "build-grid", log, "--sensor", "sonar", "--filter-sonar-with-laser",
-            "--resolution", "0.1", "-o", "sonar_f.npz")
-    occfuse(grids, 0, "build-grid", log, "--sensor", "laser", "--resolution", "0.1",
-            "-o", "laser.npz")
-    a, b = twice(tmp_path / "from_grids", "fuse", grids / "sonar_f.npz", grids / "laser.npz",
-                 "--method", "two-grid-filtered-acc")
+    occfuse(
+        grids,
+        0,
+        "build-grid",
+        log,
+        "--sensor",
+        "sonar",
+        "--filter-sonar-with-laser",
+        "--resolution",
+        "0.1",
+        "-o",
+        "sonar_f.npz",
+    )
+    occfuse(
+        grids, 0, "build-grid", log, "--sensor", "laser", "--resolution", "0.1", "-o", "laser.npz"
+    )
+    a, b = twice(
+        tmp_path / "from_grids",
+        "fuse",
+        grids / "sonar_f.npz",
+        grids / "laser.npz",
+        "--method",
+        "two-grid-filtered-acc",
+    )
     assert a == b, "fuse from grids"
     config = tmp_path / "coarse.yaml"
     config.write_text("grid: {resolution: 0.1}\n")
-    a, b = twice(tmp_path / "from_log", "fuse", log, "--sensors", "sonar,laser", "--method",
-                 "occfuse-evidence", "--layers", "-c", config)
+    a, b = twice(
+        tmp_path / "from_log",
+        "fuse",
+        log,
+        "--sensors",
+        "sonar,laser",
+        "--method",
+        "occfuse-evidence",
+        "--layers",
+        "-c",
+        config,
+    )
     assert a == b, "fuse from a log"
 
 
 def test_simulated_grids_are_byte_identical(tmp_path: Path) -> None:
     world = tmp_path / "w.yaml"
-    world.write_text(f"extends: {OFFICE}\nrobot:\n  start: [1.0, 1.0, 0.0]\n"
-                     "  waypoints: [[2.5, 1.0]]\n  duration: 4.0\n")
+    world.write_text(
+        f"extends: {OFFICE}\nrobot:\n  start: [1.0, 1.0, 0.0]\n"
+        "  waypoints: [[2.5, 1.0]]\n  duration: 4.0\n"
+    )
     outputs = {}
     for run, seed in (("a", 1), ("b", 2)):
         folder = tmp_path / run
         folder.mkdir()
         occfuse(folder, seed, "simulate", world, "--seed", "7", "-o", "sim.mcap")
-        occfuse(folder, seed, "build-grid", "sim.mcap", "--sensor", "sonar", "--sensor",
-                "laser", "--resolution", "0.1", "-o", "grid.npz")
-        outputs[run] = {name: (folder / name).read_bytes() for name in
-                        ("sim.pattern.npz", "sim.pattern.yaml", "sim.pattern.pgm", "grid.npz")}
+        occfuse(
+            folder,
+            seed,
+            "build-grid",
+            "sim.mcap",
+            "--sensor",
+            "sonar",
+            "--sensor",
+            "laser",
+            "--resolution",
+            "0.1",
+            "-o",
+            "grid.npz",
+        )
+        outputs[run] = {
+            name: (folder / name).read_bytes()
+            for name in ("sim.pattern.npz", "sim.pattern.yaml", "sim.pattern.pgm", "grid.npz")
+        }
     for name, data in outputs["a"].items():
         assert data == outputs["b"][name], name

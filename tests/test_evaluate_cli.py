@@ -25,8 +25,7 @@ def corridor(tmp_path: Path) -> tuple[Path, Path, Path]:
     grid = Grid(occ, spec)
     pattern = tmp_path / "pattern.npz"
     save_grid(grid, pattern)
-    result = plan(occ, 0.05, (11, 5), (11, 70), PlanParams(robot_radius_m=0.2,
-                                                             safe_distance_m=0.2))
+    result = plan(occ, 0.05, (11, 5), (11, 70), PlanParams(robot_radius_m=0.2, safe_distance_m=0.2))
     assert result.found
     path = tmp_path / "path.json"
     write_path_json(path, path_document(result, spec, (0.275, 0.575), (3.525, 0.575)))
@@ -35,8 +34,9 @@ def corridor(tmp_path: Path) -> tuple[Path, Path, Path]:
 
 def test_evaluate_reports_hand_computed_safety(tmp_path: Path) -> None:
     path, pattern, _ = corridor(tmp_path)
-    result = CliRunner().invoke(cli, ["evaluate", str(path), "--pattern", str(pattern), "--json",
-                                      "--cell-size", "0.05"])
+    result = CliRunner().invoke(
+        cli, ["evaluate", str(path), "--pattern", str(pattern), "--json", "--cell-size", "0.05"]
+    )
     assert result.exit_code == 0, result.output
     s = json.loads(result.stdout)["safety"]
     doc = json.loads(path.read_text())
@@ -50,10 +50,10 @@ def test_evaluate_reports_hand_computed_safety(tmp_path: Path) -> None:
 
 def test_evaluate_with_grid_and_errors(tmp_path: Path) -> None:
     path, pattern, grid = corridor(tmp_path)
-    save_grid(Grid(np.full((22, 80), 0.5, np.float32), GridSpec((0.0, 0.0), 0.05, (22, 80))),
-              grid)
-    result = CliRunner().invoke(cli, ["evaluate", str(path), "--pattern", str(pattern),
-                                      "--grid", str(grid), "--json"])
+    save_grid(Grid(np.full((22, 80), 0.5, np.float32), GridSpec((0.0, 0.0), 0.05, (22, 80))), grid)
+    result = CliRunner().invoke(
+        cli, ["evaluate", str(path), "--pattern", str(pattern), "--grid", str(grid), "--json"]
+    )
     assert result.exit_code == 0
     q = json.loads(result.stdout)["grid_quality"]
     assert q["coverage"] == 0.0 and q["tp"] == 0
@@ -70,16 +70,18 @@ def test_grids_and_paths_that_do_not_fit_the_pattern_are_refused(tmp_path: Path)
     occ = np.zeros((22, 80), np.float32)
     # a grid of another map: 100 m away, so nothing overlaps
     save_grid(Grid(occ, GridSpec((100.0, 100.0), 0.05, occ.shape)), grid)
-    result = CliRunner().invoke(cli, ["evaluate", str(path), "--pattern", str(pattern),
-                                      "--grid", str(grid)])
+    result = CliRunner().invoke(
+        cli, ["evaluate", str(path), "--pattern", str(pattern), "--grid", str(grid)]
+    )
     assert result.exit_code == 1
     assert "does not overlap the pattern" in result.stderr and str(grid) in result.stderr
     assert "Traceback" not in result.output
     # a grid in another frame
     other = tmp_path / "odom.npz"
     save_grid(Grid(occ, GridSpec((0.0, 0.0), 0.05, occ.shape), frame_id="odom"), other)
-    result = CliRunner().invoke(cli, ["evaluate", str(path), "--pattern", str(pattern),
-                                      "--grid", str(other)])
+    result = CliRunner().invoke(
+        cli, ["evaluate", str(path), "--pattern", str(pattern), "--grid", str(other)]
+    )
     assert result.exit_code == 1 and "frame 'odom' differs" in result.stderr
     # a path wholly outside the pattern, and one partly outside (scored, with a warning)
     doc = json.loads(path.read_text())
@@ -95,8 +97,9 @@ def test_grids_and_paths_that_do_not_fit_the_pattern_are_refused(tmp_path: Path)
     outside = sum(x - 2.0 < 0.0 for x, _ in doc["waypoints"]["world_m"])
     part_path = tmp_path / "part.json"
     write_path_json(part_path, part)
-    result = CliRunner().invoke(cli, ["evaluate", str(part_path), "--pattern", str(pattern),
-                                      "--json"])
+    result = CliRunner().invoke(
+        cli, ["evaluate", str(part_path), "--pattern", str(pattern), "--json"]
+    )
     assert result.exit_code == 0, result.output
     assert f"{outside} of {n} waypoints lie outside the pattern" in result.stderr
     out = json.loads(result.stdout)
@@ -112,8 +115,10 @@ def test_grids_and_paths_that_do_not_fit_the_pattern_are_refused(tmp_path: Path)
 
 def strict_json(text: str) -> object:
     """Parse as strict JSON readers do: NaN and Infinity are errors."""
+
     def refuse(name: str) -> object:
         raise ValueError(f"{name} is not JSON")
+
     return json.loads(text, parse_constant=refuse)
 
 
@@ -122,8 +127,9 @@ def test_json_output_is_strict_json_with_null_for_missing_numbers(tmp_path: Path
     path, _, _ = corridor(tmp_path)
     empty = tmp_path / "empty.npz"
     save_grid(Grid(np.zeros((22, 80), np.float32), GridSpec((0.0, 0.0), 0.05, (22, 80))), empty)
-    result = CliRunner().invoke(cli, ["evaluate", str(path), "--pattern", str(empty), "--grid",
-                                      str(empty), "--json"])
+    result = CliRunner().invoke(
+        cli, ["evaluate", str(path), "--pattern", str(empty), "--grid", str(empty), "--json"]
+    )
     assert result.exit_code == 0, result.output
     doc = strict_json(result.stdout)
     assert isinstance(doc, dict)

@@ -43,8 +43,10 @@ def grids(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
     out = tmp_path_factory.mktemp("grids")
     paths = {}
     for log, name, sensors, filt in [
-        ("doorway", "sonar", ["sonar"], False), ("doorway", "sonar_f", ["sonar"], True),
-        ("doorway", "laser", ["laser"], False), ("low_obstacles", "sonar_f", ["sonar"], True),
+        ("doorway", "sonar", ["sonar"], False),
+        ("doorway", "sonar_f", ["sonar"], True),
+        ("doorway", "laser", ["laser"], False),
+        ("low_obstacles", "sonar_f", ["sonar"], True),
         ("low_obstacles", "laser", ["laser"], False),
     ]:
         path = out / f"{log}.{name}.npz"
@@ -91,13 +93,20 @@ def low_box_cover(grid: Grid) -> list[float]:
 # --- the paper's results on the sample logs ----------------------------------------------------
 
 
-def test_two_grid_closes_the_doorway_and_filtration_opens_it(grids: dict[str, Path],
-                                                             tmp_path: Path) -> None:
+def test_two_grid_closes_the_doorway_and_filtration_opens_it(
+    grids: dict[str, Path], tmp_path: Path
+) -> None:
     closed, opened = tmp_path / "closed.npz", tmp_path / "open.npz"
     r = run(grids["doorway.sonar"], grids["doorway.laser"], "--method", "two-grid", "-o", closed)
     assert r.exit_code == 0, r.output
-    r = run(grids["doorway.sonar_f"], grids["doorway.laser"], "--method", "two-grid-filtered",
-            "-o", opened)
+    r = run(
+        grids["doorway.sonar_f"],
+        grids["doorway.laser"],
+        "--method",
+        "two-grid-filtered",
+        "-o",
+        opened,
+    )
     assert r.exit_code == 0, r.output
     assert not door_columns(load_grid(closed)).any()  # no column of the door passable
     assert widest_opening_m(load_grid(opened)) >= ROBOT_DIAMETER
@@ -105,13 +114,16 @@ def test_two_grid_closes_the_doorway_and_filtration_opens_it(grids: dict[str, Pa
     assert door_columns(load_grid(grids["doorway.laser"])).all()
 
 
-@pytest.mark.parametrize("method", ["two-grid-filtered", "two-grid-filtered-acc",
-                                    "occfuse-evidence"])
-def test_filtered_methods_keep_the_low_boxes(grids: dict[str, Path], tmp_path: Path,
-                                             method: str) -> None:
+@pytest.mark.parametrize(
+    "method", ["two-grid-filtered", "two-grid-filtered-acc", "occfuse-evidence"]
+)
+def test_filtered_methods_keep_the_low_boxes(
+    grids: dict[str, Path], tmp_path: Path, method: str
+) -> None:
     out = tmp_path / "fused.npz"
-    r = run(grids["low_obstacles.sonar_f"], grids["low_obstacles.laser"], "--method", method,
-            "-o", out)
+    r = run(
+        grids["low_obstacles.sonar_f"], grids["low_obstacles.laser"], "--method", method, "-o", out
+    )
     assert r.exit_code == 0, r.output
     assert min(low_box_cover(load_grid(out))) > 0.4
     assert max(low_box_cover(load_grid(grids["low_obstacles.laser"]))) < 0.05  # laser: blind
@@ -119,8 +131,9 @@ def test_filtered_methods_keep_the_low_boxes(grids: dict[str, Path], tmp_path: P
 
 def test_occfuse_evidence_opens_the_doorway(grids: dict[str, Path], tmp_path: Path) -> None:
     out = tmp_path / "fused.npz"
-    r = run(grids["doorway.sonar_f"], grids["doorway.laser"], "--method", "occfuse-evidence",
-            "-o", out)
+    r = run(
+        grids["doorway.sonar_f"], grids["doorway.laser"], "--method", "occfuse-evidence", "-o", out
+    )
     assert r.exit_code == 0, r.output
     assert widest_opening_m(load_grid(out)) >= ROBOT_DIAMETER
 
@@ -129,8 +142,7 @@ def test_a_log_is_one_table_row(grids: dict[str, Path], tmp_path: Path) -> None:
     """From the log: the grids are built as build-grid builds them, then fused."""
     out = tmp_path / "row.npz"
     log = SAMPLES / "doorway.mcap"
-    r = run(log, "--sensors", "laser,sonar", "--method", "two-grid-filtered", "-o", out,
-            "--layers")
+    r = run(log, "--sensors", "laser,sonar", "--method", "two-grid-filtered", "-o", out, "--layers")
     assert r.exit_code == 0, r.output
     fused = load_grid(out)
     assert widest_opening_m(fused) >= ROBOT_DIAMETER
@@ -151,15 +163,16 @@ def test_camera_and_sonar_one_grid_keeps_the_low_boxes(tmp_path: Path) -> None:
     """Table I's camera+sonar one grid: the camera sees the boxes the laser cannot."""
     out = tmp_path / "cs.npz"
     log, camera = SAMPLES / "low_obstacles.mcap", SAMPLES / "low_obstacles.truth.yaml"
-    r = run(log, "--sensors", "camera,sonar", "--method", "one-grid", "--camera", camera,
-            "-o", out)
+    r = run(log, "--sensors", "camera,sonar", "--method", "one-grid", "--camera", camera, "-o", out)
     assert r.exit_code == 0, r.output
     fused = load_grid(out)
     assert min(low_box_cover(fused)) > 0.4
-    assert fused.meta["sources"] == [{"name": "sonar+camera", "sensors": ["sonar", "camera"],
-                                      "filter_sonar_with_laser": False}]
+    assert fused.meta["sources"] == [
+        {"name": "sonar+camera", "sensors": ["sonar", "camera"], "filter_sonar_with_laser": False}
+    ]
     assert {"path": str(camera), "sha256": file_sha256(camera), "role": "camera"} in (
-        fused.meta["inputs"])
+        fused.meta["inputs"]
+    )
 
 
 # --- provenance, outputs, config -------------------------------------------------------------
@@ -168,8 +181,23 @@ def test_camera_and_sonar_one_grid_keeps_the_low_boxes(tmp_path: Path) -> None:
 def test_grid_form_provenance_and_outputs(grids: dict[str, Path], tmp_path: Path) -> None:
     out = tmp_path / "f.npz"
     a, b = grids["doorway.sonar_f"], grids["doorway.laser"]
-    r = run(a, b, "--method", "two-grid-filtered-acc", "--acc", 3, "--threshold", 0.7, "-o", out,
-            "--png", tmp_path / "f.png", "--map-yaml", tmp_path / "m.yaml", "--json")
+    r = run(
+        a,
+        b,
+        "--method",
+        "two-grid-filtered-acc",
+        "--acc",
+        3,
+        "--threshold",
+        0.7,
+        "-o",
+        out,
+        "--png",
+        tmp_path / "f.png",
+        "--map-yaml",
+        tmp_path / "m.yaml",
+        "--json",
+    )
     assert r.exit_code == 0, r.output
     shown = json.loads(r.stdout)
     meta = load_grid(out).meta
@@ -204,8 +232,14 @@ def test_grids_padded_to_their_union(grids: dict[str, Path], tmp_path: Path) -> 
     rows, cols = laser.spec.shape
     crop = GridSpec((ox + 10 * res, oy + 20 * res), res, (rows - 40, cols - 30))
     save_grid(align_to(load_grid(grids["doorway.sonar_f"]), crop), tmp_path / "crop.npz")
-    r = run(tmp_path / "crop.npz", grids["doorway.laser"], "--method", "two-grid-filtered",
-            "-o", tmp_path / "f.npz")
+    r = run(
+        tmp_path / "crop.npz",
+        grids["doorway.laser"],
+        "--method",
+        "two-grid-filtered",
+        "-o",
+        tmp_path / "f.npz",
+    )
     assert r.exit_code == 0, r.output
     assert load_grid(tmp_path / "f.npz").spec == laser.spec
 
@@ -218,39 +252,51 @@ def test_misaligned_grids_name_both_specs(grids: dict[str, Path], tmp_path: Path
     (ox, oy), res = laser.spec.origin_m, laser.spec.resolution_m
     shifted = Grid(laser.occupancy, GridSpec((ox + res / 2, oy), res, laser.spec.shape))
     save_grid(shifted, tmp_path / "shifted.npz")
-    r = run(grids["doorway.sonar"], tmp_path / "shifted.npz", "--method", "two-grid",
-            "-o", tmp_path / "f.npz")
+    r = run(
+        grids["doorway.sonar"],
+        tmp_path / "shifted.npz",
+        "--method",
+        "two-grid",
+        "-o",
+        tmp_path / "f.npz",
+    )
     assert r.exit_code == EXIT_DATA
     assert str(shifted.spec) in r.stderr and str(laser.spec) in r.stderr
     assert "common spec" in r.stderr and len(r.stderr.strip().splitlines()) == 1
     assert not (tmp_path / "f.npz").exists()
 
 
-@pytest.mark.parametrize(("args", "message"), [
-    (["{sonar}", "{laser}", "--method", "one-grid"], "from a log"),
-    (["{sonar}", "{laser}", "--method", "two-grid-filtered"], "filter-sonar-with-laser"),
-    (["{sonar}", "--method", "two-grid"], "at least two grids"),
-    (["{sonar}", "{laser}", "--method", "two-grid", "--sensors", "sonar,laser"], "--sensors"),
-    (["{sonar}", "{laser}"], "no fusion method"),
-    (["{log}", "--method", "two-grid"], "--sensors"),
-    (["{log}", "--sensors", "camera,sonar", "--method", "one-grid"], "needs --camera"),
-    (["{sonar}", "{laser}", "--method", "two-grid", "--camera", "{log}"], "are for a LOG"),
-    (["{log}", "--sensors", "camera,sonar", "--method", "two-grid-filtered"], "needs both"),
-    (["{log}", "--sensors", "sonar", "--method", "two-grid"], "at least two sensors"),
-    (["{log}", "{laser}", "--method", "two-grid"], "on its own"),
-])
-def test_usage_errors(grids: dict[str, Path], tmp_path: Path, args: list[str],
-                      message: str) -> None:
-    names = {"sonar": grids["doorway.sonar"], "laser": grids["doorway.laser"],
-             "log": SAMPLES / "doorway.mcap"}
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (["{sonar}", "{laser}", "--method", "one-grid"], "from a log"),
+        (["{sonar}", "{laser}", "--method", "two-grid-filtered"], "filter-sonar-with-laser"),
+        (["{sonar}", "--method", "two-grid"], "at least two grids"),
+        (["{sonar}", "{laser}", "--method", "two-grid", "--sensors", "sonar,laser"], "--sensors"),
+        (["{sonar}", "{laser}"], "no fusion method"),
+        (["{log}", "--method", "two-grid"], "--sensors"),
+        (["{log}", "--sensors", "camera,sonar", "--method", "one-grid"], "needs --camera"),
+        (["{sonar}", "{laser}", "--method", "two-grid", "--camera", "{log}"], "are for a LOG"),
+        (["{log}", "--sensors", "camera,sonar", "--method", "two-grid-filtered"], "needs both"),
+        (["{log}", "--sensors", "sonar", "--method", "two-grid"], "at least two sensors"),
+        (["{log}", "{laser}", "--method", "two-grid"], "on its own"),
+    ],
+)
+def test_usage_errors(
+    grids: dict[str, Path], tmp_path: Path, args: list[str], message: str
+) -> None:
+    names = {
+        "sonar": grids["doorway.sonar"],
+        "laser": grids["doorway.laser"],
+        "log": SAMPLES / "doorway.mcap",
+    }
     r = run(*[a.format(**names) for a in args], "-o", tmp_path / "f.npz")
     assert r.exit_code == EXIT_USAGE, r.output
     assert message in r.stderr
     assert not (tmp_path / "f.npz").exists()
 
 
-def test_outputs_are_not_replaced_without_overwrite(grids: dict[str, Path],
-                                                    tmp_path: Path) -> None:
+def test_outputs_are_not_replaced_without_overwrite(grids: dict[str, Path], tmp_path: Path) -> None:
     out = tmp_path / "f.npz"
     args = [grids["doorway.sonar"], grids["doorway.laser"], "--method", "two-grid", "-o", out]
     assert run(*args).exit_code == 0

@@ -72,8 +72,10 @@ def test_threshold_outside_its_range_is_a_usage_error() -> None:
 
 
 def test_bayes_hand_computed() -> None:
-    got = bayes(cells(0.8, 0.5, 0.7, 0.0, 1.0, 1.0, 0.0, 0.02), cells(0.6, 0.3, 0.3, 0.3,
-                                                                       0.3, 0.0, 0.0, 0.98))
+    got = bayes(
+        cells(0.8, 0.5, 0.7, 0.0, 1.0, 1.0, 0.0, 0.02),
+        cells(0.6, 0.3, 0.3, 0.3, 0.3, 0.0, 0.0, 0.98),
+    )
     # 0.48 / (0.48 + 0.08); 0.5 is the identity; 0.21 / (0.21 + 0.21) = 0.5; 0 and 1 absorb;
     # 1 . 0 = 0/0 is taken as 1 (occupied wins); 0.02 and 0.98 cancel
     want = cells(0.48 / 0.56, 0.3, 0.5, 0.0, 1.0, 1.0, 0.0, 0.5)
@@ -87,8 +89,9 @@ def test_two_grid_hand_computed() -> None:
     # 0.65 -> 0.75: 0.225 / (0.225 + 0.175); 0.85 > T -> 1 beats 0.01; unknown stays unknown;
     # P1 = 0, P2 = 1 -> 1; 0.79 -> 0.98333 with 0.2; T itself -> 1 beats 0; 0.4 and 0.4 agree
     m = 0.59 / 0.6
-    want = cells(0.5625, 1.0, 0.5, 1.0, m * 0.2 / (m * 0.2 + (1 - m) * 0.8), 1.0,
-                 0.16 / (0.16 + 0.36))
+    want = cells(
+        0.5625, 1.0, 0.5, 1.0, m * 0.2 / (m * 0.2 + (1 - m) * 0.8), 1.0, 0.16 / (0.16 + 0.36)
+    )
     np.testing.assert_allclose(got, want, rtol=0, atol=1e-6)
     assert got.dtype == np.float32
 
@@ -179,15 +182,19 @@ def test_occfuse_evidence_hand_computed() -> None:
     # T_s below T is raised to T
     low = occfuse_evidence([sonar, laser], threshold=T, acc=1, evidence_threshold=0.6)
     np.testing.assert_array_equal(
-        low, occfuse_evidence([sonar, laser], threshold=T, acc=1, evidence_threshold=T))
+        low, occfuse_evidence([sonar, laser], threshold=T, acc=1, evidence_threshold=T)
+    )
 
 
 def test_occfuse_evidence_with_an_unknown_sonar_is_two_grid_of_the_rest() -> None:
     rng = np.random.default_rng(5)
     laser, camera = rng.uniform(0, 1, (8, 8)), rng.uniform(0, 1, (8, 8))
     unknown = np.full((8, 8), 0.5)
-    np.testing.assert_allclose(occfuse_evidence([unknown, camera, laser], threshold=T, acc=1),
-                               two_grid([camera, laser], threshold=T), atol=1e-6)
+    np.testing.assert_allclose(
+        occfuse_evidence([unknown, camera, laser], threshold=T, acc=1),
+        two_grid([camera, laser], threshold=T),
+        atol=1e-6,
+    )
 
 
 # --- properties ---------------------------------------------------------------------------------
@@ -200,8 +207,9 @@ threshold_st = st.floats(0.51, 1.0)
 
 @settings(max_examples=60, deadline=None)
 @given(grid_st, grid_st, grid_st, threshold_st, st.integers(0, 2))
-def test_every_rule_stays_in_unit_interval(a: np.ndarray, b: np.ndarray, c: np.ndarray,
-                                           t: float, acc: int) -> None:
+def test_every_rule_stays_in_unit_interval(
+    a: np.ndarray, b: np.ndarray, c: np.ndarray, t: float, acc: int
+) -> None:
     for name, rule in FUSION_RULES.items():
         for grids in ([a, b], [a, b, c]):
             out = rule(grids, threshold=t, acc=acc)
@@ -211,14 +219,17 @@ def test_every_rule_stays_in_unit_interval(a: np.ndarray, b: np.ndarray, c: np.n
 
 @settings(max_examples=60, deadline=None)
 @given(grid_st, grid_st, threshold_st)
-def test_an_unknown_grid_changes_nothing_for_the_bayes_rules(a: np.ndarray, b: np.ndarray,
-                                                             t: float) -> None:
+def test_an_unknown_grid_changes_nothing_for_the_bayes_rules(
+    a: np.ndarray, b: np.ndarray, t: float
+) -> None:
     unknown = np.full(a.shape, 0.5, np.float32)
     np.testing.assert_array_equal(bayes(a, unknown), a.astype(np.float64))
-    np.testing.assert_allclose(two_grid([a, b, unknown], threshold=t),
-                               two_grid([a, b], threshold=t), atol=1e-6)
-    np.testing.assert_allclose(two_grid([unknown, a], threshold=t), two_grid([a], threshold=t),
-                               atol=1e-6)
+    np.testing.assert_allclose(
+        two_grid([a, b, unknown], threshold=t), two_grid([a, b], threshold=t), atol=1e-6
+    )
+    np.testing.assert_allclose(
+        two_grid([unknown, a], threshold=t), two_grid([a], threshold=t), atol=1e-6
+    )
     # two-grid-acc: an unknown less accurate grid leaves the accurate one exactly as it is
     np.testing.assert_array_equal(two_grid_acc([unknown, b], threshold=t, acc=1), b)
 
@@ -229,8 +240,9 @@ def test_two_grid_is_symmetric(a: np.ndarray, b: np.ndarray, c: np.ndarray, t: f
     ref = two_grid([a, b, c], threshold=t)
     for perm in itertools.permutations([a, b, c]):
         np.testing.assert_allclose(two_grid(list(perm), threshold=t), ref, atol=1e-6)
-    np.testing.assert_allclose(two_grid([a, b], threshold=t), two_grid([b, a], threshold=t),
-                               atol=1e-7)
+    np.testing.assert_allclose(
+        two_grid([a, b], threshold=t), two_grid([b, a], threshold=t), atol=1e-7
+    )
 
 
 @settings(max_examples=60, deadline=None)
@@ -245,16 +257,24 @@ def test_rule_errors() -> None:
         two_grid([np.zeros((2, 2)), np.zeros((3, 2))], threshold=T)
     with pytest.raises(UsageError, match="unknown fusion rule"):
         fuse([np.zeros((2, 2))] * 2, "max")
-    np.testing.assert_array_equal(fuse([cells(0.9), cells(0.1)], "two-grid", threshold=T),
-                                  cells(1.0))
+    np.testing.assert_array_equal(
+        fuse([cells(0.9), cells(0.1)], "two-grid", threshold=T), cells(1.0)
+    )
 
 
 # --- the method table -------------------------------------------------------------------------
 
 
 def test_method_table_names_and_rules() -> None:
-    assert list(METHODS) == ["one-grid", "one-grid-filtered", "two-grid", "two-grid-acc",
-                             "two-grid-filtered", "two-grid-filtered-acc", "occfuse-evidence"]
+    assert list(METHODS) == [
+        "one-grid",
+        "one-grid-filtered",
+        "two-grid",
+        "two-grid-acc",
+        "two-grid-filtered",
+        "two-grid-filtered-acc",
+        "occfuse-evidence",
+    ]
     for m in METHODS.values():
         assert m.rule is None or m.rule in FUSION_RULES
 
@@ -264,30 +284,41 @@ def test_sources_per_method() -> None:
     assert sources_for(METHODS["one-grid"], sl) == [Source(("sonar", "laser"), False)]
     assert sources_for(METHODS["one-grid-filtered"], sl) == [Source(("sonar", "laser"), True)]
     assert sources_for(METHODS["two-grid-filtered-acc"], "laser,sonar") == [
-        Source(("sonar",), True), Source(("laser",), False)]
+        Source(("sonar",), True),
+        Source(("laser",), False),
+    ]
     # least to most accurate, whatever order they were given in
     assert [s.name for s in sources_for(METHODS["two-grid"], "laser,camera,sonar")] == [
-        "sonar", "camera", "laser"]
+        "sonar",
+        "camera",
+        "laser",
+    ]
     # occfuse-evidence filters the sonar only when the laser is there to filter it
     assert [s.name for s in sources_for(METHODS["occfuse-evidence"], sl)] == [
-        "sonar-filtered", "laser"]
+        "sonar-filtered",
+        "laser",
+    ]
     assert [s.name for s in sources_for(METHODS["occfuse-evidence"], "camera,sonar")] == [
-        "sonar", "camera"]
+        "sonar",
+        "camera",
+    ]
     with pytest.raises(UsageError, match="needs both"):
         sources_for(METHODS["two-grid-filtered"], "camera,sonar")
 
 
 def test_parse_sensors_errors() -> None:
     assert parse_sensors(" Sonar , laser ") == ("sonar", "laser")
-    for bad, msg in (("sonar,lidar", "unknown sensor"), ("laser", "at least two"),
-                     ("sonar,sonar", "twice")):
+    for bad, msg in (
+        ("sonar,lidar", "unknown sensor"),
+        ("laser", "at least two"),
+        ("sonar,sonar", "twice"),
+    ):
         with pytest.raises(UsageError, match=msg):
             parse_sensors(bad)
 
 
 def test_fusion_config_section() -> None:
-    sec = parse_section(FusionSection, {"method": "two-grid", "threshold": 0.7, "acc": 3},
-                        "fusion")
+    sec = parse_section(FusionSection, {"method": "two-grid", "threshold": 0.7, "acc": 3}, "fusion")
     assert (sec.method, sec.threshold, sec.acc) == ("two-grid", 0.7, 3)
     with pytest.raises(ConfigError, match=r"fusion\.tresh"):
         parse_section(FusionSection, {"tresh": 0.7}, "fusion")
@@ -300,8 +331,13 @@ def test_fusion_config_section() -> None:
 # --- alignment ----------------------------------------------------------------------------------
 
 
-def grid(origin: tuple[float, float], shape: tuple[int, int], value: float,
-         res: float = 0.05, frame: str = "map") -> Grid:
+def grid(
+    origin: tuple[float, float],
+    shape: tuple[int, int],
+    value: float,
+    res: float = 0.05,
+    frame: str = "map",
+) -> Grid:
     return Grid(np.full(shape, value, np.float32), GridSpec(origin, res, shape), frame)
 
 

@@ -51,8 +51,11 @@ from occfuse.types import CameraInfo, Image, LaserScan, PoseStamped, RangeReadin
 ROOT = Path(__file__).resolve().parents[1]
 
 #: Settings of every fuzz test: few examples, a deadline that only a hang or a blow-up misses.
-FUZZ = {"deadline": 5000, "database": None,
-        "suppress_health_check": [HealthCheck.function_scoped_fixture, HealthCheck.too_slow]}
+FUZZ = {
+    "deadline": 5000,
+    "database": None,
+    "suppress_health_check": [HealthCheck.function_scoped_fixture, HealthCheck.too_slow],
+}
 
 
 @contextlib.contextmanager
@@ -95,7 +98,8 @@ def run_cli(*args: str | Path, outputs: tuple[Path, ...] = ()) -> int:
     result = CliRunner().invoke(cli, ["-q", *map(str, args)])
     err = result.stderr
     assert result.exception is None or isinstance(result.exception, SystemExit), repr(
-        result.exception)
+        result.exception
+    )
     assert result.exit_code in (0, 1, 2), (result.exit_code, err)
     assert "Traceback" not in err, err
     if result.exit_code:
@@ -115,22 +119,32 @@ def write_small_log(path: Path) -> Path:
     jpeg = jpeg_bytes(textured_image(24, 32), quality=80)
     k = np.array([[20.0, 0, 16.0], [0, 20.0, 12.0], [0, 0, 1]])
     with LogWriter(path, chunk_size=1024) as w:
-        w.write_transforms("/tf_static", [
-            Transform(T0, "base_link", frame, (x, y, 0.2), (0.0, 0.0, 0.0, 1.0), True)
-            for frame, x, y in (("laser", 0.1, 0.0), ("sonar_0", 0.2, 0.0),
-                                ("sonar_1", 0.0, 0.2), ("camera", 0.1, 0.0))], T0)
-        w.write_camera_info("/camera/camera_info",
-                            CameraInfo(T0, "camera", 32, 24, "plumb_bob", np.zeros(5), k))
+        w.write_transforms(
+            "/tf_static",
+            [
+                Transform(T0, "base_link", frame, (x, y, 0.2), (0.0, 0.0, 0.0, 1.0), True)
+                for frame, x, y in (
+                    ("laser", 0.1, 0.0),
+                    ("sonar_0", 0.2, 0.0),
+                    ("sonar_1", 0.0, 0.2),
+                    ("camera", 0.1, 0.0),
+                )
+            ],
+            T0,
+        )
+        w.write_camera_info(
+            "/camera/camera_info", CameraInfo(T0, "camera", 32, 24, "plumb_bob", np.zeros(5), k)
+        )
         for i in range(40):
             t = T0 + i * 100 * MS
-            w.write_pose("/pose", PoseStamped(t, "map", (0.05 * i, 0.0, 0.0),
-                                              (0.0, 0.0, 0.0, 1.0)))
+            w.write_pose("/pose", PoseStamped(t, "map", (0.05 * i, 0.0, 0.0), (0.0, 0.0, 0.0, 1.0)))
             ranges = np.linspace(1.0, 3.0, 16, dtype=np.float32)
             ranges[3] = np.inf
             w.write_scan("/scan", LaserScan(t + 1, "laser", -1.5, 0.2, 0.1, 8.0, ranges))
             for k_ in range(2):
-                w.write_range("/sonar", RangeReading(t + 2, f"sonar_{k_}", 1.0 + 0.1 * k_, 0.47,
-                                                     0.15, 5.0, 0))
+                w.write_range(
+                    "/sonar", RangeReading(t + 2, f"sonar_{k_}", 1.0 + 0.1 * k_, 0.47, 0.15, 5.0, 0)
+                )
             if i % 8 == 0:
                 w.write_image("/camera/image/compressed", Image(t + 3, "camera", "jpeg", jpeg))
     return path
@@ -165,8 +179,11 @@ def damage(draw: st.DrawFn, data: bytes, chunks: list[tuple[int, int]]) -> bytes
     out = bytearray(data)
     kind = draw(st.sampled_from(["truncate", "flip", "overwrite", "chunk", "chunk+truncate"]))
     if kind == "flip":
-        for offset, bit in draw(st.lists(st.tuples(st.integers(0, len(out) - 1),
-                                                   st.integers(0, 7)), min_size=1, max_size=4)):
+        for offset, bit in draw(
+            st.lists(
+                st.tuples(st.integers(0, len(out) - 1), st.integers(0, 7)), min_size=1, max_size=4
+            )
+        ):
             out[offset] ^= 1 << bit
     elif kind == "overwrite":
         offset = draw(st.integers(0, len(out) - 1))
@@ -198,8 +215,9 @@ def test_damaged_log_reads_or_raises_one_line(small_log: Any, data: st.DataObjec
 
 @settings(max_examples=50, **FUZZ)
 @given(data=st.data(), salvage=st.booleans())
-def test_damaged_log_on_the_command_line(small_log: Any, data: st.DataObject,
-                                         salvage: bool) -> None:
+def test_damaged_log_on_the_command_line(
+    small_log: Any, data: st.DataObject, salvage: bool
+) -> None:
     raw = data.draw(damage(*small_log))
     flag = ["--salvage"] if salvage else []
     with scratch() as folder, time_limit(30):
@@ -207,9 +225,20 @@ def test_damaged_log_on_the_command_line(small_log: Any, data: st.DataObject,
         log.write_bytes(raw)
         run_cli("info", log, *flag)
         run_cli("info", log, "--json", *flag)
-        run_cli("build-grid", log, "--sensor", "laser", "--resolution", "0.1", "-o", out,
-                "--png", folder / "grid.png", *flag,
-                outputs=(out, folder / "grid.png", folder / "grid.yaml"))
+        run_cli(
+            "build-grid",
+            log,
+            "--sensor",
+            "laser",
+            "--resolution",
+            "0.1",
+            "-o",
+            out,
+            "--png",
+            folder / "grid.png",
+            *flag,
+            outputs=(out, folder / "grid.png", folder / "grid.yaml"),
+        )
         assert temporaries(folder) == []
 
 
@@ -236,8 +265,9 @@ def _store() -> Any:
     return get_typestore(Stores.ROS2_HUMBLE)
 
 
-def write_plain_mcap(path: Path, scan_schema: tuple[str, str, bytes] | None, encoding: str,
-                     payloads: list[bytes]) -> Path:
+def write_plain_mcap(
+    path: Path, scan_schema: tuple[str, str, bytes] | None, encoding: str, payloads: list[bytes]
+) -> Path:
     """Poses as they should be, and /scan on a channel whose schema or data is something else.
 
     ``scan_schema`` is (name, encoding, data) of the /scan channel's schema (None: no schema);
@@ -252,8 +282,7 @@ def write_plain_mcap(path: Path, scan_schema: tuple[str, str, bytes] | None, enc
     with path.open("wb") as f:
         w = Writer(f)
         w.start(profile="ros2", library="occfuse-tests")
-        pose_sid = w.register_schema("geometry_msgs/msg/PoseStamped", "ros2msg",
-                                     pose_def.encode())
+        pose_sid = w.register_schema("geometry_msgs/msg/PoseStamped", "ros2msg", pose_def.encode())
         pose_cid = w.register_channel("/pose", "cdr", pose_sid)
         sid = w.register_schema(*scan_schema) if scan_schema is not None else 0
         cid = w.register_channel("/scan", encoding, sid)
@@ -270,15 +299,21 @@ def write_plain_mcap(path: Path, scan_schema: tuple[str, str, bytes] | None, enc
 def _scan_payloads() -> list[bytes]:
     store = _store()
     mk = rosbags_mk(store)
-    return [bytes(store.serialize_cdr(ros_message(mk, it), it.msgtype))
-            for it in sample_items() if it.topic == "/scan"]
+    return [
+        bytes(store.serialize_cdr(ros_message(mk, it), it.msgtype))
+        for it in sample_items()
+        if it.topic == "/scan"
+    ]
 
 
 def _pose_payloads() -> list[bytes]:
     store = _store()
     mk = rosbags_mk(store)
-    return [bytes(store.serialize_cdr(ros_message(mk, it), it.msgtype))
-            for it in sample_items() if it.topic == "/pose"]
+    return [
+        bytes(store.serialize_cdr(ros_message(mk, it), it.msgtype))
+        for it in sample_items()
+        if it.topic == "/pose"
+    ]
 
 
 SCAN = "sensor_msgs/msg/LaserScan"
@@ -295,18 +330,30 @@ def _wrong_schemas() -> dict[str, tuple[tuple[str, str, bytes] | None, str, list
         "a pose's definition and data": ((SCAN, "ros2msg", pose_def), "cdr", _pose_payloads()),
         "a pose's definition, scan data": ((SCAN, "ros2msg", pose_def), "cdr", scans),
         "not UTF-8": ((SCAN, "ros2msg", b"\xff\xfe\x00{{"), "cdr", scans),
-        "bad msg syntax": ((SCAN, "ros2msg", b"float32[ ranges\nstd_msgs/Header h\n"), "cdr",
-                           scans),
+        "bad msg syntax": (
+            (SCAN, "ros2msg", b"float32[ ranges\nstd_msgs/Header h\n"),
+            "cdr",
+            scans,
+        ),
         "bad idl": ((SCAN, "ros2idl", b"module x { struct }"), "cdr", scans),
         "jsonschema over cdr": ((SCAN, "jsonschema", b"{}"), "cdr", scans),
         "json that is not": ((SCAN, "jsonschema", b"{}"), "json", [b"not json", b"[1, 2]"]),
-        "json of other shape": (("foxglove.LaserScan", "jsonschema", b"{}"), "json",
-                                [b'{"ranges": "x"}', b'{"timestamp": 5}']),
-        "protobuf garbage": (("foxglove.LaserScan", "protobuf", b"\x0a\x05hello"), "protobuf",
-                             scans),
+        "json of other shape": (
+            ("foxglove.LaserScan", "jsonschema", b"{}"),
+            "json",
+            [b'{"ranges": "x"}', b'{"timestamp": 5}'],
+        ),
+        "protobuf garbage": (
+            ("foxglove.LaserScan", "protobuf", b"\x0a\x05hello"),
+            "protobuf",
+            scans,
+        ),
         "no schema": (None, "cdr", scans),
-        "random bytes": ((SCAN, "ros2msg", scan_def), "cdr",
-                         [rng.bytes(n) for n in (0, 3, 50, 400)]),
+        "random bytes": (
+            (SCAN, "ros2msg", scan_def),
+            "cdr",
+            [rng.bytes(n) for n in (0, 3, 50, 400)],
+        ),
         "truncated data": ((SCAN, "ros2msg", scan_def), "cdr", [b[: len(b) // 2] for b in scans]),
         "unknown encoding": ((SCAN, "ros2msg", scan_def), "flatbuffer", scans),
     }
@@ -327,8 +374,18 @@ def test_a_channel_whose_schema_is_not_what_it_claims(tmp_path: Path, case: str)
         out = tmp_path / "grid.npz"
         assert run_cli("info", log) == 0
         for flag in ([], ["--salvage"]):
-            run_cli("build-grid", log, "--sensor", "laser", "-o", out, "--resolution", "0.2",
-                    *flag, outputs=(out,))
+            run_cli(
+                "build-grid",
+                log,
+                "--sensor",
+                "laser",
+                "-o",
+                out,
+                "--resolution",
+                "0.2",
+                *flag,
+                outputs=(out,),
+            )
             out.unlink(missing_ok=True)
     assert temporaries(tmp_path) == []
 
@@ -348,11 +405,11 @@ def test_a_bad_schema_names_its_own_topic_and_spares_the_others(tmp_path: Path) 
 @st.composite
 def image_payload(draw: st.DrawFn) -> Image:
     """An image message as a camera driver might get it wrong: damaged, cut, mislabelled."""
-    encoding = draw(st.sampled_from(["jpeg", "png", "rgb8", "bgr8", "mono8", "rgba8", "mono16",
-                                     "yuv422", ""]))
+    encoding = draw(
+        st.sampled_from(["jpeg", "png", "rgb8", "bgr8", "mono8", "rgba8", "mono16", "yuv422", ""])
+    )
     if encoding in ("jpeg", "png"):
-        ok, buf = cv2.imencode(f".{'jpg' if encoding == 'jpeg' else 'png'}",
-                               textured_image(12, 16))
+        ok, buf = cv2.imencode(f".{'jpg' if encoding == 'jpeg' else 'png'}", textured_image(12, 16))
         assert ok
         data = bytearray(buf.tobytes())
         for offset in draw(st.lists(st.integers(0, len(data) - 1), max_size=3)):
@@ -408,9 +465,29 @@ CARMEN_LINES = [
     "SYNC x",
     "GPS 1 2",
 ]
-NUMBERS = ["nan", "inf", "-inf", "NaN", "1e308", "1e400", "-1e400", "-1", "0", "-0", "3.5",
-           "999999999", "-999999999", "1e20", "1e300", "18446744073709551616", "0x10", "1_0",
-           "+5", "x", "\u0663"]
+NUMBERS = [
+    "nan",
+    "inf",
+    "-inf",
+    "NaN",
+    "1e308",
+    "1e400",
+    "-1e400",
+    "-1",
+    "0",
+    "-0",
+    "3.5",
+    "999999999",
+    "-999999999",
+    "1e20",
+    "1e300",
+    "18446744073709551616",
+    "0x10",
+    "1_0",
+    "+5",
+    "x",
+    "\u0663",
+]
 
 
 @st.composite
@@ -475,17 +552,22 @@ def test_carmen_import_succeeds_or_raises_one_line(raw: bytes) -> None:
     check_import(raw)
 
 
-@pytest.mark.parametrize(("line", "malformed"), [
-    ("FLASER 999999999 1 2 3 4 5 6 7 8 9 10 11", True),  # a count the line cannot hold
-    ("ROBOTLASER1 0 0 3 0.1 80 0 0 999999999 1 2", True),
-    ("FLASER 2 1.0 2.0 0 0 0 0 0 0 1e300 host 1", True),  # stamp: t * 1e9 overflows to inf
-    ("FLASER 2 1.0 2.0 0 0 0 0 0 0 1e20 host 1", True),  # stamp: seconds beyond int32
-    ("ODOM 1 2 0.1 0 0 0 1e300 host 1", True),
-    ("TRUEPOS 1 2 0.1 1 2 0.1 1e20 host 1", True),
-    ("ROBOTLASER1 0 -1.5 3.1 0.78 1e308 0 0 2 1 2 0 1 2 0.1 1 2 0.1 0 0 0.5 0.3 0 5 host 5",
-     True),  # a max range float32 cannot hold
-    ("FLASER 2 1e300 -1e300 0 0 0 0 0 0 5 host 1", False),  # ranges: inf and invalid
-])
+@pytest.mark.parametrize(
+    ("line", "malformed"),
+    [
+        ("FLASER 999999999 1 2 3 4 5 6 7 8 9 10 11", True),  # a count the line cannot hold
+        ("ROBOTLASER1 0 0 3 0.1 80 0 0 999999999 1 2", True),
+        ("FLASER 2 1.0 2.0 0 0 0 0 0 0 1e300 host 1", True),  # stamp: t * 1e9 overflows to inf
+        ("FLASER 2 1.0 2.0 0 0 0 0 0 0 1e20 host 1", True),  # stamp: seconds beyond int32
+        ("ODOM 1 2 0.1 0 0 0 1e300 host 1", True),
+        ("TRUEPOS 1 2 0.1 1 2 0.1 1e20 host 1", True),
+        (
+            "ROBOTLASER1 0 -1.5 3.1 0.78 1e308 0 0 2 1 2 0 1 2 0.1 1 2 0.1 0 0 0.5 0.3 0 5 host 5",
+            True,
+        ),  # a max range float32 cannot hold
+        ("FLASER 2 1e300 -1e300 0 0 0 0 0 0 5 host 1", False),  # ranges: inf and invalid
+    ],
+)
 def test_carmen_out_of_range_numbers(tmp_path: Path, line: str, malformed: bool) -> None:
     """Found by the fuzz test: OverflowError and struct.error from the writer."""
     src, out = tmp_path / "in.log", tmp_path / "out.mcap"
@@ -498,8 +580,10 @@ def test_carmen_out_of_range_numbers(tmp_path: Path, line: str, malformed: bool)
     read_everything(out, salvage=False)
 
 
-@pytest.mark.parametrize("param", ["laser_front_laser_fov nan", "robot_front_laser_max 1e400",
-                                   "robot_frontlaser_offset inf"])
+@pytest.mark.parametrize(
+    "param",
+    ["laser_front_laser_fov nan", "robot_front_laser_max 1e400", "robot_frontlaser_offset inf"],
+)
 def test_carmen_non_finite_params_are_malformed(tmp_path: Path, param: str) -> None:
     src, out = tmp_path / "in.log", tmp_path / "out.mcap"
     src.write_text(f"PARAM {param}\n{CARMEN_LINES[0]}\n")
@@ -521,25 +605,97 @@ def test_carmen_corrupt_gzip_is_a_log_format_error(tmp_path: Path) -> None:
 # ---------------------------------------------------------------------------------------------
 # YAML configs: build-grid config, pipeline, world.
 
-KEYS = ["grid", "resolution", "origin", "size", "extent_range", "poses", "topic", "max_gap",
-        "laser", "sonar", "mount", "mounts", "model", "x", "y", "yaw", "filter", "camera",
-        "mapping", "clamp_min", "inputs", "situations", "log", "pattern", "start", "goal",
-        "matrix", "methods", "label", "sensors", "method", "stages", "build-grid", "name",
-        "walls", "points", "obstacles", "polygon", "robot", "waypoints", "floor", "colour",
-        "rgb", "bounds", "extends", "sonar_0", "config", "height", "faults"]
+KEYS = [
+    "grid",
+    "resolution",
+    "origin",
+    "size",
+    "extent_range",
+    "poses",
+    "topic",
+    "max_gap",
+    "laser",
+    "sonar",
+    "mount",
+    "mounts",
+    "model",
+    "x",
+    "y",
+    "yaw",
+    "filter",
+    "camera",
+    "mapping",
+    "clamp_min",
+    "inputs",
+    "situations",
+    "log",
+    "pattern",
+    "start",
+    "goal",
+    "matrix",
+    "methods",
+    "label",
+    "sensors",
+    "method",
+    "stages",
+    "build-grid",
+    "name",
+    "walls",
+    "points",
+    "obstacles",
+    "polygon",
+    "robot",
+    "waypoints",
+    "floor",
+    "colour",
+    "rgb",
+    "bounds",
+    "extends",
+    "sonar_0",
+    "config",
+    "height",
+    "faults",
+]
 SCALARS = st.one_of(
-    st.none(), st.booleans(), st.integers(-(10**20), 10**20),
-    st.floats(allow_nan=True, allow_infinity=True), st.text(max_size=8),
-    st.sampled_from(["laser", "sonar", "one-grid", "exact", ".inf", "nan", "1e-2", "/scan",
-                     "../x.mcap", "matte", "/dev/null", "x" * 300, "a\x00b"]),
+    st.none(),
+    st.booleans(),
+    st.integers(-(10**20), 10**20),
+    st.floats(allow_nan=True, allow_infinity=True),
+    st.text(max_size=8),
+    st.sampled_from(
+        [
+            "laser",
+            "sonar",
+            "one-grid",
+            "exact",
+            ".inf",
+            "nan",
+            "1e-2",
+            "/scan",
+            "../x.mcap",
+            "matte",
+            "/dev/null",
+            "x" * 300,
+            "a\x00b",
+        ]
+    ),
 )
 VALUES = st.recursive(
     SCALARS,
     lambda inner: st.one_of(
         st.lists(inner, max_size=4),
-        st.dictionaries(st.one_of(st.sampled_from(KEYS), st.text(max_size=5),
-                                  st.integers(-3, 3), st.booleans(), st.none()),
-                        inner, max_size=5)),
+        st.dictionaries(
+            st.one_of(
+                st.sampled_from(KEYS),
+                st.text(max_size=5),
+                st.integers(-3, 3),
+                st.booleans(),
+                st.none(),
+            ),
+            inner,
+            max_size=5,
+        ),
+    ),
     max_leaves=20,
 )
 DOCUMENTS = st.one_of(st.dictionaries(st.sampled_from(KEYS), VALUES, max_size=6), VALUES)
@@ -547,8 +703,11 @@ DOCUMENTS = st.one_of(st.dictionaries(st.sampled_from(KEYS), VALUES, max_size=6)
 
 def check_configs(path: Path) -> None:
     """The three loaders on one file: a value or a one-line OccfuseError, in bounded time."""
-    loaders = (lambda: parse_section(BuildConfig, load_yaml(path), "", str(path)),
-               lambda: load_pipeline(path), lambda: load_world(path))
+    loaders = (
+        lambda: parse_section(BuildConfig, load_yaml(path), "", str(path)),
+        lambda: load_pipeline(path),
+        lambda: load_world(path),
+    )
     with time_limit(20):
         for load in loaders:
             try:
@@ -571,8 +730,11 @@ def test_random_yaml_documents(doc: Any) -> None:
 
 
 @settings(max_examples=100, **FUZZ)
-@given(text=st.one_of(st.text(max_size=200), st.binary(max_size=200).map(
-    lambda b: b.decode("latin-1"))))
+@given(
+    text=st.one_of(
+        st.text(max_size=200), st.binary(max_size=200).map(lambda b: b.decode("latin-1"))
+    )
+)
 def test_random_text_as_a_config(text: str) -> None:
     with scratch() as folder:
         path = folder / "config.yaml"
@@ -587,14 +749,22 @@ def _valid_documents() -> dict[str, Any]:
     for sit in pipe["inputs"]["situations"].values():
         for key in ("log", "pattern"):
             sit[key] = str(ROOT / "sample_logs" / Path(sit[key]).name)
-    pipe["inputs"]["calibration"] = {k: str(ROOT / "sample_logs" / Path(v).name)
-                                     for k, v in pipe["inputs"]["calibration"].items()}
-    build = {"grid": {"resolution": 0.1, "origin": [0, 0], "size": [5, 5]},
-             "poses": {"topic": "/amcl_pose", "max_gap": 0.3},
-             "laser": {"topic": "/base_scan", "mount": {"x": 0.2, "y": 0.0, "yaw": 0.0},
-                       "model": {"clear_range": 6.0}},
-             "sonar": {"model": {"max_range_policy": "clear"}, "mounts": {"sonar_0": {"x": 1}}},
-             "mapping": {"clamp_min": 0.1}, "camera": {"every": 2}}
+    pipe["inputs"]["calibration"] = {
+        k: str(ROOT / "sample_logs" / Path(v).name)
+        for k, v in pipe["inputs"]["calibration"].items()
+    }
+    build = {
+        "grid": {"resolution": 0.1, "origin": [0, 0], "size": [5, 5]},
+        "poses": {"topic": "/amcl_pose", "max_gap": 0.3},
+        "laser": {
+            "topic": "/base_scan",
+            "mount": {"x": 0.2, "y": 0.0, "yaw": 0.0},
+            "model": {"clear_range": 6.0},
+        },
+        "sonar": {"model": {"max_range_policy": "clear"}, "mounts": {"sonar_0": {"x": 1}}},
+        "mapping": {"clamp_min": 0.1},
+        "camera": {"every": 2},
+    }
     world = _load_merged(ROOT / "configs" / "worlds" / "normal.yaml", ())
     return {"build": build, "pipeline": pipe, "world": world}
 
@@ -605,8 +775,9 @@ VALID = _valid_documents()
 def _paths(doc: Any, prefix: tuple[Any, ...] = ()) -> Iterator[tuple[Any, ...]]:
     if prefix:
         yield prefix
-    items = doc.items() if isinstance(doc, dict) else enumerate(doc) if isinstance(
-        doc, list) else ()
+    items = (
+        doc.items() if isinstance(doc, dict) else enumerate(doc) if isinstance(doc, list) else ()
+    )
     for key, value in items:
         yield from _paths(value, (*prefix, key))
 
@@ -648,8 +819,15 @@ def test_a_yaml_alias_bomb_is_refused_quickly(tmp_path: Path) -> None:
         parse_section(BuildConfig, load_yaml(path), "", str(path))
 
 
-@pytest.mark.parametrize("text", ['extends: "a\\0b"\n', f'extends: "{"x" * 5000}"\n',
-                                  'extends: "/dev/null"\n', 'extends: "."\n'])
+@pytest.mark.parametrize(
+    "text",
+    [
+        'extends: "a\\0b"\n',
+        f'extends: "{"x" * 5000}"\n',
+        'extends: "/dev/null"\n',
+        'extends: "."\n',
+    ],
+)
 def test_world_extends_an_impossible_file(tmp_path: Path, text: str) -> None:
     path = tmp_path / "world.yaml"
     path.write_text(text)
@@ -669,8 +847,10 @@ def test_a_config_larger_than_any_config_is_refused_unread(tmp_path: Path) -> No
 
 def test_pipeline_naming_an_impossible_file(tmp_path: Path) -> None:
     path = tmp_path / "pipe.yaml"
-    doc = {"inputs": {"situations": {"a": {"log": "x" * 5000}}},
-           "matrix": {"situations": ["a"], "methods": [{"label": "l", "sensors": ["laser"]}]}}
+    doc = {
+        "inputs": {"situations": {"a": {"log": "x" * 5000}}},
+        "matrix": {"situations": ["a"], "methods": [{"label": "l", "sensors": ["laser"]}]},
+    }
     path.write_text(dump(doc))
     with pytest.raises(OccfuseError, match="no such file"):
         load_pipeline(path)

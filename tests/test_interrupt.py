@@ -46,11 +46,20 @@ def _default_sigint() -> None:
 
 def start(cwd: Path, *args: str | Path) -> subprocess.Popen[str]:
     """``python -m occfuse.cli.main ARGS`` in ``cwd``, in a session (process group) of its own."""
-    env = {**os.environ,
-           "PYTHONPATH": os.pathsep.join(filter(None, [str(ROOT), os.environ.get("PYTHONPATH")]))}
-    return subprocess.Popen([sys.executable, "-m", "occfuse.cli.main", *map(str, args)], cwd=cwd,
-                            env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                            start_new_session=True, preexec_fn=_default_sigint)
+    env = {
+        **os.environ,
+        "PYTHONPATH": os.pathsep.join(filter(None, [str(ROOT), os.environ.get("PYTHONPATH")])),
+    }
+    return subprocess.Popen(
+        [sys.executable, "-m", "occfuse.cli.main", *map(str, args)],
+        cwd=cwd,
+        env=env,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        start_new_session=True,
+        preexec_fn=_default_sigint,
+    )
 
 
 def wait_until(proc: subprocess.Popen[str], busy: Callable[[], bool], timeout: float = 60) -> None:
@@ -62,8 +71,9 @@ def wait_until(proc: subprocess.Popen[str], busy: Callable[[], bool], timeout: f
         time.sleep(0.02)
 
 
-def interrupt(proc: subprocess.Popen[str], group: bool = True,
-              timeout: float = 60) -> tuple[int, str]:
+def interrupt(
+    proc: subprocess.Popen[str], group: bool = True, timeout: float = 60
+) -> tuple[int, str]:
     """Send SIGINT (to the process group, as Ctrl-C does, or to the process alone); wait."""
     assert proc.poll() is None, "the command ended before it was interrupted"
     if group:
@@ -112,8 +122,21 @@ def opened(pid: int, path: Path) -> Callable[[], bool]:
 @needs_proc
 def test_build_grid_interrupted_leaves_nothing(tmp_path: Path) -> None:
     # about 2.5 s of reading, mapping at 1 cm and writing after the log is opened
-    proc = start(tmp_path, "build-grid", INTEL, "--sensor", "laser", "--resolution", "0.01",
-                 "-o", "OUT.npz", "--png", "OUT.png", "--map-yaml", "MAP.yaml")
+    proc = start(
+        tmp_path,
+        "build-grid",
+        INTEL,
+        "--sensor",
+        "laser",
+        "--resolution",
+        "0.01",
+        "-o",
+        "OUT.npz",
+        "--png",
+        "OUT.png",
+        "--map-yaml",
+        "MAP.yaml",
+    )
     wait_until(proc, opened(proc.pid, INTEL))
     time.sleep(0.3)
     assert_interrupted(*interrupt(proc))
@@ -124,8 +147,10 @@ def test_build_grid_interrupted_leaves_nothing(tmp_path: Path) -> None:
 def test_simulate_interrupted_leaves_nothing(tmp_path: Path) -> None:
     world = tmp_path / "long.yaml"  # the normal drive four times over: about 7 s to simulate
     loop = "[4.8, 5.4], [5.2, 7.0], [3.0, 7.6], [1.6, 7.4], [1.5, 5.6], [3.0, 6.4]"
-    world.write_text(f"extends: {ROOT / 'configs' / 'worlds' / 'normal.yaml'}\nrobot:\n"
-                     f"  start: [1.5, 5.4, 0.0]\n  waypoints: [{', '.join([loop] * 4)}]\n")
+    world.write_text(
+        f"extends: {ROOT / 'configs' / 'worlds' / 'normal.yaml'}\nrobot:\n"
+        f"  start: [1.5, 5.4, 0.0]\n  waypoints: [{', '.join([loop] * 4)}]\n"
+    )
     proc = start(tmp_path, "simulate", world, "-o", "sim.mcap", "--preview", "sim.png")
     wait_until(proc, lambda: bool(temporaries(tmp_path)))  # the log is being written
     time.sleep(1.0)
@@ -197,13 +222,18 @@ def test_run_interrupted_while_a_worker_is_idle(tmp_path: Path) -> None:
     pipeline = tmp_path / "pipe.yaml"
     methods = PIPELINE.split("  methods:\n")[1].splitlines()
     one = PIPELINE.replace("[normal, doorway]", "[normal]").split("  methods:\n")[0]
-    pipeline.write_text(one % {"s": SAMPLES} + "  methods:\n" + "\n".join(
-        [methods[1], methods[0], methods[3]]) + "\n")  # laser (short), sonar, filtered (long)
+    pipeline.write_text(
+        one % {"s": SAMPLES}
+        + "  methods:\n"
+        + "\n".join([methods[1], methods[0], methods[3]])
+        + "\n"
+    )  # laser (short), sonar, filtered (long)
     out = tmp_path / "out"
     proc = start(tmp_path, "run", pipeline, "-j", "2", "-o", out)
     jobs = out / "jobs" / "normal"
-    wait_until(proc, lambda: {p.parent.name for p in jobs.glob("*/manifest.json")}
-               >= {"laser", "sonar"})
+    wait_until(
+        proc, lambda: {p.parent.name for p in jobs.glob("*/manifest.json")} >= {"laser", "sonar"}
+    )
     assert_interrupted(*interrupt(proc))
     assert not (jobs / "filtered" / "manifest.json").exists()
     assert temporaries(tmp_path) == []
@@ -214,10 +244,23 @@ def test_run_interrupted_while_a_worker_is_idle(tmp_path: Path) -> None:
 
 
 def build_grid_args(tmp_path: Path, *extra: str) -> list[str]:
-    return ["build-grid", str(SAMPLES / "normal.mcap"), "--sensor", "laser", "--resolution",
-            "0.2", "-o", str(tmp_path / "g.npz"), "--png", str(tmp_path / "g.png"),
-            "--map-yaml", str(tmp_path / "m.yaml"), "--mcap-out", str(tmp_path / "g.mcap"),
-            *extra]
+    return [
+        "build-grid",
+        str(SAMPLES / "normal.mcap"),
+        "--sensor",
+        "laser",
+        "--resolution",
+        "0.2",
+        "-o",
+        str(tmp_path / "g.npz"),
+        "--png",
+        str(tmp_path / "g.png"),
+        "--map-yaml",
+        str(tmp_path / "m.yaml"),
+        "--mcap-out",
+        str(tmp_path / "g.mcap"),
+        *extra,
+    ]
 
 
 def fail_last_output(monkeypatch: pytest.MonkeyPatch, error: BaseException) -> None:
@@ -229,9 +272,11 @@ def fail_last_output(monkeypatch: pytest.MonkeyPatch, error: BaseException) -> N
     monkeypatch.setattr("occfuse.stages.save_grid_mcap", save_grid_mcap)
 
 
-@pytest.mark.parametrize(("error", "code"), [(KeyboardInterrupt(), EXIT_INTERRUPTED),
-                                             (GridError("disk on fire"), EXIT_DATA)],
-                         ids=["interrupt", "error"])
+@pytest.mark.parametrize(
+    ("error", "code"),
+    [(KeyboardInterrupt(), EXIT_INTERRUPTED), (GridError("disk on fire"), EXIT_DATA)],
+    ids=["interrupt", "error"],
+)
 def test_outputs_written_before_the_failure_are_removed(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch, error: BaseException, code: int
 ) -> None:
@@ -296,11 +341,20 @@ def test_interrupted_while_starting_up(tmp_path: Path, delay: float, how: str) -
         argv, env = [str(SCRIPT)], None
     else:
         argv = [sys.executable, "-m", "occfuse"]
-        env = {**os.environ, "PYTHONPATH": os.pathsep.join(
-            filter(None, [str(ROOT), os.environ.get("PYTHONPATH")]))}
-    proc = subprocess.Popen([*argv, "info", str(SAMPLES / "normal.mcap")], cwd=tmp_path, env=env,
-                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
-                            start_new_session=True, preexec_fn=_default_sigint)
+        env = {
+            **os.environ,
+            "PYTHONPATH": os.pathsep.join(filter(None, [str(ROOT), os.environ.get("PYTHONPATH")])),
+        }
+    proc = subprocess.Popen(
+        [*argv, "info", str(SAMPLES / "normal.mcap")],
+        cwd=tmp_path,
+        env=env,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+        text=True,
+        start_new_session=True,
+        preexec_fn=_default_sigint,
+    )
     wait_until(proc, mapped(proc.pid, "_multiarray_umath"))
     time.sleep(delay)
     if proc.poll() is not None:

@@ -6,8 +6,20 @@ import ast
 from pathlib import Path
 
 PKG = Path(__file__).resolve().parents[1] / "occfuse"
-FORBIDDEN = {"click", "mcap", "rosbags", "yaml", "rich", "occfuse.io", "occfuse.cli",
-             "occfuse.sim", "occfuse.pipeline", "occfuse.config", "cv2.imwrite", "builtins"}
+FORBIDDEN = {
+    "click",
+    "mcap",
+    "rosbags",
+    "yaml",
+    "rich",
+    "occfuse.io",
+    "occfuse.cli",
+    "occfuse.sim",
+    "occfuse.pipeline",
+    "occfuse.config",
+    "cv2.imwrite",
+    "builtins",
+}
 
 
 def _imports(path: Path) -> set[str]:
@@ -33,6 +45,9 @@ def test_core_imports_no_io() -> None:
 def test_core_never_opens_files() -> None:
     for path in sorted((PKG / "core").rglob("*.py")):
         tree = ast.parse(path.read_text())
-        calls = [n.func.id for n in ast.walk(tree)
-                 if isinstance(n, ast.Call) and isinstance(n.func, ast.Name)]
+        calls = [
+            n.func.id
+            for n in ast.walk(tree)
+            if isinstance(n, ast.Call) and isinstance(n.func, ast.Name)
+        ]
         assert "open" not in calls and "print" not in calls, path

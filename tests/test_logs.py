@@ -630,8 +630,9 @@ def test_chunk_parsing_gives_the_records_of_the_mcap_library() -> None:
             assert _parse_chunk(data, None) == theirs
             n_messages += sum(isinstance(r, Message) for r in theirs)
             some = {next(iter(ci.message_index_offsets))}
-            assert _parse_chunk(data, some) == [r for r in theirs if not isinstance(r, Message)
-                                                or r.channel_id in some]
+            assert _parse_chunk(data, some) == [
+                r for r in theirs if not isinstance(r, Message) or r.channel_id in some
+            ]
             with pytest.raises(ValueError, match="runs past the chunk's end"):
                 _parse_chunk(data[:-3], None)
     assert n_messages > 1000

@@ -55,8 +55,10 @@ def write(tmp_path: Path, text: str, name: str = "p.yaml") -> Path:
     ("change", "message"),
     [
         (("stages:", "stagez:"), "unknown key stagez"),
-        (("situations: [normal, low]", "situations: [normal, attic]"),
-         r"matrix.situations\[1\]: 'attic' is not declared"),
+        (
+            ("situations: [normal, low]", "situations: [normal, attic]"),
+            r"matrix.situations\[1\]: 'attic' is not declared",
+        ),
         (("normal.pattern.npz", "nope.pattern.npz"), r"inputs.situations.normal.pattern: no such"),
         (("robot_radius: 0.2", "robot_radius: big"), "stages.plan.robot_radius: expected float"),
         (("label: filtered", "label: laser"), "label 'laser' used twice"),
@@ -71,8 +73,10 @@ def test_bad_pipelines_name_the_key(tmp_path: Path, change: tuple[str, str], mes
 
 
 def manifests(out: Path) -> dict[str, float]:
-    return {p.parent.relative_to(out).as_posix(): p.stat().st_mtime_ns
-            for p in out.glob("jobs/*/*/manifest.json")}
+    return {
+        p.parent.relative_to(out).as_posix(): p.stat().st_mtime_ns
+        for p in out.glob("jobs/*/*/manifest.json")
+    }
 
 
 def test_rerun_skips_everything_and_a_change_reruns_only_what_it_touches(tmp_path: Path) -> None:
@@ -102,6 +106,7 @@ def test_rerun_skips_everything_and_a_change_reruns_only_what_it_touches(tmp_pat
     for name in ("table.md", "montage_normal.png", "montage_low.png", "potential_low.png"):
         assert (out / name).exists(), name
     assert manifest["code"] == pipeline.code_identity()
+
     def refuse(name: str) -> None:
         raise ValueError(f"{name} is not JSON")
 
@@ -111,8 +116,12 @@ def test_rerun_skips_everything_and_a_change_reruns_only_what_it_touches(tmp_pat
 
 def test_other_code_reruns_every_job(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     """A job made by other occfuse code (an upgrade, a local edit) is not reused."""
-    path = write(tmp_path, SMALL.replace("    - {label: filtered, sensors: [sonar, laser], "
-                                         "method: two-grid-filtered-acc}\n", ""))
+    path = write(
+        tmp_path,
+        SMALL.replace(
+            "    - {label: filtered, sensors: [sonar, laser], method: two-grid-filtered-acc}\n", ""
+        ),
+    )
     out = tmp_path / "out"
     assert run_pipeline(path, out).ran == 2
     identity = pipeline.code_identity()
@@ -123,9 +132,10 @@ def test_other_code_reruns_every_job(tmp_path: Path, monkeypatch: pytest.MonkeyP
 
 
 def test_a_failing_job_does_not_stop_the_others(tmp_path: Path) -> None:
-    text = SMALL.replace("    - {label: laser, sensors: [laser]}",
-                         "    - {label: laser, sensors: [laser]}\n"
-                         "    - {label: camera, sensors: [camera]}")  # no camera file given
+    text = SMALL.replace(
+        "    - {label: laser, sensors: [laser]}",
+        "    - {label: laser, sensors: [laser]}\n    - {label: camera, sensors: [camera]}",
+    )  # no camera file given
     path = write(tmp_path, text)
     result = CliRunner().invoke(cli, ["run", str(path), "-o", str(tmp_path / "out")])
     assert result.exit_code == 1
@@ -138,8 +148,9 @@ def test_a_failing_job_does_not_stop_the_others(tmp_path: Path) -> None:
 def test_dask_local_cluster_runs_the_same_jobs(tmp_path: Path) -> None:
     distributed = pytest.importorskip("distributed")
     path = write(tmp_path, SMALL)
-    with distributed.LocalCluster(n_workers=1, threads_per_worker=2, processes=False,
-                                  dashboard_address=None) as cluster:
+    with distributed.LocalCluster(
+        n_workers=1, threads_per_worker=2, processes=False, dashboard_address=None
+    ) as cluster:
         summary = run_pipeline(path, tmp_path / "dask", scheduler=cluster.scheduler_address)
     assert (summary.ran, summary.failures) == (4, [])
     local = run_pipeline(path, tmp_path / "local")
@@ -153,8 +164,9 @@ def test_dask_local_cluster_runs_the_same_jobs(tmp_path: Path) -> None:
 def test_unreachable_scheduler_is_a_usage_error(tmp_path: Path) -> None:
     pytest.importorskip("distributed")
     path = write(tmp_path, SMALL)
-    result = CliRunner().invoke(cli, ["run", str(path), "-o", str(tmp_path / "o"),
-                                      "--scheduler", "tcp://127.0.0.1:1"])
+    result = CliRunner().invoke(
+        cli, ["run", str(path), "-o", str(tmp_path / "o"), "--scheduler", "tcp://127.0.0.1:1"]
+    )
     assert result.exit_code == 2 and "Dask scheduler" in result.stderr
 
 

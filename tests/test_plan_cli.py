@@ -51,8 +51,21 @@ def two_rooms(tmp_path: Path, door: bool = True) -> Path:
 
 def test_plan_writes_path_csv_and_images(tmp_path: Path) -> None:
     out, csv, png, pot = (tmp_path / n for n in ("p.json", "p.csv", "o.png", "u.png"))
-    code, err = run(DOORWAY, "--start", "1,1", "--goal", "3,7", "-o", out, "--csv", csv,
-                    "--png", png, "--potential", pot)
+    code, err = run(
+        DOORWAY,
+        "--start",
+        "1,1",
+        "--goal",
+        "3,7",
+        "-o",
+        out,
+        "--csv",
+        csv,
+        "--png",
+        png,
+        "--potential",
+        pot,
+    )
     assert code == 0, err
     assert "wrote" in err
     doc = json.loads(out.read_text())
@@ -84,8 +97,9 @@ def test_no_path_exits_3_and_records_found_false(tmp_path: Path) -> None:
     doc = json.loads(out.read_text())
     assert doc["found"] is False and doc["waypoints"]["cells"] == []
     assert read_path_csv(csv).shape == (0, 2)
-    code, _ = run(two_rooms(tmp_path), "--start", "0,1", "--goal", "0,2.5", "-o",
-                  tmp_path / "q.json")
+    code, _ = run(
+        two_rooms(tmp_path), "--start", "0,1", "--goal", "0,2.5", "-o", tmp_path / "q.json"
+    )
     assert code == 0
 
 
@@ -100,9 +114,22 @@ def test_start_in_an_obstacle_is_a_usage_error_and_writes_nothing(tmp_path: Path
 
 def test_cells_solver_and_safe_distance_options(tmp_path: Path) -> None:
     out = tmp_path / "p.json"
-    code, err = run(two_rooms(tmp_path), "--start", "10,10", "--goal", "50,70", "--cells",
-                    "--solver", "fast", "--safe-distance", "0", "--robot-radius", "0.1",
-                    "-o", out)
+    code, err = run(
+        two_rooms(tmp_path),
+        "--start",
+        "10,10",
+        "--goal",
+        "50,70",
+        "--cells",
+        "--solver",
+        "fast",
+        "--safe-distance",
+        "0",
+        "--robot-radius",
+        "0.1",
+        "-o",
+        out,
+    )
     assert code == 0, err
     doc = json.loads(out.read_text())
     assert doc["start"]["cell"] == [10, 10] and doc["start"]["world_m"] == [-0.475, 1.025]
@@ -127,14 +154,15 @@ def test_bad_coordinates_are_usage_errors(tmp_path: Path, value: str) -> None:
 
 
 def test_negative_coordinates_are_accepted(tmp_path: Path) -> None:
-    code, err = run(two_rooms(tmp_path), "--start", "-0.5,1", "--goal", "-0.5,2.5", "-o",
-                    tmp_path / "p.json")
+    code, err = run(
+        two_rooms(tmp_path), "--start", "-0.5,1", "--goal", "-0.5,2.5", "-o", tmp_path / "p.json"
+    )
     assert code == 0, err
 
 
 def test_reading_junk_path_files_fails_cleanly(tmp_path: Path) -> None:
     bad = tmp_path / "bad.json"
-    bad.write_text("{\"found\": true}")
+    bad.write_text('{"found": true}')
     with pytest.raises(PathFormatError):
         read_path_json(bad)
     bad.write_text("1,2\n")
@@ -147,10 +175,19 @@ def test_a_grid_without_obstacles(tmp_path: Path, solver: str) -> None:
     """Nothing to keep clear of: a straight path, and min clearance null (no finite value)."""
     grid = tmp_path / "open.npz"
     save_grid(Grid(np.zeros((20, 20), np.float32), GridSpec((0.0, 0.0), 0.1, (20, 20))), grid)
-    code, err = run(grid, "--start", "0.5,0.5", "--goal", "1.5,1.5", "--solver", solver,
-                    "-o", tmp_path / "p.json")
+    code, err = run(
+        grid,
+        "--start",
+        "0.5,0.5",
+        "--goal",
+        "1.5,1.5",
+        "--solver",
+        solver,
+        "-o",
+        tmp_path / "p.json",
+    )
     assert code == 0, err
     assert "unbounded (no obstacle in the grid)" in err
     doc = json.loads((tmp_path / "p.json").read_text())
     assert doc["found"] and doc["min_clearance_m"] is None
-    assert doc["length_m"] == pytest.approx(10 * 0.1 * 2 ** 0.5)
+    assert doc["length_m"] == pytest.approx(10 * 0.1 * 2**0.5)

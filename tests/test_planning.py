@@ -74,8 +74,11 @@ def maze(m: int, w: int = 3, seed: int = 0) -> np.ndarray:
     occ[1 : 1 + w, 1 : 1 + w] = 0
     while stack:
         r, c = stack[-1]
-        nbrs = [(r + a, c + b) for a, b in ((0, 1), (1, 0), (0, -1), (-1, 0))
-                if 0 <= r + a < m and 0 <= c + b < m and not seen[r + a, c + b]]
+        nbrs = [
+            (r + a, c + b)
+            for a, b in ((0, 1), (1, 0), (0, -1), (-1, 0))
+            if 0 <= r + a < m and 0 <= c + b < m and not seen[r + a, c + b]
+        ]
         if not nbrs:
             stack.pop()
             continue
@@ -124,8 +127,9 @@ def reference(free: np.ndarray, factor: np.ndarray, goal: tuple[int, int]) -> np
         rows.append(np.arange(n)[keep])
         cols.append(j[keep])
         vals.append(-np.ones(int(keep.sum())))
-    a = sp.csr_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
-                      shape=(n, n)).tolil()
+    a = sp.csr_matrix(
+        (np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))), shape=(n, n)
+    ).tolil()
     a[g, :] = 0
     a[g, g] = 1.0
     b = np.zeros(n)
@@ -168,9 +172,23 @@ def test_planning_imports_only_numpy_scipy_and_the_core() -> None:
     tree = ast.parse(Path(inspect.getfile(planning)).read_text())
     names = {a.name for n in ast.walk(tree) if isinstance(n, ast.Import) for a in n.names}
     names |= {n.module for n in ast.walk(tree) if isinstance(n, ast.ImportFrom) and n.module}
-    allowed = {"__future__", "math", "collections", "collections.abc", "dataclasses", "typing",
-               "numpy", "numpy.typing", "scipy", "scipy.sparse", "scipy.sparse.linalg",
-               "scipy.ndimage", "scipy.sparse.csgraph", "occfuse.core.grid", "occfuse.errors"}
+    allowed = {
+        "__future__",
+        "math",
+        "collections",
+        "collections.abc",
+        "dataclasses",
+        "typing",
+        "numpy",
+        "numpy.typing",
+        "scipy",
+        "scipy.sparse",
+        "scipy.sparse.linalg",
+        "scipy.ndimage",
+        "scipy.sparse.csgraph",
+        "occfuse.core.grid",
+        "occfuse.errors",
+    }
     assert names <= allowed, names - allowed
 
 
@@ -300,8 +318,12 @@ def wall_off(occ: np.ndarray, cell: tuple[int, int]) -> np.ndarray:
 @pytest.mark.parametrize(("name", "occ", "start", "goal"), CASES, ids=[c[0] for c in CASES])
 @pytest.mark.parametrize("solver", ["exact", "fast"])
 def test_a_path_is_found_iff_start_and_goal_are_connected(
-    name: str, occ: np.ndarray, start: tuple[int, int], goal: tuple[int, int],
-    params: PlanParams, solver: str
+    name: str,
+    occ: np.ndarray,
+    start: tuple[int, int],
+    goal: tuple[int, int],
+    params: PlanParams,
+    solver: str,
 ) -> None:
     p = PlanParams(robot_radius_m=0.0, safe_distance_m=params.safe_distance_m, solver=solver)
     result = plan(occ, 1.0, start, goal, p)
@@ -349,12 +371,15 @@ def test_start_equal_to_goal_is_a_one_cell_path() -> None:
     assert result.found and result.path.tolist() == [[25, 35]] and result.length_m == 0.0
 
 
-@pytest.mark.parametrize(("cell", "words"), [
-    ((60, 3), "outside the grid"),
-    ((-1, 3), "outside the grid"),
-    ((20, 20), "is an obstacle"),
-    ((20, 23), "grown by the robot radius"),
-])
+@pytest.mark.parametrize(
+    ("cell", "words"),
+    [
+        ((60, 3), "outside the grid"),
+        ((-1, 3), "outside the grid"),
+        ((20, 20), "is an obstacle"),
+        ((20, 23), "grown by the robot radius"),
+    ],
+)
 def test_start_or_goal_not_free_is_a_usage_error_naming_the_cell(
     cell: tuple[int, int], words: str
 ) -> None:
@@ -393,8 +418,10 @@ def test_paths_on_the_pattern_grids_keep_the_robot_radius(name: str, solver: str
     for k in (1, 2):  # the sample's 5 cm cells and the paper's 10 cm
         occ = _pooled(grid.occupancy, k)
         res = spec.resolution_m * k
-        cell = lambda x, y, r=res: (int((y - spec.origin_m[1]) // r),  # noqa: E731
-                                    int((x - spec.origin_m[0]) // r))
+
+        def cell(x: float, y: float, r: float = res) -> tuple[int, int]:
+            return int((y - spec.origin_m[1]) // r), int((x - spec.origin_m[0]) // r)
+
         for a, b in (((1.0, 1.0), (3.0, 7.0)), ((0.7, 3.6), (5.2, 0.8))):
             result = plan(occ, res, cell(*a), cell(*b), PlanParams(solver=solver))
             assert result.found
@@ -411,8 +438,12 @@ def test_paths_on_the_pattern_grids_keep_the_robot_radius(name: str, solver: str
 
 
 @settings(max_examples=40, deadline=None)
-@given(seed=st.integers(0, 2**32 - 1), density=st.floats(0.05, 0.45),
-       soft=st.sampled_from([0.0, 2.0]), solver=st.sampled_from(list(SOLVERS)))
+@given(
+    seed=st.integers(0, 2**32 - 1),
+    density=st.floats(0.05, 0.45),
+    soft=st.sampled_from([0.0, 2.0]),
+    solver=st.sampled_from(list(SOLVERS)),
+)
 def test_random_grids_path_iff_connected_and_exact_field(
     seed: int, density: float, soft: float, solver: str
 ) -> None:

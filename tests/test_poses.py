@@ -17,8 +17,9 @@ S = 1_000_000_000
 
 def track() -> PoseTrack:
     t = np.array([0, 100, 200, 300]) * 1_000_000  # 0, 0.1, 0.2, 0.3 s
-    return PoseTrack.from_arrays(t, [0.0, 1.0, 2.0, 2.0], [0.0, 0.0, 0.0, 1.0],
-                                 [0.0, 0.5, math.pi - 0.1, -math.pi + 0.1])
+    return PoseTrack.from_arrays(
+        t, [0.0, 1.0, 2.0, 2.0], [0.0, 0.0, 0.0, 1.0], [0.0, 0.5, math.pi - 0.1, -math.pi + 0.1]
+    )
 
 
 def test_linear_interpolation_between_poses() -> None:
@@ -55,8 +56,9 @@ def test_gap_is_refused_and_ends_are_held_within_the_gap() -> None:
 
 
 def test_unsorted_and_duplicate_stamps() -> None:
-    tr = PoseTrack.from_arrays(np.array([200, 0, 100, 100]), [2, 0, 1, 1.5], [0, 0, 0, 0],
-                               [0, 0, 0, 0])
+    tr = PoseTrack.from_arrays(
+        np.array([200, 0, 100, 100]), [2, 0, 1, 1.5], [0, 0, 0, 0], [0, 0, 0, 0]
+    )
     assert tr.stamps_ns.tolist() == [0, 100, 200]
     assert tr.xy[:, 0].tolist() == [0, 1.5, 2]
 
@@ -66,10 +68,12 @@ def test_nan_poses_are_refused() -> None:
         PoseTrack.from_arrays(np.array([0, 1]), [0, np.nan], [0, 0], [0, 0])
 
 
-@given(st.floats(0.0, 1.0), st.floats(-10, 10), st.floats(-10, 10), st.floats(-3, 3),
-       st.floats(-3, 3))
-def test_interpolation_stays_on_the_segment(w: float, x1: float, y1: float, a0: float,
-                                            a1: float) -> None:
+@given(
+    st.floats(0.0, 1.0), st.floats(-10, 10), st.floats(-10, 10), st.floats(-3, 3), st.floats(-3, 3)
+)
+def test_interpolation_stays_on_the_segment(
+    w: float, x1: float, y1: float, a0: float, a1: float
+) -> None:
     tr = PoseTrack.from_arrays(np.array([0, S]), [0.0, x1], [0.0, y1], [a0, a1])
     poses, valid = tr.lookup(np.array([int(w * S)]), max_gap_ns=S)
     assert valid[0]
@@ -81,12 +85,20 @@ def test_interpolation_stays_on_the_segment(w: float, x1: float, y1: float, a0: 
 
 
 @settings(max_examples=60, deadline=None)
-@given(st.lists(st.tuples(st.integers(0, 10**10), st.floats(-50, 50), st.floats(-50, 50),
-                          st.floats(-10, 10)), min_size=1, max_size=30),
-       st.lists(st.integers(-10**9, 2 * 10**10), min_size=1, max_size=20),
-       st.integers(0, 10**9))
-def test_pose_at_is_lookup_for_one_stamp(rows: list[tuple[int, float, float, float]],
-                                         queries: list[int], gap: int) -> None:
+@given(
+    st.lists(
+        st.tuples(
+            st.integers(0, 10**10), st.floats(-50, 50), st.floats(-50, 50), st.floats(-10, 10)
+        ),
+        min_size=1,
+        max_size=30,
+    ),
+    st.lists(st.integers(-(10**9), 2 * 10**10), min_size=1, max_size=20),
+    st.integers(0, 10**9),
+)
+def test_pose_at_is_lookup_for_one_stamp(
+    rows: list[tuple[int, float, float, float]], queries: list[int], gap: int
+) -> None:
     t, x, y, yaw = (np.array(v) for v in zip(*rows, strict=True))
     track = PoseTrack.from_arrays(t, x, y, yaw)
     poses, valid = track.lookup(np.array(queries), gap)

@@ -24,8 +24,10 @@ from occfuse.sim.world import load_world
 ROOT = Path(__file__).resolve().parents[1]
 FAULTS = ROOT / "configs" / "worlds" / "faults"
 CONFIG = ROOT / "configs" / "robustness.yaml"
-SITUATIONS = {"laser_blind_once": "doorway_laser_maxrange_once",
-              "laser_dropout": "doorway_laser_dropout"}
+SITUATIONS = {
+    "laser_blind_once": "doorway_laser_maxrange_once",
+    "laser_dropout": "doorway_laser_dropout",
+}
 BEST = "sonar+laser, two grids and filtration, different accuracy"
 OURS = "ours: occfuse-evidence, sonar+laser"
 RADIUS_CELLS = 2.0
@@ -82,8 +84,9 @@ def table(logs: Path, tmp_path_factory: pytest.TempPathFactory) -> dict[tuple[st
     cal["camera"] = str((CONFIG.parent / cal["camera"]).resolve())
     doc.pop("output", None)
     doc["matrix"]["situations"] = list(SITUATIONS)
-    doc["matrix"]["methods"] = [m for m in doc["matrix"]["methods"]
-                                if m["label"] in ("laser", BEST, OURS)]
+    doc["matrix"]["methods"] = [
+        m for m in doc["matrix"]["methods"] if m["label"] in ("laser", BEST, OURS)
+    ]
     tmp = tmp_path_factory.mktemp("robustness")
     path = tmp / "robustness.yaml"
     path.write_text(yaml.safe_dump(doc, sort_keys=False))

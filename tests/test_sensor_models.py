@@ -79,8 +79,10 @@ def test_a_pole_casts_a_shadow_and_its_neighbours_still_see_the_wall() -> None:
     integrate_scan(m, (sx, sy, 0.0), angles, ranges, 0.05, 8.0, LaserModel())
 
     def at(d: float, deg: float) -> float:
-        r, c = spec.world_to_cell(np.array([sx + d * math.cos(math.radians(deg))]),
-                                  np.array([sy + d * math.sin(math.radians(deg))]))
+        r, c = spec.world_to_cell(
+            np.array([sx + d * math.cos(math.radians(deg))]),
+            np.array([sy + d * math.sin(math.radians(deg))]),
+        )
         return float(m.logodds[r[0], c[0]])
 
     assert at(1.0, 0.0) == pytest.approx(logit(0.75))  # the pole
@@ -122,8 +124,9 @@ def test_max_range_clears_without_marking_and_bad_readings_are_counted() -> None
     m = LogOddsMap(SPEC)
     angles = np.radians([-10.0, -5.0, 0.0, 5.0, 10.0, 15.0, 20.0])
     ranges = np.array([np.inf, 8.0, np.nan, -1.0, 0.01, -np.inf, 9.0])
-    stats = integrate_scan(m, (0.0, 0.0, 0.0), angles, ranges, 0.05, 8.0,
-                           LaserModel(clear_range=1.5))
+    stats = integrate_scan(
+        m, (0.0, 0.0, 0.0), angles, ranges, 0.05, 8.0, LaserModel(clear_range=1.5)
+    )
     assert (stats.used, stats.max_range, stats.invalid) == (0, 3, 4)
     assert (m.logodds <= 0).all()
     rows, cols = np.nonzero(m.logodds)
@@ -135,9 +138,16 @@ def test_max_range_clears_without_marking_and_bad_readings_are_counted() -> None
 
 
 @settings(max_examples=40, deadline=None)
-@given(st.lists(st.one_of(st.floats(allow_nan=True, allow_infinity=True),
-                          st.floats(0.0, 10.0)), min_size=1, max_size=40),
-       st.floats(-1.0, 4.0), st.floats(-2.0, 2.0), st.floats(-4.0, 4.0))
+@given(
+    st.lists(
+        st.one_of(st.floats(allow_nan=True, allow_infinity=True), st.floats(0.0, 10.0)),
+        min_size=1,
+        max_size=40,
+    ),
+    st.floats(-1.0, 4.0),
+    st.floats(-2.0, 2.0),
+    st.floats(-4.0, 4.0),
+)
 def test_any_ranges_never_raise_and_twice_is_never_less_certain(
     ranges: list[float], x: float, y: float, yaw: float
 ) -> None:
@@ -157,18 +167,19 @@ def test_corrupt_angles_and_fields_of_view_are_invalid_readings_not_errors() -> 
     m = LogOddsMap(SPEC)
     angles = np.linspace(-1.0, 1.0, 10)
     angles[[3, 5]] = [np.nan, np.inf]
-    stats = integrate_scan(m, (0.0, 0.0, 0.0), angles, np.full(10, 2.0), 0.05, 8.0,
-                           LaserModel())
+    stats = integrate_scan(m, (0.0, 0.0, 0.0), angles, np.full(10, 2.0), 0.05, 8.0, LaserModel())
     assert (stats.used, stats.max_range, stats.invalid) == (8, 0, 2)
-    stats = integrate_scan(m, (0.0, 0.0, 0.0), np.full(10, np.nan), np.full(10, 2.0), 0.05,
-                           8.0, LaserModel())
+    stats = integrate_scan(
+        m, (0.0, 0.0, 0.0), np.full(10, np.nan), np.full(10, 2.0), 0.05, 8.0, LaserModel()
+    )
     assert (stats.used, stats.invalid) == (0, 10)
     m = LogOddsMap(SPEC)
     poses = np.zeros((5, 3))
     poses[4, 0] = np.nan
     fov = np.radians([30.0, np.nan, 0.0, 180.0, 30.0])
-    stats = integrate_readings(m, poses, np.full(5, 2.0), fov, np.full(5, 0.15),
-                               np.full(5, 10.0), SonarModel())
+    stats = integrate_readings(
+        m, poses, np.full(5, 2.0), fov, np.full(5, 0.15), np.full(5, 10.0), SonarModel()
+    )
     assert (stats.used, stats.max_range, stats.invalid) == (1, 0, 4)
     assert (m.logodds != 0).any() and np.isfinite(m.logodds).all()
 
@@ -182,12 +193,20 @@ def test_clamping_keeps_every_cell_changeable() -> None:
     assert m.logodds.min() == pytest.approx(logit(0.1))
 
 
-def sonar_once(r: float, model: SonarModel | None = None, pose: tuple = (0.0, 0.0, 0.0),
-               mark: bool = True) -> LogOddsMap:
+def sonar_once(
+    r: float, model: SonarModel | None = None, pose: tuple = (0.0, 0.0, 0.0), mark: bool = True
+) -> LogOddsMap:
     m = LogOddsMap(SPEC)
-    integrate_readings(m, np.array([pose]), np.array([r]), np.array([math.radians(30.0)]),
-                       np.array([0.15]), np.array([10.0]), model or SonarModel(),
-                       np.array([mark]))
+    integrate_readings(
+        m,
+        np.array([pose]),
+        np.array([r]),
+        np.array([math.radians(30.0)]),
+        np.array([0.15]),
+        np.array([10.0]),
+        model or SonarModel(),
+        np.array([mark]),
+    )
     return m
 
 
@@ -231,8 +250,7 @@ def test_sonar_max_range_policy_and_free_only() -> None:
 def test_sonar_filter_decisions_against_a_laser_wall() -> None:
     laser = LogOddsMap(SPEC)
     angles = np.radians(np.arange(-40, 41, 0.5))
-    integrate_scan(laser, (0.0, 0.0, 0.0), angles, 2.0 / np.cos(angles), 0.05, 8.0,
-                   LaserModel())
+    integrate_scan(laser, (0.0, 0.0, 0.0), angles, 2.0 / np.cos(angles), 0.05, 8.0, LaserModel())
     f = SonarFilter()
     w = math.radians(27.0)
 
@@ -247,8 +265,9 @@ def test_sonar_filter_decisions_against_a_laser_wall() -> None:
 
 
 @pytest.mark.parametrize(("fov", "step"), [(360.0, 1.0), (360.0, 10.0), (180.0, 1.0)])
-def test_a_clockwise_scan_maps_like_the_same_scan_counter_clockwise(fov: float,
-                                                                   step: float) -> None:
+def test_a_clockwise_scan_maps_like_the_same_scan_counter_clockwise(
+    fov: float, step: float
+) -> None:
     """A driver may give angle_increment < 0; a full turn still closes on itself."""
     spec = GridSpec((-4.0, -4.0), 0.05, (160, 160))
     angles = np.radians(np.arange(-fov / 2, fov / 2 - 1e-9 + (step if fov < 360 else 0), step))
@@ -256,8 +275,15 @@ def test_a_clockwise_scan_maps_like_the_same_scan_counter_clockwise(fov: float,
     maps = []
     for order in (slice(None), slice(None, None, -1)):
         m = LogOddsMap(spec)
-        integrate_scan(m, (0.01, 0.02, 0.3), angles[order].copy(), ranges[order].copy(), 0.05,
-                       8.0, LaserModel())
+        integrate_scan(
+            m,
+            (0.01, 0.02, 0.3),
+            angles[order].copy(),
+            ranges[order].copy(),
+            0.05,
+            8.0,
+            LaserModel(),
+        )
         maps.append(m.logodds)
     assert np.array_equal(maps[0], maps[1])
 
@@ -266,11 +292,24 @@ ANY_FLOAT = st.floats(allow_nan=True, allow_infinity=True)
 
 
 @settings(max_examples=60, deadline=None)
-@given(st.lists(ANY_FLOAT, min_size=1, max_size=12), ANY_FLOAT, ANY_FLOAT, ANY_FLOAT,
-       ANY_FLOAT, st.floats(-3.0, 3.0), st.floats(-3.0, 3.0))
-def test_any_scan_header_never_raises(ranges: list[float], angle_min: float, step: float,
-                                      range_min: float, range_max: float, x: float,
-                                      y: float) -> None:
+@given(
+    st.lists(ANY_FLOAT, min_size=1, max_size=12),
+    ANY_FLOAT,
+    ANY_FLOAT,
+    ANY_FLOAT,
+    ANY_FLOAT,
+    st.floats(-3.0, 3.0),
+    st.floats(-3.0, 3.0),
+)
+def test_any_scan_header_never_raises(
+    ranges: list[float],
+    angle_min: float,
+    step: float,
+    range_min: float,
+    range_max: float,
+    x: float,
+    y: float,
+) -> None:
     """Whatever a LaserScan's angle_min, angle_increment, range_min and range_max say."""
     import warnings
 
@@ -282,15 +321,20 @@ def test_any_scan_header_never_raises(ranges: list[float], angle_min: float, ste
     m = LogOddsMap(SPEC)
     with warnings.catch_warnings():
         warnings.simplefilter("error")
-        stats = integrate_scan(m, (x, y, 0.3), scan.angles, scan.ranges, range_min, range_max,
-                               LaserModel())
+        stats = integrate_scan(
+            m, (x, y, 0.3), scan.angles, scan.ranges, range_min, range_max, LaserModel()
+        )
     assert stats.used + stats.max_range + stats.invalid == len(ranges)
     assert np.isfinite(m.logodds).all()
 
 
 @settings(max_examples=60, deadline=None)
-@given(st.lists(st.tuples(ANY_FLOAT, ANY_FLOAT, ANY_FLOAT, ANY_FLOAT, ANY_FLOAT),
-                min_size=1, max_size=6), st.sampled_from(["ignore", "clear"]))
+@given(
+    st.lists(
+        st.tuples(ANY_FLOAT, ANY_FLOAT, ANY_FLOAT, ANY_FLOAT, ANY_FLOAT), min_size=1, max_size=6
+    ),
+    st.sampled_from(["ignore", "clear"]),
+)
 def test_any_sonar_reading_never_raises(readings: list[tuple[float, ...]], policy: str) -> None:
     """Whatever a Range message's range, field of view, min_range and max_range, and its pose."""
     import warnings
@@ -300,16 +344,18 @@ def test_any_sonar_reading_never_raises(readings: list[tuple[float, ...]], polic
     m = LogOddsMap(SPEC)
     with warnings.catch_warnings():
         warnings.simplefilter("error")
-        stats = integrate_readings(m, poses, r, fov, rmin, rmax,
-                                   SonarModel(max_range_policy=policy))  # type: ignore[arg-type]
+        stats = integrate_readings(
+            m, poses, r, fov, rmin, rmax, SonarModel(max_range_policy=policy)
+        )  # type: ignore[arg-type]
     assert stats.used + stats.max_range + stats.invalid == len(readings)
     assert np.isfinite(m.logodds).all()
 
 
 @settings(max_examples=60, deadline=None)
 @given(ANY_FLOAT, ANY_FLOAT, ANY_FLOAT, ANY_FLOAT, st.booleans())
-def test_the_sonar_filter_never_raises(r: float, width: float, r_min: float, max_range: float,
-                                       is_max: bool) -> None:
+def test_the_sonar_filter_never_raises(
+    r: float, width: float, r_min: float, max_range: float, is_max: bool
+) -> None:
     import warnings
 
     laser = LogOddsMap(SPEC)
@@ -317,8 +363,9 @@ def test_the_sonar_filter_never_raises(r: float, width: float, r_min: float, max
     integrate_scan(laser, (0.0, 0.0, 0.0), angles, ranges, 0.05, 8.0, LaserModel())
     with warnings.catch_warnings():
         warnings.simplefilter("error")
-        decision = classify_reading(laser.logodds, SPEC, np.zeros(3), r, width, r_min,
-                                    max_range, is_max, SonarFilter())
+        decision = classify_reading(
+            laser.logodds, SPEC, np.zeros(3), r, width, r_min, max_range, is_max, SonarFilter()
+        )
     assert decision in (KEEP, REMOVE, FREE_ONLY, UNVERIFIED)
 
 

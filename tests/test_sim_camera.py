@@ -85,8 +85,9 @@ def test_project_without_distortion_is_the_pinhole() -> None:
     pose = (0.5, -1.0, 0.4)
     fwd, left = rng.uniform(-2, 6, 500), rng.uniform(-3, 3, 500)
     c, s = math.cos(0.4), math.sin(0.4)
-    pts = np.column_stack([0.5 + c * fwd - s * left, -1.0 + s * fwd + c * left,
-                           rng.uniform(0, 2, 500)])
+    pts = np.column_stack(
+        [0.5 + c * fwd - s * left, -1.0 + s * fwd + c * left, rng.uniform(0, 2, 500)]
+    )
     uv, valid = cam.project(pts, pose)
     rot, t = cam.camera_pose(pose)
     front = (pts - t) @ rot[:, 2] > 0
@@ -113,8 +114,10 @@ def test_project_inverts_eq_1_to_3(dist: Distortion) -> None:
 def test_positive_p1_is_barrel_distortion() -> None:
     # barrel: the image is compressed towards its edges, so a corner pixel shows an ideal pixel
     # farther out and the ideal canvas is larger than the image; pincushion the other way round
-    barrel, pincushion = CameraModel(CameraSpec(distortion=BARREL)), CameraModel(
-        CameraSpec(distortion=PINCUSHION))
+    barrel, pincushion = (
+        CameraModel(CameraSpec(distortion=BARREL)),
+        CameraModel(CameraSpec(distortion=PINCUSHION)),
+    )
     corner = np.array([[0.0, 0.0]])
     centre = np.array([159.5, 119.5])
     radius = np.hypot(159.5, 119.5)
@@ -154,8 +157,13 @@ def _corner(cols: np.ndarray, rows: np.ndarray, apex: int) -> np.ndarray:
 
     Quadratics, so that the distortion's bending of the edges does not move the corner.
     """
-    fits = [np.polyfit(cols[sel], rows[sel], 2) for sel in (
-        (cols >= apex - 25) & (cols <= apex - 2), (cols >= apex + 2) & (cols <= apex + 25))]
+    fits = [
+        np.polyfit(cols[sel], rows[sel], 2)
+        for sel in (
+            (cols >= apex - 25) & (cols <= apex - 2),
+            (cols >= apex + 2) & (cols <= apex + 25),
+        )
+    ]
     roots = np.roots(fits[0] - fits[1])
     u = roots[np.argmin(np.abs(roots - apex))].real
     return np.array([u, np.polyval(fits[0], u)])
@@ -166,8 +174,11 @@ def test_rendered_box_corners_are_where_project_puts_them(p1: float) -> None:
     # a dark box turned 45 deg on a light floor, up in the image's left where distortion is large
     cam = CameraModel(CameraSpec(distortion=Distortion(p1=p1)))
     x, y, r, h = 1.5, 0.62, 0.3, 0.4
-    box = Obstacle(polygon=((x - r, y), (x, y - r), (x + r, y), (x, y + r)), height=h,
-                   colour=Colour(rgb=(40.0, 40.0, 40.0)))
+    box = Obstacle(
+        polygon=((x - r, y), (x, y - r), (x + r, y), (x, y + r)),
+        height=h,
+        colour=Colour(rgb=(40.0, 40.0, 40.0)),
+    )
     f = world_faces(box)
     img = cam.render((0.0, 0.0, 0.0), f, f.present(0.0), plain_floor((200.0, 200.0, 200.0)))
     gray = img.mean(axis=2)
@@ -194,8 +205,11 @@ def test_rendered_box_corners_are_where_project_puts_them(p1: float) -> None:
 def test_a_long_wall_does_not_cover_a_box_in_front_of_it(monkeypatch) -> None:
     # the wall runs along the view; its middle is nearer than the box, its far part behind it
     wall = Wall(points=((-10.0, 0.8), (8.0, 0.8)), colour=Colour(rgb=(200.0, 30.0, 30.0)))
-    box = Obstacle(polygon=((2.5, 0.35), (2.9, 0.35), (2.9, 0.65), (2.5, 0.65)), height=0.5,
-                   colour=Colour(rgb=(30.0, 200.0, 30.0)))
+    box = Obstacle(
+        polygon=((2.5, 0.35), (2.9, 0.35), (2.9, 0.65), (2.5, 0.65)),
+        height=0.5,
+        colour=Colour(rgb=(30.0, 200.0, 30.0)),
+    )
     f = world_faces(box, walls=(wall,))
     tex = plain_floor((120.0, 120.0, 120.0))
     point = np.array([[2.5, 0.5, 0.45]])  # on the box's front; the wall is behind it
@@ -220,8 +234,10 @@ def test_a_wall_split_into_pieces_shows_no_seams() -> None:
     wall = Wall(points=((3.0, -5.0), (3.0, 5.0)), colour=Colour(rgb=(200.0, 30.0, 30.0)))
     f = world_faces(walls=(wall,))
     img = cam.render((0.0, 0.0, 0.0), f, f.present(0.0), plain_floor((120.0, 120.0, 120.0)))
-    bottom = cam.project(np.column_stack([np.full(200, 3.0), np.linspace(-5, 5, 200),
-                                          np.zeros(200)]), (0.0, 0.0, 0.0))[0]
+    bottom = cam.project(
+        np.column_stack([np.full(200, 3.0), np.linspace(-5, 5, 200), np.zeros(200)]),
+        (0.0, 0.0, 0.0),
+    )[0]
     v_bottom = np.interp(np.arange(320), bottom[::-1, 0], bottom[::-1, 1])
     rows = np.arange(240)[:, None]
     wall_px = img[rows < v_bottom[None, :] - 1.0]
@@ -234,8 +250,15 @@ def test_a_wall_split_into_pieces_shows_no_seams() -> None:
 @pytest.mark.parametrize("dist", [Distortion(), BARREL])
 def test_no_floor_above_the_horizon(dist: Distortion) -> None:
     cam = CameraModel(CameraSpec(pitch_deg=10.0, distortion=dist))
-    empty = Faces(np.zeros((0, 4)), np.zeros(0), np.zeros((0, 3)), np.zeros(0, int), np.zeros(0),
-                  np.zeros(0), np.zeros(0, int))
+    empty = Faces(
+        np.zeros((0, 4)),
+        np.zeros(0),
+        np.zeros((0, 3)),
+        np.zeros(0, int),
+        np.zeros(0),
+        np.zeros(0),
+        np.zeros(0, int),
+    )
     img = cam.render((0.0, 0.0, 0.0), empty, np.zeros(0, bool), plain_floor((60.0, 60.0, 60.0)))
     v_h = 119.5 - 260.0 * math.tan(math.radians(10.0))
     # the horizon in the observed image: floor points 1e7 m away across the view
@@ -249,17 +272,19 @@ def test_no_floor_above_the_horizon(dist: Distortion) -> None:
     if not any((dist.p1, dist.p2, dist.p3)):
         assert np.allclose(horizon, v_h, atol=1e-3)
         assert (img[: math.floor(v_h) + 1] == np.round(CEILING_BGR)).all()
-        assert (img[math.floor(v_h) + 1:] == 60).all()
+        assert (img[math.floor(v_h) + 1 :] == 60).all()
         # a floor point 1000 m ahead lies just below the horizon row
         v = cam.project(np.array([[1000.0, 0.0, 0.0]]), (0.0, 0.0, 0.0))[0][0, 1]
         assert 0.0 < v - v_h < 0.5
 
 
 def test_same_seed_same_image_and_exposure_gain() -> None:
-    world = World(robot=Robot(start=(0.0, 0.0, 0.0)),
-                  walls=(Wall(points=((4.0, -3.0), (4.0, 3.0))),),
-                  obstacles=(Obstacle(polygon=((2.0, -0.3), (2.4, -0.3), (2.4, 0.1), (2.0, 0.1))),),
-                  floor=Floor(colour=Colour(rgb=(95.0, 108.0, 135.0)), texture=10.0))
+    world = World(
+        robot=Robot(start=(0.0, 0.0, 0.0)),
+        walls=(Wall(points=((4.0, -3.0), (4.0, 3.0))),),
+        obstacles=(Obstacle(polygon=((2.0, -0.3), (2.4, -0.3), (2.4, 0.1), (2.0, 0.1))),),
+        floor=Floor(colour=Colour(rgb=(95.0, 108.0, 135.0)), texture=10.0),
+    )
     f = faces(world)
     cam = CameraModel(CameraSpec(distortion=BARREL))
     tex = make_floor_texture(world.floor, (-1.0, -4.0, 5.0, 4.0), np.random.default_rng(3), f)
@@ -281,11 +306,17 @@ def test_same_seed_same_image_and_exposure_gain() -> None:
 
 
 def test_floor_texture_affine_gradient_and_shadows() -> None:
-    floor = Floor(colour=Colour(rgb=(100.0, 100.0, 100.0)), texture=0.0, texture_scale=0.01,
-                  gradient=(0.1, 0.0), shadows=True)
+    floor = Floor(
+        colour=Colour(rgb=(100.0, 100.0, 100.0)),
+        texture=0.0,
+        texture_scale=0.01,
+        gradient=(0.1, 0.0),
+        shadows=True,
+    )
     box = Obstacle(polygon=((1.0, 1.0), (1.5, 1.0), (1.5, 1.5), (1.0, 1.5)))
-    tex = make_floor_texture(floor, (0.0, 0.0, 4.0, 2.0), np.random.default_rng(0),
-                             world_faces(box))
+    tex = make_floor_texture(
+        floor, (0.0, 0.0, 4.0, 2.0), np.random.default_rng(0), world_faces(box)
+    )
     assert tex.image.shape == (200, 400, 3)
 
     def at(x: float, y: float) -> float:
@@ -350,19 +381,29 @@ def test_calibration_pattern_lines_are_straight_after_eq_1_to_3(dist: Distortion
 def test_paper_floor_parameters_are_exact() -> None:
     # a camera off the robot's axis, yawed, with its principal point and distortion centre
     # off the image centre: eq. 4-7 with the derived parameters give the true floor points
-    spec = CameraSpec(cx=150.0, cy=126.0, fy=250.0, mount=Mount(0.15, 0.08, 0.7, 0.25),
-                      pitch_deg=25.0, distortion=Distortion(uc=162.0, vc=117.0))
+    spec = CameraSpec(
+        cx=150.0,
+        cy=126.0,
+        fy=250.0,
+        mount=Mount(0.15, 0.08, 0.7, 0.25),
+        pitch_deg=25.0,
+        distortion=Distortion(uc=162.0, vc=117.0),
+    )
     cam = CameraModel(spec)
     p = calibration_truth(spec)["paper"]
     pose = (1.3, -0.4, 0.7)
     rng = np.random.default_rng(4)
     fwd, left = rng.uniform(0.5, 8.0, 3000), rng.uniform(-4.0, 4.0, 3000)
     c, s = math.cos(pose[2]), math.sin(pose[2])
-    pts = np.column_stack([pose[0] + c * fwd - s * left, pose[1] + s * fwd + c * left,
-                           np.zeros(3000)])
+    pts = np.column_stack(
+        [pose[0] + c * fwd - s * left, pose[1] + s * fwd + c * left, np.zeros(3000)]
+    )
     for dist, tol in ((spec.distortion, 1e-9), (Distortion(uc=162.0, vc=117.0, p1=3e-7), 1e-6)):
-        cam = CameraModel(CameraSpec(cx=150.0, cy=126.0, fy=250.0, mount=spec.mount,
-                                     pitch_deg=25.0, distortion=dist))
+        cam = CameraModel(
+            CameraSpec(
+                cx=150.0, cy=126.0, fy=250.0, mount=spec.mount, pitch_deg=25.0, distortion=dist
+            )
+        )
         uv, valid = cam.project(pts, pose)
         assert valid.sum() > 300
         ideal = eq_1_3(uv[valid], 162.0, 117.0, (dist.p1, dist.p2, dist.p3))
@@ -384,9 +425,10 @@ def test_paper_floor_parameters_are_exact() -> None:
     assert math.isclose(p["delta_u"], 150.0 - 162.0) and p["alpha"] == 0.25
 
 
-@pytest.mark.parametrize(("dist", "tol"), [(BARREL, 1e-3), (PINCUSHION, 1e-3),
-                                           (Distortion(p1=1e-6, p2=-5e-12), 0.01),
-                                           (ODD, 0.3)])
+@pytest.mark.parametrize(
+    ("dist", "tol"),
+    [(BARREL, 1e-3), (PINCUSHION, 1e-3), (Distortion(p1=1e-6, p2=-5e-12), 0.01), (ODD, 0.3)],
+)
 def test_plumb_bob_fit_reproduces_eq_1_to_3(dist: Distortion, tol: float) -> None:
     cam = CameraModel(CameraSpec(distortion=dist))
     info = cam.camera_info(123)
@@ -413,8 +455,12 @@ def test_calibration_truth_is_plain_yaml() -> None:
     back = yaml.safe_load(yaml.safe_dump({"camera": truth}))["camera"]
     assert back == truth
     assert truth["p1"] == 3e-7 and truth["uc"] == 159.5 and truth["vc"] == 119.5
-    assert truth["pitch_deg"] == 30.0 and truth["mount"] == {"x": 0.1, "y": 0.0, "z": 0.75,
-                                                            "yaw": 0.0}
+    assert truth["pitch_deg"] == 30.0 and truth["mount"] == {
+        "x": 0.1,
+        "y": 0.0,
+        "z": 0.75,
+        "yaw": 0.0,
+    }
     t30 = math.tan(math.radians(30.0))
     assert math.isclose(truth["paper"]["ycam"], 0.1 - 0.75 * t30)
     assert math.isclose(truth["paper"]["delta_v"], -260.0 * t30)

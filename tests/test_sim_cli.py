@@ -20,8 +20,10 @@ OFFICE = ROOT / "configs" / "worlds" / "office.yaml"
 def small_world(tmp_path: Path, extra: str = "") -> Path:
     """A 6 s drive in the office with every sensor, plus ``extra`` YAML."""
     path = tmp_path / "w.yaml"
-    path.write_text(f"extends: {OFFICE}\nrobot:\n  start: [1.0, 1.0, 0.0]\n"
-                    f"  waypoints: [[2.5, 1.0]]\n  duration: 6.0\n{extra}")
+    path.write_text(
+        f"extends: {OFFICE}\nrobot:\n  start: [1.0, 1.0, 0.0]\n"
+        f"  waypoints: [[2.5, 1.0]]\n  duration: 6.0\n{extra}"
+    )
     return path
 
 
@@ -37,8 +39,9 @@ def messages(path: Path) -> list[tuple[str, int, bytes]]:
 def test_same_seed_same_messages_other_seed_other_noise(tmp_path: Path) -> None:
     world = small_world(tmp_path)
     for name, seed in (("a", "3"), ("b", "3"), ("c", "4")):
-        code, err = run("simulate", str(world), "-o", str(tmp_path / f"{name}.mcap"),
-                        "--seed", seed)
+        code, err = run(
+            "simulate", str(world), "-o", str(tmp_path / f"{name}.mcap"), "--seed", seed
+        )
         assert code == 0, err
     a, b, c = (messages(tmp_path / f"{n}.mcap") for n in "abc")
     assert a == b
@@ -49,12 +52,19 @@ def test_same_seed_same_messages_other_seed_other_noise(tmp_path: Path) -> None:
 
 def test_outputs_beside_the_log_and_the_pattern_loads(tmp_path: Path) -> None:
     world = small_world(tmp_path)
-    code, err = run("simulate", str(world), "-o", str(tmp_path / "s.mcap"),
-                    "--preview", str(tmp_path / "s.png"))
+    code, err = run(
+        "simulate", str(world), "-o", str(tmp_path / "s.mcap"), "--preview", str(tmp_path / "s.png")
+    )
     assert code == 0, err
     names = {p.name for p in tmp_path.iterdir()}
-    assert {"s.mcap", "s.pattern.yaml", "s.pattern.pgm", "s.pattern.npz", "s.truth.yaml",
-            "s.png"} <= names
+    assert {
+        "s.mcap",
+        "s.pattern.yaml",
+        "s.pattern.pgm",
+        "s.pattern.npz",
+        "s.truth.yaml",
+        "s.png",
+    } <= names
     grid = load_grid(tmp_path / "s.pattern.yaml")
     assert grid.spec.resolution_m == 0.05
     assert np.array_equal(grid.occupancy, load_grid(tmp_path / "s.pattern.npz").occupancy)
@@ -67,11 +77,14 @@ def test_outputs_beside_the_log_and_the_pattern_loads(tmp_path: Path) -> None:
 
 
 def test_faults_show_in_the_log(tmp_path: Path) -> None:
-    world = small_world(tmp_path, "faults:\n"
-                        "  - {sensor: laser, kind: max_range, start: 1.0, end: 2.0}\n"
-                        "  - {sensor: sonar, kind: dropout, start: 2.0, end: 3.0}\n"
-                        "  - {sensor: camera, kind: overexposed, start: 3.0, end: 4.0}\n"
-                        "  - {sensor: camera, kind: underexposed, start: 4.0, end: 5.0}\n")
+    world = small_world(
+        tmp_path,
+        "faults:\n"
+        "  - {sensor: laser, kind: max_range, start: 1.0, end: 2.0}\n"
+        "  - {sensor: sonar, kind: dropout, start: 2.0, end: 3.0}\n"
+        "  - {sensor: camera, kind: overexposed, start: 3.0, end: 4.0}\n"
+        "  - {sensor: camera, kind: underexposed, start: 4.0, end: 5.0}\n",
+    )
     out = tmp_path / "f.mcap"
     assert run("simulate", str(world), "-o", str(out))[0] == 0
     reader = LogReader(out)
@@ -99,8 +112,13 @@ def test_faults_show_in_the_log(tmp_path: Path) -> None:
 
 def test_calibration_pattern_and_its_truth(tmp_path: Path) -> None:
     out = tmp_path / "pattern.png"
-    code, err = run("simulate", "--calibration-pattern",
-                    str(ROOT / "configs" / "cameras" / "office.yaml"), "-o", str(out))
+    code, err = run(
+        "simulate",
+        "--calibration-pattern",
+        str(ROOT / "configs" / "cameras" / "office.yaml"),
+        "-o",
+        str(out),
+    )
     assert code == 0, err
     img = cv2.imread(str(out), cv2.IMREAD_GRAYSCALE)
     assert img.shape == (240, 320)

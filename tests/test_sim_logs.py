@@ -40,8 +40,13 @@ def poses_and_mounts(reader: LogReader) -> tuple[PoseTrack, dict[str, tuple[floa
 
 def sensor_pose(robot: np.ndarray, mount: tuple[float, float, float]) -> np.ndarray:
     c, s = math.cos(robot[2]), math.sin(robot[2])
-    return np.array([robot[0] + c * mount[0] - s * mount[1],
-                     robot[1] + s * mount[0] + c * mount[1], robot[2] + mount[2]])
+    return np.array(
+        [
+            robot[0] + c * mount[0] - s * mount[1],
+            robot[1] + s * mount[0] + c * mount[1],
+            robot[2] + mount[2],
+        ]
+    )
 
 
 def box_polygons(name: str) -> list[np.ndarray]:
@@ -133,8 +138,9 @@ def test_smooth_wall_seen_obliquely_gives_sonar_dropouts() -> None:
         if not np.isfinite(t[k]) or t[k] > 4.0:
             continue
         e = walls[k, 2:] - walls[k, :2]
-        incidence = math.degrees(math.acos(abs(math.cos(p[2]) * -e[1] + math.sin(p[2]) * e[0])
-                                           / math.hypot(*e)))
+        incidence = math.degrees(
+            math.acos(abs(math.cos(p[2]) * -e[1] + math.sin(p[2]) * e[0]) / math.hypot(*e))
+        )
         if incidence > 35.0:  # far beyond the half beam width
             oblique += 1
             dropouts += rng.range_m >= rng.max_range
@@ -170,13 +176,18 @@ def test_committed_sample_logs_are_what_the_worlds_make(tmp_path: Path) -> None:
     # messages, not file bytes: the MCAP header names the occfuse version that wrote it
     write_samples(tmp_path, previews=False)
     for log in LOGS:
-        fresh = [(m.topic, m.log_time, m.data) for m in LogReader(tmp_path / f"{log}.mcap")
-                 .raw_messages()]
-        shipped = [(m.topic, m.log_time, m.data) for m in LogReader(SAMPLES / f"{log}.mcap")
-                   .raw_messages()]
+        fresh = [
+            (m.topic, m.log_time, m.data)
+            for m in LogReader(tmp_path / f"{log}.mcap").raw_messages()
+        ]
+        shipped = [
+            (m.topic, m.log_time, m.data) for m in LogReader(SAMPLES / f"{log}.mcap").raw_messages()
+        ]
         assert fresh == shipped, log
         for suffix in (".pattern.npz", ".pattern.pgm", ".pattern.yaml", ".truth.yaml"):
             assert (tmp_path / f"{log}{suffix}").read_bytes() == (
-                SAMPLES / f"{log}{suffix}").read_bytes(), log + suffix
+                SAMPLES / f"{log}{suffix}"
+            ).read_bytes(), log + suffix
     assert (tmp_path / "calib_pattern.png").read_bytes() == (
-        SAMPLES / "calib_pattern.png").read_bytes()
+        SAMPLES / "calib_pattern.png"
+    ).read_bytes()

@@ -24,14 +24,20 @@ RNG = np.random.default_rng(0)
 
 
 def world_of(walls: list[Wall], obstacles: list[Obstacle] | None = None) -> World:
-    return World(robot=Robot(start=(0.0, 0.0, 0.0)), walls=tuple(walls),
-                 obstacles=tuple(obstacles or ()))
+    return World(
+        robot=Robot(start=(0.0, 0.0, 0.0)), walls=tuple(walls), obstacles=tuple(obstacles or ())
+    )
 
 
-def wall(p0: tuple[float, float], p1: tuple[float, float], surface: str = "matte",
-         height: float = 2.5) -> Wall:
-    return Wall(points=(p0, p1), height=height, surface=surface,  # type: ignore[arg-type]
-                colour=Colour(rgb=(200.0, 200.0, 200.0)))
+def wall(
+    p0: tuple[float, float], p1: tuple[float, float], surface: str = "matte", height: float = 2.5
+) -> Wall:
+    return Wall(
+        points=(p0, p1),
+        height=height,
+        surface=surface,  # type: ignore[arg-type]
+        colour=Colour(rgb=(200.0, 200.0, 200.0)),
+    )
 
 
 def box(x0: float, y0: float, x1: float, y1: float, height: float) -> Obstacle:
@@ -44,8 +50,10 @@ def one_sonar(**kw: float) -> SonarSpec:
 
 def test_laser_reads_a_wall_exactly_and_passes_low_boxes_and_glass() -> None:
     spec = LaserSpec(mount=Mount(z=0.3), fov_deg=90.0, step_deg=15.0, noise=0.0)
-    w = world_of([wall((2.0, -5.0), (2.0, 5.0)), wall((1.0, -5.0), (1.0, 5.0), "glass")],
-                 [box(1.2, -0.1, 1.4, 0.1, height=0.15)])
+    w = world_of(
+        [wall((2.0, -5.0), (2.0, 5.0)), wall((1.0, -5.0), (1.0, 5.0), "glass")],
+        [box(1.2, -0.1, 1.4, 0.1, height=0.15)],
+    )
     f = faces(w)
     r = laser_scan(spec, np.zeros(3), f, np.ones(len(f.height), bool), RNG)
     angles = np.radians(np.arange(-45.0, 46.0, 15.0))
@@ -92,16 +100,18 @@ def test_sonar_specular_dropout_on_oblique_smooth_wall() -> None:
 
 
 def test_sonar_closes_a_doorway_that_the_laser_sees_open() -> None:
-    walls = [wall((3.0, -5.0), (3.0, -0.5)), wall((3.0, 0.5), (3.0, 5.0)),
-             wall((8.0, -5.0), (8.0, 5.0))]
+    walls = [
+        wall((3.0, -5.0), (3.0, -0.5)),
+        wall((3.0, 0.5), (3.0, 5.0)),
+        wall((8.0, -5.0), (8.0, 5.0)),
+    ]
     w = world_of(walls)
     f = faces(w)
     mask = np.ones(len(f.height), bool)
     r = sonar_ring(one_sonar(beam_width_deg=27.0), np.zeros(3), f, mask, RNG)[0]
     jamb = math.hypot(3.0, 0.5)
     assert r == pytest.approx(jamb, rel=1e-9)  # the echo comes from the door frame
-    laser = laser_scan(LaserSpec(fov_deg=2.0, step_deg=1.0, noise=0.0), np.zeros(3), f, mask,
-                       RNG)
+    laser = laser_scan(LaserSpec(fov_deg=2.0, step_deg=1.0, noise=0.0), np.zeros(3), f, mask, RNG)
     assert laser[1] == pytest.approx(8.0)  # straight through the door
 
 

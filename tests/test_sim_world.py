@@ -28,13 +28,20 @@ def test_situations_extend_the_office() -> None:
 @pytest.mark.parametrize(
     ("text", "message"),
     [
-        ("robot: {start: [1, 1, 0], sped: 1}\nwalls: [{points: [[0, 0], [1, 0]]}]",
-         r"unknown key robot\.sped"),
+        (
+            "robot: {start: [1, 1, 0], sped: 1}\nwalls: [{points: [[0, 0], [1, 0]]}]",
+            r"unknown key robot\.sped",
+        ),
         ("robot: {start: [1, 1, 0]}\nwalls: [{points: [[0, 0]]}]", "at least two points"),
-        ("robot: {start: [1, 1, 0]}\nwalls: [{points: [[0, 0], [1, 0]], surface: shiny}]",
-         r"walls\[0\]\.surface: 'shiny' is not one of"),
-        ("robot: {start: [1, 1, 0]}\nwalls: [{points: [[0, 0], [1, 0]]}]\n"
-         "faults: [{sensor: laser, kind: overexposed, start: 0, end: 1}]", "does not apply"),
+        (
+            "robot: {start: [1, 1, 0]}\nwalls: [{points: [[0, 0], [1, 0]], surface: shiny}]",
+            r"walls\[0\]\.surface: 'shiny' is not one of",
+        ),
+        (
+            "robot: {start: [1, 1, 0]}\nwalls: [{points: [[0, 0], [1, 0]]}]\n"
+            "faults: [{sensor: laser, kind: overexposed, start: 0, end: 1}]",
+            "does not apply",
+        ),
         ("robot: {start: [50, 1, 0]}\nwalls: [{points: [[0, 0], [1, 0]]}]", "outside the world"),
         ("robot: {start: [1, 1, 0]}", "at least one wall"),
     ],
@@ -76,8 +83,13 @@ def test_pattern_grid_has_walls_door_and_boxes() -> None:
 
 
 def test_trajectory_respects_speed_and_turn_rate() -> None:
-    robot = Robot(start=(0.0, 0.0, 0.0), waypoints=((2.0, 0.0), (2.0, 2.0), (0.0, 0.0)),
-                  speed=0.4, max_turn_rate=0.7, stops=(1.0,))
+    robot = Robot(
+        start=(0.0, 0.0, 0.0),
+        waypoints=((2.0, 0.0), (2.0, 2.0), (0.0, 0.0)),
+        speed=0.4,
+        max_turn_rate=0.7,
+        stops=(1.0,),
+    )
     tr = drive(robot)
     step = np.hypot(*np.diff(tr.pose[:, :2], axis=0).T) / DT
     turn = np.abs(np.diff(np.unwrap(tr.pose[:, 2]))) / DT

@@ -35,43 +35,107 @@ visibility, model); see README.md.
 """,
 )
 @log_arg
-@click.option("--sensor", "sensors", multiple=True, required=True,
-              type=click.Choice(["laser", "sonar", "camera"]),
-              help="A sensor to integrate (repeatable).")
-@click.option("--camera", "camera", type=click.Path(dir_okay=False),
-              help="With --sensor camera: camera.yaml (from occfuse calibrate, a ROS "
-              "camera_calibration YAML with a mount, or a simulator *.truth.yaml).")
-@click.option("--profile", default="gaussian", show_default=True,
-              help="With --sensor camera: the colour profile, profile.npz or gaussian.")
-@click.option("--debug-dir", type=click.Path(file_okay=False),
-              help="With --sensor camera: write the paper's Figs. 3-7 for one frame here.")
-@click.option("--debug-frame", default=0, show_default=True, type=click.IntRange(min=0),
-              help="Which camera frame --debug-dir shows.")
-@click.option("-c", "--config", "config_path", type=click.Path(dir_okay=False),
-              help="YAML file with models, topics and grid extent.")
-@click.option("-o", "--output", required=True, type=click.Path(dir_okay=False),
-              help="The grid to write (.npz; .png or .yaml also accepted).")
+@click.option(
+    "--sensor",
+    "sensors",
+    multiple=True,
+    required=True,
+    type=click.Choice(["laser", "sonar", "camera"]),
+    help="A sensor to integrate (repeatable).",
+)
+@click.option(
+    "--camera",
+    "camera",
+    type=click.Path(dir_okay=False),
+    help="With --sensor camera: camera.yaml (from occfuse calibrate, a ROS "
+    "camera_calibration YAML with a mount, or a simulator *.truth.yaml).",
+)
+@click.option(
+    "--profile",
+    default="gaussian",
+    show_default=True,
+    help="With --sensor camera: the colour profile, profile.npz or gaussian.",
+)
+@click.option(
+    "--debug-dir",
+    type=click.Path(file_okay=False),
+    help="With --sensor camera: write the paper's Figs. 3-7 for one frame here.",
+)
+@click.option(
+    "--debug-frame",
+    default=0,
+    show_default=True,
+    type=click.IntRange(min=0),
+    help="Which camera frame --debug-dir shows.",
+)
+@click.option(
+    "-c",
+    "--config",
+    "config_path",
+    type=click.Path(dir_okay=False),
+    help="YAML file with models, topics and grid extent.",
+)
+@click.option(
+    "-o",
+    "--output",
+    required=True,
+    type=click.Path(dir_okay=False),
+    help="The grid to write (.npz; .png or .yaml also accepted).",
+)
 @grid_output_opts
-@click.option("--filter-sonar-with-laser", "filter_sonar", is_flag=True,
-              help="Drop sonar readings the laser contradicts, keep those it cannot see.")
-@click.option("--resolution", type=FiniteFloatRange(min=0, min_open=True),
-              help="Cell size in metres (overrides the config).")
+@click.option(
+    "--filter-sonar-with-laser",
+    "filter_sonar",
+    is_flag=True,
+    help="Drop sonar readings the laser contradicts, keep those it cannot see.",
+)
+@click.option(
+    "--resolution",
+    type=FiniteFloatRange(min=0, min_open=True),
+    help="Cell size in metres (overrides the config).",
+)
 @click.option("--json", "as_json", is_flag=True, help="Print the per-sensor health as JSON.")
 @salvage_opt
 @overwrite_opt
-def build_grid(log: str, sensors: tuple[str, ...], camera: str | None, profile: str,
-               debug_dir: str | None, debug_frame: int, config_path: str | None, output: str,
-               png: str | None, map_yaml: str | None, mcap_out: str | None, filter_sonar: bool,
-               resolution: float | None, as_json: bool, salvage: bool, overwrite: bool) -> None:
+def build_grid(
+    log: str,
+    sensors: tuple[str, ...],
+    camera: str | None,
+    profile: str,
+    debug_dir: str | None,
+    debug_frame: int,
+    config_path: str | None,
+    output: str,
+    png: str | None,
+    map_yaml: str | None,
+    mcap_out: str | None,
+    filter_sonar: bool,
+    resolution: float | None,
+    as_json: bool,
+    salvage: bool,
+    overwrite: bool,
+) -> None:
     """Build an occupancy grid from the laser, sonar and/or camera of LOG."""
     from occfuse.stages import build_grid_to_files
 
     with progress("building grid", total=1.0) as update:
         result = build_grid_to_files(
-            log, sensors, output, config_path=config_path, png=png, map_yaml=map_yaml,
-            mcap_out=mcap_out, filter_sonar=filter_sonar, resolution=resolution,
-            salvage=salvage, overwrite=overwrite, progress=update, camera=camera,
-            profile=profile, debug_dir=debug_dir, debug_frame=debug_frame,
+            log,
+            sensors,
+            output,
+            config_path=config_path,
+            png=png,
+            map_yaml=map_yaml,
+            mcap_out=mcap_out,
+            filter_sonar=filter_sonar,
+            resolution=resolution,
+            salvage=salvage,
+            overwrite=overwrite,
+            progress=update,
+            camera=camera,
+            profile=profile,
+            debug_dir=debug_dir,
+            debug_frame=debug_frame,
         )
     health = {k: v.as_dict() for k, v in result.health.items()}
     if as_json:
@@ -84,7 +148,10 @@ def build_grid(log: str, sensors: tuple[str, ...], camera: str | None, profile: 
         extra = ""
         if "filter" in h:
             extra = ", filter: " + ", ".join(f"{k} {v}" for k, v in sorted(h["filter"].items()))
-        click.echo(f"{name}: {h['messages']} messages, {h['used']} readings used, "
-                   f"{h['max_range']} max range, {h['invalid']} invalid, "
-                   f"{h['pose_gap']} without pose{extra}", err=True)
+        click.echo(
+            f"{name}: {h['messages']} messages, {h['used']} readings used, "
+            f"{h['max_range']} max range, {h['invalid']} invalid, "
+            f"{h['pose_gap']} without pose{extra}",
+            err=True,
+        )
     click.echo(f"wrote {output}", err=True)

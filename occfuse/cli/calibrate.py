@@ -9,10 +9,15 @@ import click
 from occfuse.cli.options import log_arg, overwrite_opt
 from occfuse.io import jsonout
 
-_camera_opt = click.option("--camera", required=True, type=click.Path(dir_okay=False),
-                           help="camera.yaml (from 'calibrate distortion', or K/D + mount).")
-_out_opt = click.option("-o", "--output", required=True, type=click.Path(dir_okay=False),
-                        help="The file to write.")
+_camera_opt = click.option(
+    "--camera",
+    required=True,
+    type=click.Path(dir_okay=False),
+    help="camera.yaml (from 'calibrate distortion', or K/D + mount).",
+)
+_out_opt = click.option(
+    "-o", "--output", required=True, type=click.Path(dir_okay=False), help="The file to write."
+)
 _json_opt = click.option("--json", "as_json", is_flag=True, help="Print the report as JSON.")
 
 
@@ -41,12 +46,16 @@ def calibrate() -> None:
 @calibrate.command("distortion")
 @click.argument("pattern", type=click.Path(exists=True, dir_okay=False))
 @_out_opt
-@click.option("--camera", type=click.Path(exists=True, dir_okay=False),
-              help="An existing camera.yaml whose floor/mount parts are kept.")
+@click.option(
+    "--camera",
+    type=click.Path(exists=True, dir_okay=False),
+    help="An existing camera.yaml whose floor/mount parts are kept.",
+)
 @_json_opt
 @overwrite_opt
-def distortion(pattern: str, output: str, camera: str | None, as_json: bool,
-               overwrite: bool) -> None:
+def distortion(
+    pattern: str, output: str, camera: str | None, as_json: bool, overwrite: bool
+) -> None:
     """Fit uc, vc, p1, p2, p3 to the straight lines of PATTERN (the paper's Fig. 2)."""
     from occfuse.camera_stage import calibrate_distortion
 
@@ -71,15 +80,25 @@ def ground(log: str, camera: str, output: str, as_json: bool, overwrite: bool) -
 @calibrate.command("profile")
 @log_arg
 @_camera_opt
-@click.option("--labels", default="laser", show_default=True,
-              help="'laser', or a pattern grid (map.yaml or .npz) to label pixels with.")
-@click.option("--images", default=30, show_default=True, type=click.IntRange(min=1),
-              help="How many evenly spaced images to train on.")
+@click.option(
+    "--labels",
+    default="laser",
+    show_default=True,
+    help="'laser', or a pattern grid (map.yaml or .npz) to label pixels with.",
+)
+@click.option(
+    "--images",
+    default=30,
+    show_default=True,
+    type=click.IntRange(min=1),
+    help="How many evenly spaced images to train on.",
+)
 @_out_opt
 @_json_opt
 @overwrite_opt
-def profile(log: str, camera: str, labels: str, images: int, output: str, as_json: bool,
-            overwrite: bool) -> None:
+def profile(
+    log: str, camera: str, labels: str, images: int, output: str, as_json: bool, overwrite: bool
+) -> None:
     """Learn the 20x20x20 HSV histograms (eq. 13) and the floor colour (eq. 11-12) from LOG."""
     from occfuse.camera_stage import calibrate_profile
 

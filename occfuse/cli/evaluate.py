@@ -28,19 +28,49 @@ with a warning.
 """
 )
 @click.argument("path_file", type=click.Path(dir_okay=False), metavar="PATH.json")
-@click.option("--pattern", required=True, type=click.Path(dir_okay=False),
-              help="The ground-truth grid (.npz, or a map.yaml in trinary or scale mode).")
-@click.option("--grid", "grid_file", type=click.Path(dir_okay=False),
-              help="Also score this grid against the pattern.")
-@click.option("--robot-radius", default=0.2, show_default=True,
-              type=FiniteFloatRange(min=0), help="Metres; collision below it.")
-@click.option("--cell-size", default=0.1, show_default=True,
-              type=FiniteFloatRange(min=0, min_open=True), help="Cells of the reported safety, m.")
-@click.option("--tolerance", default=1, show_default=True, type=click.IntRange(min=0),
-              help="Cells, for matching occupied cells of --grid.")
+@click.option(
+    "--pattern",
+    required=True,
+    type=click.Path(dir_okay=False),
+    help="The ground-truth grid (.npz, or a map.yaml in trinary or scale mode).",
+)
+@click.option(
+    "--grid",
+    "grid_file",
+    type=click.Path(dir_okay=False),
+    help="Also score this grid against the pattern.",
+)
+@click.option(
+    "--robot-radius",
+    default=0.2,
+    show_default=True,
+    type=FiniteFloatRange(min=0),
+    help="Metres; collision below it.",
+)
+@click.option(
+    "--cell-size",
+    default=0.1,
+    show_default=True,
+    type=FiniteFloatRange(min=0, min_open=True),
+    help="Cells of the reported safety, m.",
+)
+@click.option(
+    "--tolerance",
+    default=1,
+    show_default=True,
+    type=click.IntRange(min=0),
+    help="Cells, for matching occupied cells of --grid.",
+)
 @click.option("--json", "as_json", is_flag=True, help="Print JSON to stdout.")
-def evaluate(path_file: str, pattern: str, grid_file: str | None, robot_radius: float,
-             cell_size: float, tolerance: int, as_json: bool) -> None:
+def evaluate(
+    path_file: str,
+    pattern: str,
+    grid_file: str | None,
+    robot_radius: float,
+    cell_size: float,
+    tolerance: int,
+    as_json: bool,
+) -> None:
     """Score PATH.json (from occfuse plan) against a pattern grid."""
     from occfuse.stages import evaluate_files
 
@@ -81,8 +111,20 @@ def _print(result: dict[str, Any]) -> None:
         gq = Table(title=f"{Path(str(result['grid'])).name}, tolerance {q['tolerance']} cells")
         gq.add_column("measure")
         gq.add_column("value", justify="right")
-        for key in ("tp", "fp", "fn", "precision", "recall", "f1", "iou", "kappa", "coverage",
-                    "free_agreement", "obstacles_called_free", "cross_entropy"):
+        for key in (
+            "tp",
+            "fp",
+            "fn",
+            "precision",
+            "recall",
+            "f1",
+            "iou",
+            "kappa",
+            "coverage",
+            "free_agreement",
+            "obstacles_called_free",
+            "cross_entropy",
+        ):
             v = q[key]
             gq.add_row(key, f"{v:.4f}" if isinstance(v, float) else str(v))
         console.print(gq)

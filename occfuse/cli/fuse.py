@@ -45,62 +45,134 @@ hold a fusion section (method, threshold, acc, evidence_threshold) besides the
 build-grid sections; options given here override it.
 """,
 )
-@click.argument("inputs", nargs=-1, required=True, metavar="GRID1 GRID2 [GRID...] | LOG",
-                type=click.Path(dir_okay=True, file_okay=True))
-@click.option("--method", type=click.Choice(list(METHODS)), metavar="METHOD",
-              help="The fusion method (see below); or fusion.method in the config.")
-@click.option("--sensors", metavar="LIST",
-              help="With a LOG: the sensors to fuse, comma-separated (e.g. sonar,laser).")
-@click.option("--camera", type=click.Path(dir_okay=False),
-              help="With a LOG and the camera: camera.yaml (occfuse calibrate) or *.truth.yaml.")
+@click.argument(
+    "inputs",
+    nargs=-1,
+    required=True,
+    metavar="GRID1 GRID2 [GRID...] | LOG",
+    type=click.Path(dir_okay=True, file_okay=True),
+)
+@click.option(
+    "--method",
+    type=click.Choice(list(METHODS)),
+    metavar="METHOD",
+    help="The fusion method (see below); or fusion.method in the config.",
+)
+@click.option(
+    "--sensors",
+    metavar="LIST",
+    help="With a LOG: the sensors to fuse, comma-separated (e.g. sonar,laser).",
+)
+@click.option(
+    "--camera",
+    type=click.Path(dir_okay=False),
+    help="With a LOG and the camera: camera.yaml (occfuse calibrate) or *.truth.yaml.",
+)
 @click.option("--profile", help="With a LOG and the camera: gaussian (default) or profile.npz.")
-@click.option("--threshold", type=FiniteFloatRange(0.5, 1.0, min_open=True),
-              help=f"T_Occ of eq. 18-21 [default: {DEFAULT_THRESHOLD}].")
-@click.option("--acc", type=click.IntRange(min=0),
-              help=f"Extra inaccuracy of the less accurate sensor, in cells (eq. 20; also the "
-              f"neighbourhood of occfuse-evidence) [default: {DEFAULT_ACC}].")
-@click.option("--evidence-threshold", type=FiniteFloatRange(0.5, 1.0, min_open=True),
-              help="occfuse-evidence: how sure the sonar must be of an obstacle no precise "
-              f"sensor sees [default: {DEFAULT_EVIDENCE_THRESHOLD}].")
-@click.option("-c", "--config", "config_path", type=click.Path(dir_okay=False),
-              help="YAML file: a fusion section and, for a LOG, the build-grid sections.")
-@click.option("-o", "--output", required=True, type=click.Path(dir_okay=False),
-              help="The fused grid to write (.npz; .png or .yaml also accepted).")
+@click.option(
+    "--threshold",
+    type=FiniteFloatRange(0.5, 1.0, min_open=True),
+    help=f"T_Occ of eq. 18-21 [default: {DEFAULT_THRESHOLD}].",
+)
+@click.option(
+    "--acc",
+    type=click.IntRange(min=0),
+    help=f"Extra inaccuracy of the less accurate sensor, in cells (eq. 20; also the "
+    f"neighbourhood of occfuse-evidence) [default: {DEFAULT_ACC}].",
+)
+@click.option(
+    "--evidence-threshold",
+    type=FiniteFloatRange(0.5, 1.0, min_open=True),
+    help="occfuse-evidence: how sure the sonar must be of an obstacle no precise "
+    f"sensor sees [default: {DEFAULT_EVIDENCE_THRESHOLD}].",
+)
+@click.option(
+    "-c",
+    "--config",
+    "config_path",
+    type=click.Path(dir_okay=False),
+    help="YAML file: a fusion section and, for a LOG, the build-grid sections.",
+)
+@click.option(
+    "-o",
+    "--output",
+    required=True,
+    type=click.Path(dir_okay=False),
+    help="The fused grid to write (.npz; .png or .yaml also accepted).",
+)
 @grid_output_opts
-@click.option("--layers", is_flag=True,
-              help="Keep every source grid in the .npz (keys layers, layer_names).")
+@click.option(
+    "--layers", is_flag=True, help="Keep every source grid in the .npz (keys layers, layer_names)."
+)
 @click.option("--json", "as_json", is_flag=True, help="Print the provenance as JSON.")
 @salvage_opt
 @overwrite_opt
-def fuse(inputs: tuple[str, ...], method: str | None, sensors: str | None,
-         camera: str | None, profile: str | None, threshold: float | None, acc: int | None,
-         evidence_threshold: float | None, config_path: str | None, output: str,
-         png: str | None, map_yaml: str | None, mcap_out: str | None, layers: bool,
-         as_json: bool, salvage: bool, overwrite: bool) -> None:
+def fuse(
+    inputs: tuple[str, ...],
+    method: str | None,
+    sensors: str | None,
+    camera: str | None,
+    profile: str | None,
+    threshold: float | None,
+    acc: int | None,
+    evidence_threshold: float | None,
+    config_path: str | None,
+    output: str,
+    png: str | None,
+    map_yaml: str | None,
+    mcap_out: str | None,
+    layers: bool,
+    as_json: bool,
+    salvage: bool,
+    overwrite: bool,
+) -> None:
     """Fuse occupancy grids (GRID1 the least accurate), or build and fuse those of a LOG."""
     from occfuse.fusion_methods import fuse_to_files
 
     with progress("fusing", total=1.0) as update:
         result = fuse_to_files(
-            inputs, output, method=method, sensors=sensors, threshold=threshold, acc=acc,
-            evidence_threshold=evidence_threshold, config_path=config_path, layers=layers,
-            png=png, map_yaml=map_yaml, mcap_out=mcap_out, salvage=salvage,
-            overwrite=overwrite, progress=update, camera=camera, profile=profile,
+            inputs,
+            output,
+            method=method,
+            sensors=sensors,
+            threshold=threshold,
+            acc=acc,
+            evidence_threshold=evidence_threshold,
+            config_path=config_path,
+            layers=layers,
+            png=png,
+            map_yaml=map_yaml,
+            mcap_out=mcap_out,
+            salvage=salvage,
+            overwrite=overwrite,
+            progress=update,
+            camera=camera,
+            profile=profile,
         )
     meta = result.grid.meta
     if as_json:
         keys = ("method", "rule", "params", "inputs", "sources", "spec", "health")
-        click.echo(jsonout.dumps({"output": output, **{k: meta[k] for k in keys if k in meta}},
-                              indent=2))
+        click.echo(
+            jsonout.dumps({"output": output, **{k: meta[k] for k in keys if k in meta}}, indent=2)
+        )
         return
     params = ", ".join(f"{k} {v}" for k, v in meta["params"].items())
-    click.echo(f"fused {' + '.join(result.sources)} by {meta['method']}"
-               f"{' (' + params + ')' if params else ''}", err=True)
+    click.echo(
+        f"fused {' + '.join(result.sources)} by {meta['method']}"
+        f"{' (' + params + ')' if params else ''}",
+        err=True,
+    )
     health: dict[str, dict[str, dict[str, Any]]] = meta.get("health") or {}
     for source, by_sensor in health.items():
         for sensor, h in by_sensor.items():
-            shares = ", ".join(f"{100 * v:.0f} % {k.replace('_', ' ')}"
-                               for k, v in (h.get("share") or {}).items() if v)
-            click.echo(f"  {source}: {sensor}: {h.get('messages', 0)} messages"
-                       f"{', ' + shares if shares else ''}", err=True)
+            shares = ", ".join(
+                f"{100 * v:.0f} % {k.replace('_', ' ')}"
+                for k, v in (h.get("share") or {}).items()
+                if v
+            )
+            click.echo(
+                f"  {source}: {sensor}: {h.get('messages', 0)} messages"
+                f"{', ' + shares if shares else ''}",
+                err=True,
+            )
     click.echo(f"wrote {output}", err=True)

@@ -27,11 +27,19 @@ writes /scan (/scan_rear), /pose (the robot pose from the laser pose), /odom, /t
 """,
 )
 @click.argument("log", type=click.Path(dir_okay=False), metavar="LOG")
-@click.option("-o", "--output", required=True, type=click.Path(dir_okay=False),
-              help="The .mcap file to write.")
-@click.option("--max-range", type=FiniteFloatRange(min=0, min_open=True),
-              help="Readings at or beyond this (m) become inf (no return). Default: the log's "
-              "PARAM, else 80 m (SICK LMS no-return readings are 81.83 m).")
+@click.option(
+    "-o",
+    "--output",
+    required=True,
+    type=click.Path(dir_okay=False),
+    help="The .mcap file to write.",
+)
+@click.option(
+    "--max-range",
+    type=FiniteFloatRange(min=0, min_open=True),
+    help="Readings at or beyond this (m) become inf (no return). Default: the log's "
+    "PARAM, else 80 m (SICK LMS no-return readings are 81.83 m).",
+)
 @overwrite_opt
 def carmen(log: str, output: str, max_range: float | None, overwrite: bool) -> None:
     """Convert the CARMEN text log LOG to a ROS 2 MCAP log."""

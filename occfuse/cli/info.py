@@ -61,8 +61,14 @@ def _print_table(s: LogInfo) -> None:
         f"({_fmt_time(s.start_ns)} .. {_fmt_time(s.end_ns)})"
     )
     table = Table(title=None)
-    for col, justify in [("topic", "left"), ("type", "left"), ("kind", "left"),
-                         ("count", "right"), ("rate Hz", "right"), ("frames", "left")]:
+    for col, justify in [
+        ("topic", "left"),
+        ("type", "left"),
+        ("kind", "left"),
+        ("count", "right"),
+        ("rate Hz", "right"),
+        ("frames", "left"),
+    ]:
         table.add_column(col, justify=justify)  # type: ignore[arg-type]
     for t in s.topics:
         frames = ", ".join(t.frames[:4]) + (f" +{len(t.frames) - 4}" if len(t.frames) > 4 else "")
@@ -74,8 +80,14 @@ def _print_table(s: LogInfo) -> None:
             st.add_column(col)
         for tr in s.static_transforms:
             x, y, z = tr["translation"]
-            st.add_row(tr["parent"], tr["child"], f"{x:.3f}", f"{y:.3f}", f"{z:.3f}",
-                       f"{tr['yaw_deg']:.2f}")
+            st.add_row(
+                tr["parent"],
+                tr["child"],
+                f"{x:.3f}",
+                f"{y:.3f}",
+                f"{z:.3f}",
+                f"{tr['yaw_deg']:.2f}",
+            )
         console.print(st)
     console.print(f"frames: {', '.join(s.frames) or '-'}")
     if s.salvage:

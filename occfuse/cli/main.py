@@ -81,12 +81,18 @@ def _report(ctx: click.Context, err: BaseException) -> None:
         ctx.exit(err.exit_code)
     if isinstance(err, KeyboardInterrupt):
         kept = ctx.meta.get("occfuse.command") in _RESUMABLE
-        click.echo("error: interrupted; " + ("finished jobs are kept, rerun to resume" if kept
-                                             else "no output was written"), err=True)
+        click.echo(
+            "error: interrupted; "
+            + ("finished jobs are kept, rerun to resume" if kept else "no output was written"),
+            err=True,
+        )
         ctx.exit(EXIT_INTERRUPTED)
     if isinstance(err, MemoryError):  # a grid or log too large for this machine: not a bug
-        click.echo(f"error: out of memory: {_one_line(err)} (use a coarser resolution or a "
-                   "smaller grid extent)", err=True)
+        click.echo(
+            f"error: out of memory: {_one_line(err)} (use a coarser resolution or a "
+            "smaller grid extent)",
+            err=True,
+        )
         _traceback_if_verbose(ctx)
         ctx.exit(EXIT_DATA)
     if isinstance(err, Exception) and not isinstance(

@@ -10,9 +10,7 @@ import click
 
 F = TypeVar("F", bound=Callable[..., Any])
 
-overwrite_opt = click.option(
-    "--overwrite", is_flag=True, help="Replace output files that exist."
-)
+overwrite_opt = click.option("--overwrite", is_flag=True, help="Replace output files that exist.")
 json_opt = click.option(
     "--json", "as_json", is_flag=True, help="Print JSON to stdout instead of a table."
 )
@@ -22,21 +20,28 @@ salvage_opt = click.option(
     help="Read a damaged log as far as possible: skip bad chunks, stop at a truncation, and "
     "report how many messages were recovered and lost.",
 )
-log_arg = click.argument(
-    "log", type=click.Path(dir_okay=True, file_okay=True), metavar="LOG"
-)
+log_arg = click.argument("log", type=click.Path(dir_okay=True, file_okay=True), metavar="LOG")
 
 
 def grid_output_opts(f: F) -> F:
     """``--png``, ``--map-yaml`` and ``--mcap-out``: the viewing formats of a grid output."""
-    for opt in reversed([
-        click.option("--png", type=click.Path(dir_okay=False),
-                     help="Also write a PNG (+ .yaml sidecar)."),
-        click.option("--map-yaml", type=click.Path(dir_okay=False),
-                     help="Also write a ROS map_server map.yaml + .pgm."),
-        click.option("--mcap-out", type=click.Path(dir_okay=False),
-                     help="Also write the grid as nav_msgs/OccupancyGrid in an MCAP file."),
-    ]):
+    for opt in reversed(
+        [
+            click.option(
+                "--png", type=click.Path(dir_okay=False), help="Also write a PNG (+ .yaml sidecar)."
+            ),
+            click.option(
+                "--map-yaml",
+                type=click.Path(dir_okay=False),
+                help="Also write a ROS map_server map.yaml + .pgm.",
+            ),
+            click.option(
+                "--mcap-out",
+                type=click.Path(dir_okay=False),
+                help="Also write the grid as nav_msgs/OccupancyGrid in an MCAP file.",
+            ),
+        ]
+    ):
         f = opt(f)
     return f
 
@@ -44,8 +49,7 @@ def grid_output_opts(f: F) -> F:
 class FiniteFloatRange(click.FloatRange):
     """``click.FloatRange`` that also refuses NaN and infinities (which pass its comparisons)."""
 
-    def convert(self, value: Any, param: click.Parameter | None,
-                ctx: click.Context | None) -> Any:
+    def convert(self, value: Any, param: click.Parameter | None, ctx: click.Context | None) -> Any:
         number = super().convert(value, param, ctx)
         if not math.isfinite(number):
             self.fail(f"{value!r} is not a finite number.", param, ctx)

@@ -44,51 +44,134 @@ Exit code 3 when start and goal are not connected (PATH.json then says found: fa
 """,
 )
 @click.argument("grid", type=click.Path(dir_okay=False), metavar="GRID")
-@click.option("--start", required=True, callback=_pair, metavar="X,Y",
-              help="Start in world coordinates (m), or ROW,COL with --cells.")
-@click.option("--goal", required=True, callback=_pair, metavar="X,Y",
-              help="Goal in world coordinates (m), or ROW,COL with --cells.")
-@click.option("--cells", is_flag=True, help="--start and --goal are cells ROW,COL (row 0 at "
-              "the lowest y).")
-@click.option("--robot-radius", type=FiniteFloatRange(min=0), default=0.2, show_default=True,
-              help="Grow obstacles by this radius (m).")
-@click.option("--safe-distance", type=FiniteFloatRange(min=0), default=0.5, show_default=True,
-              help="Soften obstacles over this distance (m), eq. 26-27; 0 for eq. 25.")
-@click.option("--solver", type=click.Choice(list(SOLVERS)), default="exact", show_default=True,
-              help="How the potential is computed.")
-@click.option("--unknown", type=click.Choice(["obstacle", "free"]), default="obstacle",
-              show_default=True, help="How unknown cells are planned.")
-@click.option("--occupied", type=FiniteFloatRange(0, 1), default=OCCUPIED, show_default=True,
-              help="Obstacle where P is above this.")
-@click.option("--free", "free_", type=FiniteFloatRange(0, 1), default=FREE, show_default=True,
-              help="Free where P is below this (unknown in between).")
-@click.option("-o", "--output", required=True, type=click.Path(dir_okay=False),
-              help="The path to write (PATH.json).")
+@click.option(
+    "--start",
+    required=True,
+    callback=_pair,
+    metavar="X,Y",
+    help="Start in world coordinates (m), or ROW,COL with --cells.",
+)
+@click.option(
+    "--goal",
+    required=True,
+    callback=_pair,
+    metavar="X,Y",
+    help="Goal in world coordinates (m), or ROW,COL with --cells.",
+)
+@click.option(
+    "--cells", is_flag=True, help="--start and --goal are cells ROW,COL (row 0 at the lowest y)."
+)
+@click.option(
+    "--robot-radius",
+    type=FiniteFloatRange(min=0),
+    default=0.2,
+    show_default=True,
+    help="Grow obstacles by this radius (m).",
+)
+@click.option(
+    "--safe-distance",
+    type=FiniteFloatRange(min=0),
+    default=0.5,
+    show_default=True,
+    help="Soften obstacles over this distance (m), eq. 26-27; 0 for eq. 25.",
+)
+@click.option(
+    "--solver",
+    type=click.Choice(list(SOLVERS)),
+    default="exact",
+    show_default=True,
+    help="How the potential is computed.",
+)
+@click.option(
+    "--unknown",
+    type=click.Choice(["obstacle", "free"]),
+    default="obstacle",
+    show_default=True,
+    help="How unknown cells are planned.",
+)
+@click.option(
+    "--occupied",
+    type=FiniteFloatRange(0, 1),
+    default=OCCUPIED,
+    show_default=True,
+    help="Obstacle where P is above this.",
+)
+@click.option(
+    "--free",
+    "free_",
+    type=FiniteFloatRange(0, 1),
+    default=FREE,
+    show_default=True,
+    help="Free where P is below this (unknown in between).",
+)
+@click.option(
+    "-o",
+    "--output",
+    required=True,
+    type=click.Path(dir_okay=False),
+    help="The path to write (PATH.json).",
+)
 @click.option("--csv", type=click.Path(dir_okay=False), help="Also write x,y waypoints (m).")
-@click.option("--png", type=click.Path(dir_okay=False),
-              help="Also write the grid with grown obstacles and the path.")
-@click.option("--potential", type=click.Path(dir_okay=False),
-              help="Also write ln U as an 8-bit image (U = 0 black).")
+@click.option(
+    "--png",
+    type=click.Path(dir_okay=False),
+    help="Also write the grid with grown obstacles and the path.",
+)
+@click.option(
+    "--potential",
+    type=click.Path(dir_okay=False),
+    help="Also write ln U as an 8-bit image (U = 0 black).",
+)
 @overwrite_opt
-def plan(grid: str, start: tuple[float, float], goal: tuple[float, float], cells: bool,
-         robot_radius: float, safe_distance: float, solver: str, unknown: str, occupied: float,
-         free_: float, output: str, csv: str | None, png: str | None, potential: str | None,
-         overwrite: bool) -> None:
+def plan(
+    grid: str,
+    start: tuple[float, float],
+    goal: tuple[float, float],
+    cells: bool,
+    robot_radius: float,
+    safe_distance: float,
+    solver: str,
+    unknown: str,
+    occupied: float,
+    free_: float,
+    output: str,
+    csv: str | None,
+    png: str | None,
+    potential: str | None,
+    overwrite: bool,
+) -> None:
     """Plan a path on GRID from --start to --goal and write it to PATH.json."""
     from occfuse.io.paths import plan_to_files
 
-    params = PlanParams(robot_radius_m=robot_radius, safe_distance_m=safe_distance,
-                        occupied=occupied, free=free_, unknown=unknown,  # type: ignore[arg-type]
-                        solver=solver)
-    result, doc = plan_to_files(grid, start, goal, output, params, cells=cells, csv=csv,
-                                png=png, potential=potential, overwrite=overwrite)
+    params = PlanParams(
+        robot_radius_m=robot_radius,
+        safe_distance_m=safe_distance,
+        occupied=occupied,
+        free=free_,
+        unknown=unknown,  # type: ignore[arg-type]
+        solver=solver,
+    )
+    result, doc = plan_to_files(
+        grid,
+        start,
+        goal,
+        output,
+        params,
+        cells=cells,
+        csv=csv,
+        png=png,
+        potential=potential,
+        overwrite=overwrite,
+    )
     for warning in result.warnings:
         log.warning(warning)
     clear = doc["min_clearance_m"]  # None on a grid without obstacles
     clearance = f"{clear:.3f} m" if clear is not None else "unbounded (no obstacle in the grid)"
-    click.echo(f"path: {len(result.path)} cells, {doc['length_m']:.2f} m, min clearance "
-               f"{clearance} ({solver}, {result.iterations} iterations); wrote {output}",
-               err=True)
+    click.echo(
+        f"path: {len(result.path)} cells, {doc['length_m']:.2f} m, min clearance "
+        f"{clearance} ({solver}, {result.iterations} iterations); wrote {output}",
+        err=True,
+    )
 
 
 plan_command = plan

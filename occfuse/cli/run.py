@@ -26,16 +26,34 @@ Exit code 0 when every job succeeded, 1 otherwise.
 """
 )
 @click.argument("pipeline_file", type=click.Path(dir_okay=False), metavar="PIPELINE.yaml")
-@click.option("-j", "--jobs", "workers", default=1, show_default=True,
-              type=click.IntRange(min=1), help="Jobs run in parallel processes.")
-@click.option("--scheduler", metavar="ADDRESS",
-              help="Send the jobs to this Dask distributed scheduler (tcp://HOST:PORT).")
-@click.option("-o", "--output", type=click.Path(file_okay=False),
-              help="Output folder (default: the pipeline's output key, else out/NAME).")
-@click.option("--overwrite", is_flag=True,
-              help="Re-run every job, even those whose inputs and parameters are unchanged.")
-def run(pipeline_file: str, workers: int, scheduler: str | None, output: str | None,
-        overwrite: bool) -> None:
+@click.option(
+    "-j",
+    "--jobs",
+    "workers",
+    default=1,
+    show_default=True,
+    type=click.IntRange(min=1),
+    help="Jobs run in parallel processes.",
+)
+@click.option(
+    "--scheduler",
+    metavar="ADDRESS",
+    help="Send the jobs to this Dask distributed scheduler (tcp://HOST:PORT).",
+)
+@click.option(
+    "-o",
+    "--output",
+    type=click.Path(file_okay=False),
+    help="Output folder (default: the pipeline's output key, else out/NAME).",
+)
+@click.option(
+    "--overwrite",
+    is_flag=True,
+    help="Re-run every job, even those whose inputs and parameters are unchanged.",
+)
+def run(
+    pipeline_file: str, workers: int, scheduler: str | None, output: str | None, overwrite: bool
+) -> None:
     """Run every job of PIPELINE.yaml and write the report."""
     from occfuse.runner import run_pipeline
 
@@ -44,12 +62,16 @@ def run(pipeline_file: str, workers: int, scheduler: str | None, output: str | N
     from occfuse.cli.progress import progress
 
     with progress("jobs") as update:
-        summary = run_pipeline(pipeline_file, output, workers, scheduler, overwrite,
-                               lambda done, total: update(done))
+        summary = run_pipeline(
+            pipeline_file, output, workers, scheduler, overwrite, lambda done, total: update(done)
+        )
     for failure in summary.failures:
         click.echo(f"error: job {failure.name} failed: {failure.error}", err=True)
-    click.echo(f"{summary.ran} ran, {summary.skipped} skipped, {len(summary.failures)} failed; "
-               f"report in {summary.out}{os.sep}table.md", err=True)
+    click.echo(
+        f"{summary.ran} ran, {summary.skipped} skipped, {len(summary.failures)} failed; "
+        f"report in {summary.out}{os.sep}table.md",
+        err=True,
+    )
     if summary.table:
         click.echo(summary.table)
     if summary.failures:

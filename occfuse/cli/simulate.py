@@ -23,19 +23,42 @@ World files are documented in configs/worlds/README.md.
 """
 )
 @click.argument("world", required=False, type=click.Path(dir_okay=False), metavar="WORLD.yaml")
-@click.option("-o", "--output", required=True, type=click.Path(dir_okay=False),
-              help="The .mcap log to write (or the .png with --calibration-pattern).")
-@click.option("--seed", default=0, show_default=True, type=int,
-              help="Seed of every random stream; the same world and seed give identical logs.")
-@click.option("--preview", type=click.Path(dir_okay=False),
-              help="Also write a contact sheet PNG of eight camera frames.")
-@click.option("--calibration-pattern", "pattern_camera", type=click.Path(dir_okay=False),
-              metavar="CAMERA.yaml",
-              help="Instead of a log, write the straight-line calibration pattern (the paper's "
-              "Fig. 2) as seen through this camera's distortion, and its .truth.yaml.")
+@click.option(
+    "-o",
+    "--output",
+    required=True,
+    type=click.Path(dir_okay=False),
+    help="The .mcap log to write (or the .png with --calibration-pattern).",
+)
+@click.option(
+    "--seed",
+    default=0,
+    show_default=True,
+    type=int,
+    help="Seed of every random stream; the same world and seed give identical logs.",
+)
+@click.option(
+    "--preview",
+    type=click.Path(dir_okay=False),
+    help="Also write a contact sheet PNG of eight camera frames.",
+)
+@click.option(
+    "--calibration-pattern",
+    "pattern_camera",
+    type=click.Path(dir_okay=False),
+    metavar="CAMERA.yaml",
+    help="Instead of a log, write the straight-line calibration pattern (the paper's "
+    "Fig. 2) as seen through this camera's distortion, and its .truth.yaml.",
+)
 @overwrite_opt
-def simulate(world: str | None, output: str, seed: int, preview: str | None,
-             pattern_camera: str | None, overwrite: bool) -> None:
+def simulate(
+    world: str | None,
+    output: str,
+    seed: int,
+    preview: str | None,
+    pattern_camera: str | None,
+    overwrite: bool,
+) -> None:
     """Simulate WORLD.yaml: write a ROS 2 MCAP log and its pattern grid."""
     from occfuse.sim import api
 

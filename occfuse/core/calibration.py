@@ -41,8 +41,9 @@ from occfuse.core.grid import GridSpec
 # ---- distortion -----------------------------------------------------------------------------
 
 
-def _line_points(dark: np.ndarray, along: np.ndarray, across: np.ndarray, min_len: int
-                 ) -> list[np.ndarray]:
+def _line_points(
+    dark: np.ndarray, along: np.ndarray, across: np.ndarray, min_len: int
+) -> list[np.ndarray]:
     """Sub-pixel centres (k, 2) as (row, centre col) of the vertical lines of ``dark``."""
     mask = along > 96
     labels, _n = ndimage.label(mask, structure=np.ones((3, 3)))
@@ -107,8 +108,13 @@ class DistortionFit:
 
     def report(self) -> dict[str, Any]:
         """Plain data for camera.yaml and the CLI."""
-        return {"rms_before_px": self.rms_before, "rms_after_px": self.rms_after,
-                "monotone_to_corners": self.monotone, "lines": self.lines, "points": self.points}
+        return {
+            "rms_before_px": self.rms_before,
+            "rms_after_px": self.rms_after,
+            "monotone_to_corners": self.monotone,
+            "lines": self.lines,
+            "points": self.points,
+        }
 
 
 def _corrected(lines: list[np.ndarray], q: np.ndarray, r2: float) -> list[np.ndarray]:
@@ -125,8 +131,9 @@ def _corrected(lines: list[np.ndarray], q: np.ndarray, r2: float) -> list[np.nda
     return [p * scale for p in out]
 
 
-def fit_distortion(lines: list[np.ndarray], width: int, height: int,
-                   fit_centre: bool = True) -> DistortionFit:
+def fit_distortion(
+    lines: list[np.ndarray], width: int, height: int, fit_centre: bool = True
+) -> DistortionFit:
     """Fit eq. 1-3's ``uc, vc, p1, p2, p3`` to points (k, 2) on straight lines.
 
     Raises
@@ -134,7 +141,7 @@ def fit_distortion(lines: list[np.ndarray], width: int, height: int,
     ValueError
         The fitted correction is not monotone out to the image corners.
     """
-    r2 = ((width / 2.0) ** 2 + (height / 2.0) ** 2)
+    r2 = (width / 2.0) ** 2 + (height / 2.0) ** 2
     corner = math.sqrt(r2) * 1.05
     radii = np.linspace(0.0, 1.05, 50) ** 2  # normalised d up to beyond the corners
     x0 = np.array([(width - 1) / 2.0, (height - 1) / 2.0, 0.0, 0.0, 0.0])
@@ -146,14 +153,19 @@ def fit_distortion(lines: list[np.ndarray], width: int, height: int,
         return np.concatenate([d, 100.0 * np.maximum(0.05 - gp, 0.0)])
 
     start = x0 if fit_centre else x0[2:]
-    sol = optimize.least_squares(resid, start, x_scale=np.r_[[10.0, 10.0] if fit_centre else [],
-                                                                [0.1, 0.1, 0.1]], method="trf")
+    sol = optimize.least_squares(
+        resid,
+        start,
+        x_scale=np.r_[[10.0, 10.0] if fit_centre else [], [0.1, 0.1, 0.1]],
+        method="trf",
+    )
     q = sol.x if fit_centre else np.r_[x0[:2], sol.x]
     n = sum(len(p) for p in lines)
     before = float(np.sqrt(np.mean(_line_residuals(_corrected(lines, x0, r2)) ** 2)))
     after = float(np.sqrt(np.mean(_line_residuals(_corrected(lines, q, r2)) ** 2)))
-    dist = PaperDistortion(float(q[0]), float(q[1]), float(q[2] / r2), float(q[3] / r2**2),
-                           float(q[4] / r2**3))
+    dist = PaperDistortion(
+        float(q[0]), float(q[1]), float(q[2] / r2), float(q[3] / r2**2), float(q[4] / r2**3)
+    )
     monotone = monotone_radius(dist, corner) >= corner
     if not monotone:
         raise ValueError("the fitted distortion folds over inside the image")
@@ -183,14 +195,20 @@ class BoxObservation:
 def red_mask(bgr: np.ndarray) -> np.ndarray:
     """Pixels of the (saturated red) reference box, bool (rows, cols)."""
     hsv = cv2.cvtColor(bgr, cv2.COLOR_BGR2HSV)
-    m = (((hsv[..., 0] < 8) | (hsv[..., 0] > 172)) & (hsv[..., 1] > 110) & (hsv[..., 2] > 60))
+    m = ((hsv[..., 0] < 8) | (hsv[..., 0] > 172)) & (hsv[..., 1] > 110) & (hsv[..., 2] > 60)
     return m
 
 
-def box_observation(bgr: np.ndarray, distortion: Distortion, angles: np.ndarray,
-                    ranges: np.ndarray, background: np.ndarray,
-                    laser_mount: tuple[float, float, float], min_area: int = 80, trim: int = 3
-                    ) -> BoxObservation | None:
+def box_observation(
+    bgr: np.ndarray,
+    distortion: Distortion,
+    angles: np.ndarray,
+    ranges: np.ndarray,
+    background: np.ndarray,
+    laser_mount: tuple[float, float, float],
+    min_area: int = 80,
+    trim: int = 3,
+) -> BoxObservation | None:
     """The box's floor contact in one image and its laser points (None when not usable).
 
     ``background`` (n,) is each beam's range without the box (e.g. the most frequent over the
@@ -233,8 +251,9 @@ def box_observation(bgr: np.ndarray, distortion: Distortion, angles: np.ndarray,
     groups = np.split(idx, np.flatnonzero(np.diff(idx) > 1) + 1)
     best = max(groups, key=len)
     a = np.asarray(angles, float)[best] + laser_mount[2]
-    pts = np.column_stack([laser_mount[0] + r[best] * np.cos(a),
-                           laser_mount[1] + r[best] * np.sin(a)])
+    pts = np.column_stack(
+        [laser_mount[0] + r[best] * np.cos(a), laser_mount[1] + r[best] * np.sin(a)]
+    )
     return BoxObservation(distortion.corrected(obs), pts)
 
 
@@ -257,8 +276,11 @@ def _seg_dist(p: np.ndarray, poly: np.ndarray) -> np.ndarray:
     """Distance of points (k, 2) to a polyline (m, 2)."""
     a, b = poly[:-1], poly[1:]
     ab = b - a
-    t = np.clip(np.einsum("kmi,mi->km", p[:, None] - a[None], ab) / np.maximum(
-        np.sum(ab * ab, 1), 1e-12), 0, 1)
+    t = np.clip(
+        np.einsum("kmi,mi->km", p[:, None] - a[None], ab) / np.maximum(np.sum(ab * ab, 1), 1e-12),
+        0,
+        1,
+    )
     near = a[None] + t[..., None] * ab[None]
     return np.linalg.norm(p[:, None] - near, axis=2).min(1)
 
@@ -291,9 +313,14 @@ class GroundFit:
 
     def report(self) -> dict[str, Any]:
         """Plain data for camera.yaml and the CLI."""
-        return {"rms_m": self.rms_m, "max_m": self.max_m, "boxes": self.boxes,
-                "homography": list(self.homography), "homography_rms_m": self.homography_rms_m,
-                "roll_deg_from_homography": self.roll_deg}
+        return {
+            "rms_m": self.rms_m,
+            "max_m": self.max_m,
+            "boxes": self.boxes,
+            "homography": list(self.homography),
+            "homography_rms_m": self.homography_rms_m,
+            "roll_deg_from_homography": self.roll_deg,
+        }
 
 
 def _floor_from_h(h: np.ndarray) -> FloorParams:
@@ -346,13 +373,20 @@ def fit_ground(obs: list[BoxObservation], ends_weight: float = 0.5) -> GroundFit
     h_rms = float(np.sqrt(np.mean(np.sum((proj - las_ends) ** 2, 1))))
     hp = np.array([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]]) @ h2
     rot = math.atan2(hp[2, 0], hp[2, 1])
-    return GroundFit(fp, float(np.sqrt(np.mean(d_all**2))), float(d_all.max()),
-                     tuple(float(v) for v in (h2 / h2[2, 2]).ravel()), h_rms,
-                     math.degrees(rot), len(obs))
+    return GroundFit(
+        fp,
+        float(np.sqrt(np.mean(d_all**2))),
+        float(d_all.max()),
+        tuple(float(v) for v in (h2 / h2[2, 2]).ravel()),
+        h_rms,
+        math.degrees(rot),
+        len(obs),
+    )
 
 
-def floor_error(fit: FloorParams, truth: FloorParams, geom_truth: CameraGeometry,
-                max_range: float = 4.0) -> np.ndarray:
+def floor_error(
+    fit: FloorParams, truth: FloorParams, geom_truth: CameraGeometry, max_range: float = 4.0
+) -> np.ndarray:
     """Distances (m) between the floor points of every 4th pixel under ``fit`` and ``truth``
     (the same distortion), for pixels whose true floor point is within ``max_range`` of the foot.
     """
@@ -388,8 +422,9 @@ class PixelTable:
         row0 = int(ok_rows[0]) if ok_rows.size else h
         return cls(xy.reshape(h, w, 2)[row0:].reshape(-1, 2), row0)
 
-    def labels_from_ranges(self, origin: tuple[float, float], bearing: np.ndarray,
-                           first: np.ndarray, margin: float) -> np.ndarray:
+    def labels_from_ranges(
+        self, origin: tuple[float, float], bearing: np.ndarray, first: np.ndarray, margin: float
+    ) -> np.ndarray:
         """Labels from the first obstacle distance ``first`` (n,) at sorted bearings (n,)."""
         d = np.hypot(self.xy[:, 0] - origin[0], self.xy[:, 1] - origin[1])
         a = np.arctan2(self.xy[:, 1] - origin[1], self.xy[:, 0] - origin[0])
@@ -403,9 +438,14 @@ class PixelTable:
         lab[ok & np.isfinite(r) & (d > r + margin)] = 1
         return lab
 
-    def labels_from_scan(self, angles: np.ndarray, ranges: np.ndarray, range_max: float,
-                         laser_mount: tuple[float, float, float], margin: float = 0.1
-                         ) -> np.ndarray:
+    def labels_from_scan(
+        self,
+        angles: np.ndarray,
+        ranges: np.ndarray,
+        range_max: float,
+        laser_mount: tuple[float, float, float],
+        margin: float = 0.1,
+    ) -> np.ndarray:
         """Pixel labels (n,) int8 from a laser scan: 0 free (floor before the first hit),
         1 occupied (behind it), -1 unknown (near the hit, or beyond a max-range reading)."""
         r = np.asarray(ranges, float)
@@ -415,14 +455,21 @@ class PixelTable:
         lab = self.labels_from_ranges(laser_mount[:2], bearing[order], first[order], margin)
         return lab
 
-    def labels_from_pattern(self, occupancy: np.ndarray, spec: GridSpec,
-                            pose: tuple[float, float, float], margin: float = 0.1,
-                            n_beams: int = 361, max_range: float = 8.0) -> np.ndarray:
+    def labels_from_pattern(
+        self,
+        occupancy: np.ndarray,
+        spec: GridSpec,
+        pose: tuple[float, float, float],
+        margin: float = 0.1,
+        n_beams: int = 361,
+        max_range: float = 8.0,
+    ) -> np.ndarray:
         """Pixel labels from a pattern grid by ray casting from the robot at ``pose``."""
         bearing = np.linspace(-math.pi, math.pi, n_beams)
         steps = np.arange(0.0, max_range, spec.resolution_m * 0.5)
-        xw, yw = base_to_world(np.cos(bearing)[:, None] * steps, np.sin(bearing)[:, None] * steps,
-                               pose)
+        xw, yw = base_to_world(
+            np.cos(bearing)[:, None] * steps, np.sin(bearing)[:, None] * steps, pose
+        )
         rr, cc = spec.world_to_cell(xw, yw)
         inside = spec.contains(rr, cc)
         occ = np.zeros(rr.shape, bool)
@@ -431,7 +478,8 @@ class PixelTable:
         return self.labels_from_ranges((0.0, 0.0), bearing, first, margin)
 
 
-def add_to_histogram(hist: HistogramProfile, hsv8: np.ndarray, labels: np.ndarray
-                     ) -> HistogramProfile:
+def add_to_histogram(
+    hist: HistogramProfile, hsv8: np.ndarray, labels: np.ndarray
+) -> HistogramProfile:
     """Eq. 13's counts plus one image's labelled pixels (8-bit HSV_FULL (n, 3), labels (n,))."""
     return merge(hist, accumulate(hsv8, labels, hist.f.shape[0]))

@@ -54,8 +54,12 @@ def _within(mask: np.ndarray, tol: int) -> np.ndarray:
 
 
 def grid_quality(
-    grid: np.ndarray, pattern: np.ndarray, tol: int = 1, observed_only: bool = True,
-    occupied: float = OCCUPIED, free: float = FREE,
+    grid: np.ndarray,
+    pattern: np.ndarray,
+    tol: int = 1,
+    observed_only: bool = True,
+    occupied: float = OCCUPIED,
+    free: float = FREE,
 ) -> GridQuality:
     """Compare ``grid`` with ``pattern`` (same shape, probabilities)."""
     if grid.shape != pattern.shape:
@@ -83,8 +87,19 @@ def grid_quality(
     p = np.clip(np.where(p_occ, grid, 1.0 - grid), 1e-3, 1.0)
     ce = float(-np.log(p[known]).mean()) if known.any() else math.nan
     return GridQuality(
-        tp, fp, fn, precision, recall, f1, iou, _kappa(g_occ[known], p_occ[known]),
-        float(known.mean()), free_ok, called_free, ce, tol,
+        tp,
+        fp,
+        fn,
+        precision,
+        recall,
+        f1,
+        iou,
+        _kappa(g_occ[known], p_occ[known]),
+        float(known.mean()),
+        free_ok,
+        called_free,
+        ce,
+        tol,
     )
 
 
@@ -167,5 +182,15 @@ def path_safety(
     seg = np.diff(pts, axis=0)
     length = float(np.hypot(seg[:, 0], seg[:, 1]).sum()) if len(pts) > 1 else 0.0
     lo, avg = float(d.min()), float(d.mean())
-    return PathSafety(True, lo, avg, lo / cell_size, avg / cell_size, length, int(d.size),
-                      lo < robot_radius, lo < 2 * robot_radius, cell_size)
+    return PathSafety(
+        True,
+        lo,
+        avg,
+        lo / cell_size,
+        avg / cell_size,
+        length,
+        int(d.size),
+        lo < robot_radius,
+        lo < 2 * robot_radius,
+        cell_size,
+    )

@@ -77,7 +77,11 @@ class FusionRule(Protocol):
     """The one signature of every entry of :data:`FUSION_RULES`."""
 
     def __call__(
-        self, grids: Sequence[ArrayLike], *, threshold: float = ..., acc: int = ...,
+        self,
+        grids: Sequence[ArrayLike],
+        *,
+        threshold: float = ...,
+        acc: int = ...,
         **params: Any,
     ) -> NDArray[np.float32]: ...
 
@@ -93,8 +97,10 @@ def check_threshold(threshold: float) -> float:
     """
     t = float(threshold)
     if not 0.5 < t <= 1.0:
-        raise UsageError(f"fusion threshold must lie in (0.5, 1], got {threshold}",
-                         hint="the paper's T_Occ is an occupancy probability above 0.5")
+        raise UsageError(
+            f"fusion threshold must lie in (0.5, 1], got {threshold}",
+            hint="the paper's T_Occ is an occupancy probability above 0.5",
+        )
     return t
 
 
@@ -177,9 +183,11 @@ def _arrays(grids: Sequence[ArrayLike], rule: str, minimum: int = 1) -> list[NDA
         raise UsageError(f"fusion rule {rule} needs at least {minimum} grid(s), got {len(arrays)}")
     shapes = {a.shape for a in arrays}
     if len(shapes) != 1 or arrays[0].ndim != 2:
-        raise UsageError(f"fusion rule {rule}: grids must be 2-D arrays of one shape, got "
-                         f"{', '.join(str(a.shape) for a in arrays)}",
-                         hint="align them first (occfuse.core.grid.align_to)")
+        raise UsageError(
+            f"fusion rule {rule}: grids must be 2-D arrays of one shape, got "
+            f"{', '.join(str(a.shape) for a in arrays)}",
+            hint="align them first (occfuse.core.grid.align_to)",
+        )
     return arrays
 
 
@@ -192,8 +200,13 @@ def _out(p: NDArray[Any]) -> NDArray[np.float32]:
 # --- the rules ------------------------------------------------------------------------------
 
 
-def two_grid(grids: Sequence[ArrayLike], *, threshold: float = DEFAULT_THRESHOLD,
-             acc: int = DEFAULT_ACC, **params: Any) -> NDArray[np.float32]:
+def two_grid(
+    grids: Sequence[ArrayLike],
+    *,
+    threshold: float = DEFAULT_THRESHOLD,
+    acc: int = DEFAULT_ACC,
+    **params: Any,
+) -> NDArray[np.float32]:
     """Two grids (paper III-B, eq. 18-19): modify every grid by eq. 18, then fold eq. 19.
 
     A cell that any grid holds above ``T`` ends at exactly 1. For N grids the result is
@@ -213,8 +226,13 @@ def _acc_step(less: NDArray[Any], more: NDArray[Any], t: float, a: int) -> NDArr
     return np.where(near, bayes(modify(less, t), modify(more, t)), more)
 
 
-def two_grid_acc(grids: Sequence[ArrayLike], *, threshold: float = DEFAULT_THRESHOLD,
-                 acc: int = DEFAULT_ACC, **params: Any) -> NDArray[np.float32]:
+def two_grid_acc(
+    grids: Sequence[ArrayLike],
+    *,
+    threshold: float = DEFAULT_THRESHOLD,
+    acc: int = DEFAULT_ACC,
+    **params: Any,
+) -> NDArray[np.float32]:
     """Two grids of different precision (paper III-C, eq. 20-21).
 
     ``grids[0]`` is the less accurate sensor (the paper's grid 1, the sonar), ``grids[1]`` the
@@ -237,10 +255,14 @@ def two_grid_acc(grids: Sequence[ArrayLike], *, threshold: float = DEFAULT_THRES
     return _out(reduce(lambda f, g: _acc_step(f, g, t, a), (_float(x) for x in arrays)))
 
 
-def occfuse_evidence(grids: Sequence[ArrayLike], *, threshold: float = DEFAULT_THRESHOLD,
-                     acc: int = DEFAULT_ACC,
-                     evidence_threshold: float = DEFAULT_EVIDENCE_THRESHOLD,
-                     **params: Any) -> NDArray[np.float32]:
+def occfuse_evidence(
+    grids: Sequence[ArrayLike],
+    *,
+    threshold: float = DEFAULT_THRESHOLD,
+    acc: int = DEFAULT_ACC,
+    evidence_threshold: float = DEFAULT_EVIDENCE_THRESHOLD,
+    **params: Any,
+) -> NDArray[np.float32]:
     """Evidence-aware fusion (occfuse's own rule): a sensor clears only what it can see.
 
     ``grids[0]`` is the wide-beam sensor (the sonar, filtered by the laser when the laser is
@@ -294,6 +316,7 @@ def fuse(grids: Sequence[ArrayLike], rule: str, **params: Any) -> NDArray[np.flo
     try:
         func = FUSION_RULES[rule]
     except KeyError:
-        raise UsageError(f"unknown fusion rule {rule!r}",
-                         hint=f"use one of {', '.join(FUSION_RULES)}") from None
+        raise UsageError(
+            f"unknown fusion rule {rule!r}", hint=f"use one of {', '.join(FUSION_RULES)}"
+        ) from None
     return func(grids, **params)

@@ -52,8 +52,16 @@ class LogOddsMap:
         cv2.min(view, self._hi, dst=view)
         cv2.max(view, self._lo, dst=view)
 
-    def add_scan(self, r0: int, c0: int, free: np.ndarray, l_free: float, hit_rows: np.ndarray,
-                 hit_cols: np.ndarray, l_hit: float) -> None:
+    def add_scan(
+        self,
+        r0: int,
+        c0: int,
+        free: np.ndarray,
+        l_free: float,
+        hit_rows: np.ndarray,
+        hit_cols: np.ndarray,
+        l_hit: float,
+    ) -> None:
         """One reading's evidence, each cell updated at most once: a hit wins over free.
 
         ``free`` (uint8, 1 where freed) is a window whose cell (0, 0) is grid cell (r0, c0);
@@ -72,8 +80,9 @@ class LogOddsMap:
         hr, hc = hit_rows[keep] - ra, hit_cols[keep] - ca
         view[hr, hc] = np.minimum(view[hr, hc] + np.float32(l_hit), np.float32(self._hi))
 
-    def _cut(self, r0: int, c0: int, shape: tuple[int, ...]
-             ) -> tuple[np.ndarray, tuple[int, int, int, int]] | None:
+    def _cut(
+        self, r0: int, c0: int, shape: tuple[int, ...]
+    ) -> tuple[np.ndarray, tuple[int, int, int, int]] | None:
         """The grid view under a window at (r0, c0) and the window's rows/cols inside the grid."""
         rows, cols = self.spec.shape
         h, w = shape
@@ -104,8 +113,9 @@ class LogOddsMap:
         return Grid(self.probability(), self.spec, frame_id, dict(meta or {}))
 
 
-def window_of(spec: GridSpec, xs: np.ndarray, ys: np.ndarray, pad: int = 1) -> tuple[int, int,
-                                                                                    int, int]:
+def window_of(
+    spec: GridSpec, xs: np.ndarray, ys: np.ndarray, pad: int = 1
+) -> tuple[int, int, int, int]:
     """The cell window (r0, c0, rows, cols) covering world points, padded, clipped to the grid.
 
     ``rows`` or ``cols`` is 0 when the points lie wholly outside the grid.

@@ -195,8 +195,9 @@ class Plan:
 # --- preprocessing ----------------------------------------------------------------------------
 
 
-def prepare(occupancy: NDArray[np.floating], resolution_m: float, params: PlanParams
-            ) -> PlanningGrid:
+def prepare(
+    occupancy: NDArray[np.floating], resolution_m: float, params: PlanParams
+) -> PlanningGrid:
     """Threshold, grow by the robot radius and soften (eq. 26) an occupancy grid."""
     p = np.asarray(occupancy, dtype=np.float64)
     obstacles = p > params.occupied
@@ -207,12 +208,14 @@ def prepare(occupancy: NDArray[np.floating], resolution_m: float, params: PlanPa
     else:
         clearance = np.full(p.shape, np.inf)
     blocked = clearance <= params.robot_radius_m + 1e-9 * resolution_m
-    return PlanningGrid(obstacles, blocked, soften(blocked, resolution_m,
-                                                   params.safe_distance_m), clearance)
+    return PlanningGrid(
+        obstacles, blocked, soften(blocked, resolution_m, params.safe_distance_m), clearance
+    )
 
 
-def soften(blocked: NDArray[np.bool_], resolution_m: float, safe_distance_m: float
-           ) -> NDArray[np.float64]:
+def soften(
+    blocked: NDArray[np.bool_], resolution_m: float, safe_distance_m: float
+) -> NDArray[np.float64]:
     """Eq. 26 run to convergence in one pass: ``M' = max(0, 1 - step · chessboard distance)``.
 
     The grey dilation by a 3x3 square minus ``step`` reaches, after k iterations, every cell
@@ -271,14 +274,16 @@ def components(free: NDArray[np.bool_]) -> NDArray[np.int32]:
     return labels
 
 
-def _geodesic(lat: _Lattice, inside: NDArray[np.bool_], source: int
-              ) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
+def _geodesic(
+    lat: _Lattice, inside: NDArray[np.bool_], source: int
+) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
     """Cells of ``inside`` (flat, padded) and their 4-connected step distance from ``source``."""
     cells = np.flatnonzero(inside)
     local = np.full(inside.size, -1, dtype=np.int64)
     local[cells] = np.arange(len(cells))
-    dist = csgraph.shortest_path(lat.graph(cells, local), unweighted=True,
-                                 indices=int(local[source]))
+    dist = csgraph.shortest_path(
+        lat.graph(cells, local), unweighted=True, indices=int(local[source])
+    )
     return cells, dist.astype(np.int64)
 
 
@@ -296,8 +301,9 @@ class _State:
     local: NDArray[np.int64]
 
 
-def _assemble(st: _State, cells: NDArray[np.int64]
-              ) -> tuple[sp.csc_matrix, NDArray[np.float64], NDArray[np.float64]]:
+def _assemble(
+    st: _State, cells: NDArray[np.int64]
+) -> tuple[sp.csc_matrix, NDArray[np.float64], NDArray[np.float64]]:
     """Matrix, boundary values (rescaled per component) and outside-neighbour counts."""
     n = len(cells)
     st.local[cells] = np.arange(n)
@@ -339,8 +345,9 @@ def _window(st: _State, cells: NDArray[np.int64]) -> NDArray[np.bool_]:
     is never accepted, and the cells beyond a window only shrink from one window to the next.)
     """
     matrix, rhs, scale = _assemble(st, cells)
-    lu = splu(matrix, permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0,
-              options={"SymmetricMode": True})
+    lu = splu(
+        matrix, permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0, options={"SymmetricMode": True}
+    )
     edge = rhs[:, 1] > 0
     sol = lu.solve(rhs if edge.any() else rhs[:, :1])
     v = sol[:, 0]
@@ -360,8 +367,13 @@ def _window(st: _State, cells: NDArray[np.int64]) -> NDArray[np.bool_]:
     return ok
 
 
-def solve_exact(free: NDArray[np.bool_], factor: NDArray[np.float64], goal: Cell,
-                start: Cell | None = None, domain: NDArray[np.bool_] | None = None) -> Field:
+def solve_exact(
+    free: NDArray[np.bool_],
+    factor: NDArray[np.float64],
+    goal: Cell,
+    start: Cell | None = None,
+    domain: NDArray[np.bool_] | None = None,
+) -> Field:
     """``ln U`` of the exact solution of eq. 25/27 (see the module docstring).
 
     Parameters
@@ -384,8 +396,13 @@ def solve_exact(free: NDArray[np.bool_], factor: NDArray[np.float64], goal: Cell
     cells, dist = _geodesic(lat, inside, g)
     order = np.argsort(dist, kind="stable")
     cells, dist = cells[order], dist[order]
-    st = _State(lat, inside, np.full(inside.size, -np.inf), np.zeros(inside.size, bool),
-                np.full(inside.size, -1, dtype=np.int64))
+    st = _State(
+        lat,
+        inside,
+        np.full(inside.size, -np.inf),
+        np.zeros(inside.size, bool),
+        np.full(inside.size, -1, dtype=np.int64),
+    )
     st.log_u[g], st.accepted[g] = 0.0, True
     level_of = np.zeros(inside.size, dtype=np.int64)
     level_of[cells] = dist
@@ -416,8 +433,13 @@ def _band_end(dist: NDArray[np.int64], begin: int, level: int, max_cells: int) -
     return max(stop, begin + 1)
 
 
-def _next_span(span: int, level: NDArray[np.int64], log_u: NDArray[np.float64],
-               ok: NDArray[np.bool_], top_level: int) -> int:
+def _next_span(
+    span: int,
+    level: NDArray[np.int64],
+    log_u: NDArray[np.float64],
+    ok: NDArray[np.bool_],
+    top_level: int,
+) -> int:
     """Levels the next window should add so that it spans about ``_TARGET`` nats of decay."""
     if not ok.any():
         return 2 * span
@@ -435,8 +457,9 @@ def _next_span(span: int, level: NDArray[np.int64], log_u: NDArray[np.float64],
 # --- the walk ----------------------------------------------------------------------------------
 
 
-def ascend(log_u: NDArray[np.float64], free: NDArray[np.bool_], start: Cell, goal: Cell
-           ) -> tuple[NDArray[np.int64], int]:
+def ascend(
+    log_u: NDArray[np.float64], free: NDArray[np.bool_], start: Cell, goal: Cell
+) -> tuple[NDArray[np.int64], int]:
     """The path from ``start`` to ``goal`` by strict ascent of ``log_u``, completed if it stalls.
 
     Each step goes to the free 8-neighbour of largest ``U`` if that is larger than the current
@@ -476,8 +499,7 @@ def ascend(log_u: NDArray[np.float64], free: NDArray[np.bool_], start: Cell, goa
     return np.c_[flat // stride - 1, flat % stride - 1], completed
 
 
-def _successors(lu: NDArray[np.float64], fr: NDArray[np.bool_], stride: int
-                ) -> NDArray[np.int64]:
+def _successors(lu: NDArray[np.float64], fr: NDArray[np.bool_], stride: int) -> NDArray[np.int64]:
     """For every free cell the 8-neighbour of strictly largest value, or -1."""
     idx = np.flatnonzero(fr)
     best, succ = lu[idx].copy(), np.full(lu.size, -1, dtype=np.int64)
@@ -520,10 +542,12 @@ def cell_of(spec: GridSpec, xy: tuple[float, float], name: str) -> Cell:
     """The cell (row, col) holding world point ``xy``; a :class:`UsageError` outside the grid."""
     row, col = (int(v) for v in spec.world_to_cell(xy[0], xy[1]))
     if not bool(spec.contains(row, col)):
-        raise UsageError(f"{name} ({xy[0]:g}, {xy[1]:g}) m is cell [{row}, {col}], outside the "
-                         f"grid of {spec.shape[0]}x{spec.shape[1]} cells covering "
-                         f"x {spec.extent[0]:g}..{spec.extent[2]:g} m, "
-                         f"y {spec.extent[1]:g}..{spec.extent[3]:g} m")
+        raise UsageError(
+            f"{name} ({xy[0]:g}, {xy[1]:g}) m is cell [{row}, {col}], outside the "
+            f"grid of {spec.shape[0]}x{spec.shape[1]} cells covering "
+            f"x {spec.extent[0]:g}..{spec.extent[2]:g} m, "
+            f"y {spec.extent[1]:g}..{spec.extent[3]:g} m"
+        )
     return row, col
 
 
@@ -534,16 +558,26 @@ def _check_cell(name: str, cell: Cell, grid: PlanningGrid, params: PlanParams) -
     if not (0 <= r < rows and 0 <= c < cols):
         raise UsageError(f"{name} cell [{r}, {c}] is outside the grid of {rows}x{cols} cells")
     if grid.obstacles[r, c]:
-        raise UsageError(f"{name} cell [{r}, {c}] is an obstacle (or unknown, planned as one)",
-                         hint="choose a free cell, or pass --unknown free")
+        raise UsageError(
+            f"{name} cell [{r}, {c}] is an obstacle (or unknown, planned as one)",
+            hint="choose a free cell, or pass --unknown free",
+        )
     if grid.blocked[r, c]:
-        raise UsageError(f"{name} cell [{r}, {c}] is {grid.clearance_m[r, c]:.3g} m from an "
-                         f"obstacle, inside it grown by the robot radius "
-                         f"{params.robot_radius_m:g} m", hint="choose a cell farther from it")
+        raise UsageError(
+            f"{name} cell [{r}, {c}] is {grid.clearance_m[r, c]:.3g} m from an "
+            f"obstacle, inside it grown by the robot radius "
+            f"{params.robot_radius_m:g} m",
+            hint="choose a cell farther from it",
+        )
 
 
-def plan(occupancy: NDArray[np.floating], resolution_m: float, start: Cell, goal: Cell,
-         params: PlanParams | None = None) -> Plan:
+def plan(
+    occupancy: NDArray[np.floating],
+    resolution_m: float,
+    start: Cell,
+    goal: Cell,
+    params: PlanParams | None = None,
+) -> Plan:
     """Plan a path on an occupancy grid from cell ``start`` to cell ``goal`` (Section IV).
 
     Raises
@@ -559,21 +593,38 @@ def plan(occupancy: NDArray[np.floating], resolution_m: float, start: Cell, goal
     field = SOLVERS[params.solver](grid.free, grid.factor, goal, start)
     labels = components(grid.free)
     found = bool(labels[start] == labels[goal])
-    path, completed = (ascend(field.log_u, grid.free, start, goal) if found
-                       else (np.empty((0, 2), dtype=np.int64), 0))
+    path, completed = (
+        ascend(field.log_u, grid.free, start, goal)
+        if found
+        else (np.empty((0, 2), dtype=np.int64), 0)
+    )
     notes = field.warnings
     if completed:
-        notes += (f"{params.solver}: the ascent stalled; {completed} cells of the path were "
-                  "completed by search",)
-    return Plan(found, start, goal, path, field.log_u, grid, params, float(resolution_m),
-                field.iterations, completed, notes)
+        notes += (
+            f"{params.solver}: the ascent stalled; {completed} cells of the path were "
+            "completed by search",
+        )
+    return Plan(
+        found,
+        start,
+        goal,
+        path,
+        field.log_u,
+        grid,
+        params,
+        float(resolution_m),
+        field.iterations,
+        completed,
+        notes,
+    )
 
 
 # --- the other solvers -------------------------------------------------------------------------
 
 
-def solve_fast(free: NDArray[np.bool_], factor: NDArray[np.float64], goal: Cell,
-               start: Cell) -> Field:
+def solve_fast(
+    free: NDArray[np.bool_], factor: NDArray[np.float64], goal: Cell, start: Cell
+) -> Field:
     """``exact`` on a tube of cells around the path planned on a coarser grid.
 
     The coarse grid has blocks of ``k x k`` cells (at most ``_COARSE_SIDE`` blocks a side), a
@@ -605,8 +656,9 @@ def solve_fast(free: NDArray[np.bool_], factor: NDArray[np.float64], goal: Cell,
     return solve_exact(free, factor, goal)
 
 
-def _coarsen(free: NDArray[np.bool_], factor: NDArray[np.float64], k: int
-             ) -> tuple[NDArray[np.bool_], NDArray[np.float64]]:
+def _coarsen(
+    free: NDArray[np.bool_], factor: NDArray[np.float64], k: int
+) -> tuple[NDArray[np.bool_], NDArray[np.float64]]:
     """Blocks of ``k x k`` cells: free if any cell is, with the largest factor of their cells."""
     rows, cols = free.shape
     shape = (-(-rows // k), k, -(-cols // k), k)
@@ -617,8 +669,9 @@ def _coarsen(free: NDArray[np.bool_], factor: NDArray[np.float64], k: int
     return np.asarray(f.reshape(shape).any(axis=(1, 3))), fa.reshape(shape).max(axis=(1, 3))
 
 
-def solve_paper_gs(free: NDArray[np.bool_], factor: NDArray[np.float64], goal: Cell,
-                   start: Cell) -> Field:
+def solve_paper_gs(
+    free: NDArray[np.bool_], factor: NDArray[np.float64], goal: Cell, start: Cell
+) -> Field:
     """The paper's Gauss-Seidel (eq. 25/27) from U = 0, iterations = the grid's longer side.
 
     Red-black order: every cell of one colour depends only on cells of the other, so a
@@ -646,9 +699,11 @@ def solve_paper_gs(free: NDArray[np.bool_], factor: NDArray[np.float64], goal: C
         log_u = np.log(u[1:-1, 1:-1])
     notes: tuple[str, ...] = ()
     if not np.isfinite(log_u[start]) and components(free)[start] == components(free)[goal]:
-        notes = (f"paper-gs: U(start) = 0 after {iterations} Gauss-Seidel iterations, so the "
-                 "paper's rule reports no path where one exists; the path was completed by "
-                 "search (use --solver exact)",)
+        notes = (
+            f"paper-gs: U(start) = 0 after {iterations} Gauss-Seidel iterations, so the "
+            "paper's rule reports no path where one exists; the path was completed by "
+            "search (use --solver exact)",
+        )
     return Field(log_u, iterations, notes)
 
 

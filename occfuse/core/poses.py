@@ -41,8 +41,9 @@ class PoseTrack:
     yaw: np.ndarray
 
     @classmethod
-    def from_arrays(cls, stamps_ns: np.ndarray, x: np.ndarray, y: np.ndarray,
-                    yaw: np.ndarray) -> PoseTrack:
+    def from_arrays(
+        cls, stamps_ns: np.ndarray, x: np.ndarray, y: np.ndarray, yaw: np.ndarray
+    ) -> PoseTrack:
         """Build a track, sorting by stamp and keeping the last of duplicate stamps."""
         t = np.asarray(stamps_ns, dtype=np.int64)
         order = np.argsort(t, kind="stable")
@@ -89,8 +90,9 @@ class PoseTrack:
         out[valid, 2] = yaw[valid]
         return out, valid
 
-    def pose_at(self, stamp_ns: int, max_gap_ns: int = DEFAULT_MAX_GAP_NS
-                ) -> tuple[float, float, float] | None:
+    def pose_at(
+        self, stamp_ns: int, max_gap_ns: int = DEFAULT_MAX_GAP_NS
+    ) -> tuple[float, float, float] | None:
         """The pose at one stamp as plain floats, ``None`` in a gap: :meth:`lookup` for one stamp
         (the same arithmetic, without the array overhead that dominates for a single query)."""
         n = len(self)

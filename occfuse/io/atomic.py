@@ -47,9 +47,7 @@ def check_outputs(paths: Iterable[str | os.PathLike[str] | None], overwrite: boo
         if path.exists() and not overwrite:
             raise OutputExistsError("output exists", path, "pass --overwrite to replace it")
         if not resolved.parent.is_dir():
-            raise UsageError(
-                "output folder does not exist", path.parent, "create it first"
-            )
+            raise UsageError("output folder does not exist", path.parent, "create it first")
 
 
 @contextlib.contextmanager
@@ -172,8 +170,7 @@ def _commit(tmp: Path, target: Path) -> None:
         return
     existed, backup = target.exists(), None
     if existed:
-        fd, name = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".bak.tmp",
-                                    dir=target.parent)
+        fd, name = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".bak.tmp", dir=target.parent)
         os.close(fd)
         backup = Path(name)
         try:

@@ -81,11 +81,13 @@ class CameraFile:
 
     def with_camera_info(self, info: CameraInfo) -> CameraFile:
         """A copy taking size, ``K`` and ``D`` from a ``CameraInfo`` message."""
-        model = "equidistant" if info.distortion_model in ("equidistant", "fisheye") else (
-            "plumb_bob")
+        model = (
+            "equidistant" if info.distortion_model in ("equidistant", "fisheye") else ("plumb_bob")
+        )
         dist = OpenCVDistortion(_k_tuple(info.k), tuple(float(v) for v in info.d), model)
-        return CameraFile(info.width, info.height, dist, False, self.floor, self.mount,
-                          dict(self.calibration))
+        return CameraFile(
+            info.width, info.height, dist, False, self.floor, self.mount, dict(self.calibration)
+        )
 
     def geometry(self, path: str | os.PathLike[str] | None = None) -> CameraGeometry:
         """The camera's geometry; the floor from ``floor`` or from ``mount`` and ``K``.
@@ -96,19 +98,38 @@ class CameraFile:
             Something needed is missing.
         """
         if self.from_camera_info:
-            raise ConfigError("the camera's intrinsics come from the log's CameraInfo", path,
-                              "read them with the stage functions of occfuse.camera_stage")
+            raise ConfigError(
+                "the camera's intrinsics come from the log's CameraInfo",
+                path,
+                "read them with the stage functions of occfuse.camera_stage",
+            )
         if self.width is None or self.height is None or self.distortion is None:
-            raise ConfigError("camera.yaml has no image size or distortion", path,
-                              "run occfuse calibrate distortion, or give K and D")
+            raise ConfigError(
+                "camera.yaml has no image size or distortion",
+                path,
+                "run occfuse calibrate distortion, or give K and D",
+            )
         floor = self.floor
         if floor is None:
             if self.mount is None or not isinstance(self.distortion, OpenCVDistortion):
-                raise ConfigError("camera.yaml has no floor parameters", path,
-                                  "run occfuse calibrate ground, or give K, D and mount")
+                raise ConfigError(
+                    "camera.yaml has no floor parameters",
+                    path,
+                    "run occfuse calibrate ground, or give K, D and mount",
+                )
             k, m = self.distortion.k, self.mount
-            floor = floor_from_pinhole(k[0][0], k[1][1], k[0][2], k[1][2],
-                                       self.distortion.centre, m.z, m.pitch, m.x, m.y, m.yaw)
+            floor = floor_from_pinhole(
+                k[0][0],
+                k[1][1],
+                k[0][2],
+                k[1][2],
+                self.distortion.centre,
+                m.z,
+                m.pitch,
+                m.x,
+                m.y,
+                m.yaw,
+            )
         return CameraGeometry(int(self.width), int(self.height), self.distortion, floor)
 
 
@@ -117,8 +138,7 @@ def _k_tuple(k: Any) -> tuple[tuple[float, float, float], ...]:
     return tuple((float(row[0]), float(row[1]), float(row[2])) for row in a)
 
 
-def _num(d: dict[str, Any], key: str, where: str, path: Any, default: float | None = None
-         ) -> float:
+def _num(d: dict[str, Any], key: str, where: str, path: Any, default: float | None = None) -> float:
     if key not in d:
         if default is not None:
             return default
@@ -138,8 +158,9 @@ def _distortion(d: Any, width: int | None, height: int | None, path: Any) -> Dis
     if model == "paper":
         uc = _num(d, "uc", "camera.distortion", path, None if width is None else (width - 1) / 2)
         vc = _num(d, "vc", "camera.distortion", path, None if height is None else (height - 1) / 2)
-        return PaperDistortion(uc, vc, *(_num(d, k, "camera.distortion", path, 0.0)
-                                         for k in ("p1", "p2", "p3")))
+        return PaperDistortion(
+            uc, vc, *(_num(d, k, "camera.distortion", path, 0.0) for k in ("p1", "p2", "p3"))
+        )
     if model in ("plumb_bob", "rational_polynomial", "equidistant"):
         try:
             k = _k_tuple(d["K"])
@@ -147,8 +168,9 @@ def _distortion(d: Any, width: int | None, height: int | None, path: Any) -> Dis
         except (KeyError, TypeError, ValueError) as err:
             raise ConfigError("camera.distortion needs K (9 numbers) and D", path) from err
         return OpenCVDistortion(k, dd, "equidistant" if model == "equidistant" else "plumb_bob")
-    raise ConfigError(f"unknown camera.distortion.model {model!r}", path,
-                      "use paper, plumb_bob or equidistant")
+    raise ConfigError(
+        f"unknown camera.distortion.model {model!r}", path, "use paper, plumb_bob or equidistant"
+    )
 
 
 def _mount(m: Any, path: Any) -> Mount | None:
@@ -160,9 +182,13 @@ def _mount(m: Any, path: Any) -> Mount | None:
         pitch = math.radians(_num(m, "pitch_deg", "camera.mount", path))
     else:
         pitch = _num(m, "pitch", "camera.mount", path)
-    return Mount(_num(m, "x", "camera.mount", path, 0.0), _num(m, "y", "camera.mount", path, 0.0),
-                 _num(m, "z", "camera.mount", path), _num(m, "yaw", "camera.mount", path, 0.0),
-                 pitch)
+    return Mount(
+        _num(m, "x", "camera.mount", path, 0.0),
+        _num(m, "y", "camera.mount", path, 0.0),
+        _num(m, "z", "camera.mount", path),
+        _num(m, "yaw", "camera.mount", path, 0.0),
+        pitch,
+    )
 
 
 def parse_camera(doc: dict[str, Any], path: Any = None) -> CameraFile:
@@ -184,8 +210,9 @@ def parse_camera(doc: dict[str, Any], path: Any = None) -> CameraFile:
     if "paper" in cam:  # a sample log's truth file
         p = cam["paper"]
         floor = FloorParams(*(_num(p, k, "camera.paper", path) for k in FLOOR_KEYS))
-        dist = PaperDistortion(*(_num(cam, k, "camera", path) for k in ("uc", "vc", "p1", "p2",
-                                                                           "p3")))
+        dist = PaperDistortion(
+            *(_num(cam, k, "camera", path) for k in ("uc", "vc", "p1", "p2", "p3"))
+        )
         if width is None or height is None:
             raise ConfigError("camera truth file without width and height", path)
         return CameraFile(int(width), int(height), dist, False, floor)
@@ -198,10 +225,15 @@ def parse_camera(doc: dict[str, Any], path: Any = None) -> CameraFile:
         if f.get("v_axis", "down") != "down":
             raise ConfigError("camera.floor.v_axis must be 'down' (the image row axis)", path)
         cam_floor = FloorParams(*(_num(f, k, "camera.floor", path) for k in FLOOR_KEYS))
-    return CameraFile(None if width is None else int(width),
-                      None if height is None else int(height), cam_dist,
-                      from_info, cam_floor, _mount(cam.get("mount"), path),
-                      dict(cam.get("calibration") or {}))
+    return CameraFile(
+        None if width is None else int(width),
+        None if height is None else int(height),
+        cam_dist,
+        from_info,
+        cam_floor,
+        _mount(cam.get("mount"), path),
+        dict(cam.get("calibration") or {}),
+    )
 
 
 def load_camera(path: str | os.PathLike[str]) -> CameraFile:
@@ -225,12 +257,21 @@ def camera_doc(cf: CameraFile) -> dict[str, Any]:
         cam["width"], cam["height"] = int(cf.width), int(cf.height or 0)
     if isinstance(cf.distortion, PaperDistortion):
         d = cf.distortion
-        cam["distortion"] = {"model": "paper", "uc": float(d.uc), "vc": float(d.vc),
-                             "p1": float(d.p1), "p2": float(d.p2), "p3": float(d.p3)}
+        cam["distortion"] = {
+            "model": "paper",
+            "uc": float(d.uc),
+            "vc": float(d.vc),
+            "p1": float(d.p1),
+            "p2": float(d.p2),
+            "p3": float(d.p3),
+        }
     elif isinstance(cf.distortion, OpenCVDistortion):
         d2 = cf.distortion
-        cam["distortion"] = {"model": d2.model, "K": [float(v) for row in d2.k for v in row],
-                             "D": [float(v) for v in d2.d]}
+        cam["distortion"] = {
+            "model": d2.model,
+            "K": [float(v) for row in d2.k for v in row],
+            "D": [float(v) for v in d2.d],
+        }
     elif cf.from_camera_info:
         cam["distortion"] = "camera_info"
     if cf.floor is not None:
@@ -238,8 +279,13 @@ def camera_doc(cf: CameraFile) -> dict[str, Any]:
         cam["floor"]["v_axis"] = "down"
     if cf.mount is not None:
         m = cf.mount
-        cam["mount"] = {"x": m.x, "y": m.y, "z": m.z, "yaw": m.yaw,
-                        "pitch_deg": math.degrees(m.pitch)}
+        cam["mount"] = {
+            "x": m.x,
+            "y": m.y,
+            "z": m.z,
+            "yaw": m.yaw,
+            "pitch_deg": math.degrees(m.pitch),
+        }
     if cf.calibration:
         cam["calibration"] = _plain(cf.calibration)
     return {"camera": cam}
@@ -274,9 +320,12 @@ class ProfileFile:
 def save_profile(path: str | os.PathLike[str], prof: ProfileFile, overwrite: bool = False) -> None:
     """Write ``profile.npz`` atomically."""
     g = prof.gaussian
-    arrays = {"f": prof.histogram.f.astype(np.int64), "o": prof.histogram.o.astype(np.int64),
-              "gaussian": np.array([] if g is None else [g.h_r, g.s_r, g.v_r, g.sigma], float),
-              "meta": np.array(json.dumps(_plain(prof.meta)))}
+    arrays = {
+        "f": prof.histogram.f.astype(np.int64),
+        "o": prof.histogram.o.astype(np.int64),
+        "gaussian": np.array([] if g is None else [g.h_r, g.s_r, g.v_r, g.sigma], float),
+        "meta": np.array(json.dumps(_plain(prof.meta))),
+    }
     buf = io.BytesIO()
     np.savez_compressed(buf, **arrays)  # type: ignore[arg-type]
     write_bytes_atomic(path, buf.getvalue(), overwrite)
@@ -292,8 +341,9 @@ def load_profile(path: str | os.PathLike[str]) -> ProfileFile:
     except FileNotFoundError as err:
         raise ConfigError("no such file", p, "check the --profile path") from err
     except (OSError, KeyError, ValueError) as err:
-        raise ConfigError(f"not a profile.npz: {err}", p, "make one with occfuse calibrate "
-                          "profile") from err
+        raise ConfigError(
+            f"not a profile.npz: {err}", p, "make one with occfuse calibrate profile"
+        ) from err
     try:
         hist = HistogramProfile(f.astype(np.int64), o.astype(np.int64))
         gauss = GaussianProfile(*(float(v) for v in g)) if g.size == 4 else None

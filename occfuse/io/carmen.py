@@ -76,7 +76,8 @@ class ImportReport:
             text += f"; skipped {self.malformed} malformed line(s) ({where})"
         if self.unknown:
             text += "; ignored unknown types " + ", ".join(
-                f"{k} x{n}" for k, n in sorted(self.unknown.items()))
+                f"{k} x{n}" for k, n in sorted(self.unknown.items())
+            )
         return text
 
 
@@ -150,17 +151,30 @@ class _Converter:
         if frame in self.mounts_written:
             return
         self.mounts_written.add(frame)
-        self.w.write_transforms("/tf_static", [Transform(
-            stamp, "base_link", frame, (offset[0], offset[1], 0.0), yaw_quaternion(offset[2]),
-            True)], stamp)
+        self.w.write_transforms(
+            "/tf_static",
+            [
+                Transform(
+                    stamp,
+                    "base_link",
+                    frame,
+                    (offset[0], offset[1], 0.0),
+                    yaw_quaternion(offset[2]),
+                    True,
+                )
+            ],
+            stamp,
+        )
         self.count("/tf_static")
 
-    def _scan(self, side: str, stamp: int, ranges: np.ndarray, start: float, inc: float,
-              max_range: float) -> None:
+    def _scan(
+        self, side: str, stamp: int, ranges: np.ndarray, start: float, inc: float, max_range: float
+    ) -> None:
         # LaserScan holds float32: a value float32 cannot hold would fail in the writer
         if not all(abs(v) <= _FLOAT32_MAX for v in (start, inc, max_range)):
-            raise ValueError(f"scan angle or max range out of float32 range ({start}, {inc}, "
-                             f"{max_range})")
+            raise ValueError(
+                f"scan angle or max range out of float32 range ({start}, {inc}, {max_range})"
+            )
         r = np.where(ranges >= max_range, np.inf, np.maximum(ranges, -_FLOAT32_MAX))
         r = r.astype(np.float32)
         frame = "laser" if side == "front" else "laser_rear"
@@ -168,8 +182,9 @@ class _Converter:
         self.w.write_scan(topic, LaserScan(stamp, frame, start, inc, 0.0, max_range, r))
         self.count(topic)
 
-    def _pose(self, topic: str, stamp: int, x: float, y: float, yaw: float,
-              frame: str = "map") -> None:
+    def _pose(
+        self, topic: str, stamp: int, x: float, y: float, yaw: float, frame: str = "map"
+    ) -> None:
         pose = PoseStamped(stamp, frame, (x, y, 0.0), yaw_quaternion(yaw), "base_link")
         if topic == "/odom":
             self.w.write_odometry(topic, pose)
@@ -181,8 +196,9 @@ class _Converter:
         side = LASER_TYPES[tokens[0]]
         n = int(tokens[1])
         if n < 1 or len(tokens) != n + 11:
-            raise ValueError(f"{tokens[0]} with {n} readings needs {n + 11} fields, "
-                             f"has {len(tokens)}")
+            raise ValueError(
+                f"{tokens[0]} with {n} readings needs {n + 11} fields, has {len(tokens)}"
+            )
         vals = _floats(tokens[2 : n + 8])
         stamp = _stamp(tokens[n + 8])
         ranges, (lx, ly, lth) = vals[:n], vals[n : n + 3]
@@ -199,8 +215,10 @@ class _Converter:
         m = int(tokens[m_index])
         tail = m_index + 1 + m
         if n < 1 or m < 0 or len(tokens) != tail + 14:
-            raise ValueError(f"ROBOTLASER1 with {n} readings and {m} remissions needs "
-                             f"{tail + 14} fields, has {len(tokens)}")
+            raise ValueError(
+                f"ROBOTLASER1 with {n} readings and {m} remissions needs "
+                f"{tail + 14} fields, has {len(tokens)}"
+            )
         start, _fov, res, max_range = _floats(tokens[2:6])
         ranges = _floats(tokens[9 : 9 + n])
         lx, ly, lth, rx, ry, rth = _floats(tokens[tail : tail + 6])
@@ -266,8 +284,12 @@ def import_carmen(
         with open_text(path) as f, LogWriter(out, overwrite=overwrite) as writer:
             conv = _Converter(writer, report, max_range)
             handlers: dict[str, Callable[[list[str]], None]] = {
-                "FLASER": conv.laser, "RLASER": conv.laser, "ROBOTLASER1": conv.robotlaser,
-                "ODOM": conv.odom, "TRUEPOS": conv.truepos, "PARAM": conv.param,
+                "FLASER": conv.laser,
+                "RLASER": conv.laser,
+                "ROBOTLASER1": conv.robotlaser,
+                "ODOM": conv.odom,
+                "TRUEPOS": conv.truepos,
+                "PARAM": conv.param,
             }
             for lineno, tokens in _records(f):
                 report.lines = lineno
@@ -277,8 +299,9 @@ def import_carmen(
                     if kind not in KNOWN_SKIPPED:
                         report.unknown[kind] = report.unknown.get(kind, 0) + 1
                         if not report.messages and sum(report.unknown.values()) > 50:
-                            raise LogFormatError("not a CARMEN log (no known message in its "
-                                                 "first lines)", path)
+                            raise LogFormatError(
+                                "not a CARMEN log (no known message in its first lines)", path
+                            )
                     continue
                 try:
                     handler(tokens)
@@ -289,8 +312,11 @@ def import_carmen(
                 if progress is not None and lineno % 5000 == 0:
                     progress(lineno)
             if not report.written:
-                raise LogFormatError("not a CARMEN log: no FLASER, RLASER, ROBOTLASER1, ODOM "
-                                     "or TRUEPOS line could be read", path)
+                raise LogFormatError(
+                    "not a CARMEN log: no FLASER, RLASER, ROBOTLASER1, ODOM "
+                    "or TRUEPOS line could be read",
+                    path,
+                )
     except (OSError, EOFError, UnicodeError, gzip.BadGzipFile, zlib.error) as err:
         raise LogFormatError(f"cannot read: {err}", path) from err
     return report

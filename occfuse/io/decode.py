@@ -221,8 +221,14 @@ def _ros_laser(m: Any, t: int, topic: str) -> LaserScan:
     ranges = np.asarray(m.ranges, dtype=np.float32)
     intens = np.asarray(m.intensities, dtype=np.float32) if len(m.intensities) else None
     return LaserScan(
-        _stamp_ros(m.header, t), m.header.frame_id, float(m.angle_min),
-        float(m.angle_increment), float(m.range_min), float(m.range_max), ranges, intens,
+        _stamp_ros(m.header, t),
+        m.header.frame_id,
+        float(m.angle_min),
+        float(m.angle_increment),
+        float(m.range_min),
+        float(m.range_max),
+        ranges,
+        intens,
     )
 
 
@@ -232,15 +238,26 @@ def _fox_laser(m: Mapping[str, Any], t: int, topic: str) -> LaserScan:
     inc = (end - start) / (ranges.shape[0] - 1) if ranges.shape[0] > 1 else 0.0
     intens = m.get("intensities")
     return LaserScan(
-        _stamp_fox(m, t), str(m.get("frame_id", "")), start, inc, 0.0, float("inf"), ranges,
+        _stamp_fox(m, t),
+        str(m.get("frame_id", "")),
+        start,
+        inc,
+        0.0,
+        float("inf"),
+        ranges,
         None if intens is None or len(intens) == 0 else np.asarray(intens, dtype=np.float32),
     )
 
 
 def _ros_range(m: Any, t: int, topic: str) -> RangeReading:
     return RangeReading(
-        _stamp_ros(m.header, t), m.header.frame_id, float(m.range), float(m.min_range),
-        float(m.max_range), float(m.field_of_view), int(m.radiation_type),
+        _stamp_ros(m.header, t),
+        m.header.frame_id,
+        float(m.range),
+        float(m.min_range),
+        float(m.max_range),
+        float(m.field_of_view),
+        int(m.radiation_type),
     )
 
 
@@ -252,8 +269,13 @@ def _ros_compressed(m: Any, t: int, topic: str) -> Image:
 
 def _ros_raw_image(m: Any, t: int, topic: str) -> Image:
     return Image(
-        _stamp_ros(m.header, t), m.header.frame_id, m.encoding, _bytes(m.data),
-        int(m.width), int(m.height), int(m.step),
+        _stamp_ros(m.header, t),
+        m.header.frame_id,
+        m.encoding,
+        _bytes(m.data),
+        int(m.width),
+        int(m.height),
+        int(m.step),
     )
 
 
@@ -265,16 +287,24 @@ def _fox_compressed(m: Mapping[str, Any], t: int, topic: str) -> Image:
 
 def _fox_raw_image(m: Mapping[str, Any], t: int, topic: str) -> Image:
     return Image(
-        _stamp_fox(m, t), str(m.get("frame_id", "")), str(m.get("encoding", "")),
-        _bytes(m.get("data", b"")), int(m.get("width", 0)), int(m.get("height", 0)),
+        _stamp_fox(m, t),
+        str(m.get("frame_id", "")),
+        str(m.get("encoding", "")),
+        _bytes(m.get("data", b"")),
+        int(m.get("width", 0)),
+        int(m.get("height", 0)),
         int(m.get("step", 0)),
     )
 
 
 def _ros_camera_info(m: Any, t: int, topic: str) -> CameraInfo:
     return CameraInfo(
-        _stamp_ros(m.header, t), m.header.frame_id, int(m.width), int(m.height),
-        m.distortion_model, np.asarray(m.d, dtype=np.float64),
+        _stamp_ros(m.header, t),
+        m.header.frame_id,
+        int(m.width),
+        int(m.height),
+        m.distortion_model,
+        np.asarray(m.d, dtype=np.float64),
         np.asarray(m.k, dtype=np.float64).reshape(3, 3),
         np.asarray(m.p, dtype=np.float64).reshape(3, 4),
     )
@@ -283,8 +313,11 @@ def _ros_camera_info(m: Any, t: int, topic: str) -> CameraInfo:
 def _fox_camera_info(m: Mapping[str, Any], t: int, topic: str) -> CameraInfo:
     p = np.asarray(m.get("P", np.zeros(12)), dtype=np.float64)
     return CameraInfo(
-        _stamp_fox(m, t), str(m.get("frame_id", "")), int(m.get("width", 0)),
-        int(m.get("height", 0)), str(m.get("distortion_model", "")),
+        _stamp_fox(m, t),
+        str(m.get("frame_id", "")),
+        int(m.get("width", 0)),
+        int(m.get("height", 0)),
+        str(m.get("distortion_model", "")),
         np.asarray(m.get("D", []), dtype=np.float64),
         np.asarray(m.get("K", np.zeros(9)), dtype=np.float64).reshape(3, 3),
         p.reshape(3, 4) if p.size == 12 else None,
@@ -294,7 +327,9 @@ def _fox_camera_info(m: Mapping[str, Any], t: int, topic: str) -> CameraInfo:
 def _ros_pose_stamped(m: Any, t: int, topic: str) -> PoseStamped:
     p = m.pose
     return PoseStamped(
-        _stamp_ros(m.header, t), m.header.frame_id, _ros_xyz(p.position),
+        _stamp_ros(m.header, t),
+        m.header.frame_id,
+        _ros_xyz(p.position),
         _ros_quat(p.orientation),
     )
 
@@ -302,7 +337,9 @@ def _ros_pose_stamped(m: Any, t: int, topic: str) -> PoseStamped:
 def _ros_pose_cov(m: Any, t: int, topic: str) -> PoseStamped:
     p = m.pose.pose
     return PoseStamped(
-        _stamp_ros(m.header, t), m.header.frame_id, _ros_xyz(p.position),
+        _stamp_ros(m.header, t),
+        m.header.frame_id,
+        _ros_xyz(p.position),
         _ros_quat(p.orientation),
     )
 
@@ -310,15 +347,20 @@ def _ros_pose_cov(m: Any, t: int, topic: str) -> PoseStamped:
 def _ros_odom(m: Any, t: int, topic: str) -> PoseStamped:
     p = m.pose.pose
     return PoseStamped(
-        _stamp_ros(m.header, t), m.header.frame_id, _ros_xyz(p.position),
-        _ros_quat(p.orientation), m.child_frame_id,
+        _stamp_ros(m.header, t),
+        m.header.frame_id,
+        _ros_xyz(p.position),
+        _ros_quat(p.orientation),
+        m.child_frame_id,
     )
 
 
 def _fox_pose(m: Mapping[str, Any], t: int, topic: str) -> PoseStamped:
     p = m.get("pose") or {}
     return PoseStamped(
-        _stamp_fox(m, t), str(m.get("frame_id", "")), _xyz(p.get("position")),
+        _stamp_fox(m, t),
+        str(m.get("frame_id", "")),
+        _xyz(p.get("position")),
         _quat(p.get("orientation")),
     )
 
@@ -331,8 +373,12 @@ def _ros_tf(m: Any, t: int, topic: str) -> list[Transform]:
     static = _is_static(topic)
     return [
         Transform(
-            _stamp_ros(tr.header, t), tr.header.frame_id, tr.child_frame_id,
-            _ros_xyz(tr.transform.translation), _ros_quat(tr.transform.rotation), static,
+            _stamp_ros(tr.header, t),
+            tr.header.frame_id,
+            tr.child_frame_id,
+            _ros_xyz(tr.transform.translation),
+            _ros_quat(tr.transform.rotation),
+            static,
         )
         for tr in m.transforms
     ]
@@ -340,8 +386,12 @@ def _ros_tf(m: Any, t: int, topic: str) -> list[Transform]:
 
 def _fox_tf_one(m: Mapping[str, Any], t: int, static: bool) -> Transform:
     return Transform(
-        _stamp_fox(m, t), str(m.get("parent_frame_id", "")), str(m.get("child_frame_id", "")),
-        _xyz(m.get("translation")), _quat(m.get("rotation")), static,
+        _stamp_fox(m, t),
+        str(m.get("parent_frame_id", "")),
+        str(m.get("child_frame_id", "")),
+        _xyz(m.get("translation")),
+        _quat(m.get("rotation")),
+        static,
     )
 
 
@@ -396,8 +446,7 @@ def header_first(typename: str) -> bool:
 def decode_error(path: str, topic: str, log_time: int, err: Exception) -> DecodeError:
     """A :class:`DecodeError` naming the file, the topic and the message's log time."""
     return DecodeError(
-        f"cannot decode message on {topic} at log time {log_time} ns: "
-        f"{type(err).__name__}: {err}",
+        f"cannot decode message on {topic} at log time {log_time} ns: {type(err).__name__}: {err}",
         path,
         "the file's schema does not match its data; --salvage skips such messages",
     )

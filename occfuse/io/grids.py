@@ -77,8 +77,16 @@ _ZIP_DATE = (1980, 1, 1, 0, 0, 0)
 # corrupt deflate stream, RuntimeError (NotImplementedError among them) from header bits that
 # claim encryption or another method, SyntaxError or tokenize.TokenError from numpy parsing a
 # damaged .npy header (which it reads before the zip CRC is checked).
-_ZIP_ERRORS = (OSError, ValueError, EOFError, RuntimeError, SyntaxError, tokenize.TokenError,
-               zipfile.BadZipFile, zlib.error)
+_ZIP_ERRORS = (
+    OSError,
+    ValueError,
+    EOFError,
+    RuntimeError,
+    SyntaxError,
+    tokenize.TokenError,
+    zipfile.BadZipFile,
+    zlib.error,
+)
 _FORMATS_HINT = "use .npz, a map_server .yaml/.yml, or a .png/.pgm with its YAML sidecar"
 _NPZ_HINT = "write it with occfuse or save_grid(); keys: " + ", ".join(NPZ_KEYS)
 _YAML_HINT = "see the map_server map.yaml format: image, resolution, origin, negate, thresholds"
@@ -178,8 +186,12 @@ def _meta_json(grid: Grid, path: Path) -> str:
 # --- npz ---------------------------------------------------------------------------------------
 
 
-def save_npz(grid: Grid, path: StrPath, overwrite: bool = False,
-             extra_arrays: dict[str, NDArray[Any]] | None = None) -> list[Path]:
+def save_npz(
+    grid: Grid,
+    path: StrPath,
+    overwrite: bool = False,
+    extra_arrays: dict[str, NDArray[Any]] | None = None,
+) -> list[Path]:
     """Write the lossless ``.npz``; byte-identical for equal grids (fixed zip dates).
 
     ``extra_arrays`` are stored beside the standard keys (``fuse --layers`` keeps its source

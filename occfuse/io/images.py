@@ -71,9 +71,7 @@ def _rows(image: Image, bytes_per_px: int) -> np.ndarray:
     step = image.step or image.width * bytes_per_px
     need = step * image.height
     if image.width <= 0 or image.height <= 0 or step < image.width * bytes_per_px:
-        raise DecodeError(
-            f"raw image has bad size {image.width}x{image.height} step {image.step}"
-        )
+        raise DecodeError(f"raw image has bad size {image.width}x{image.height} step {image.step}")
     if len(image.data) < need:
         raise DecodeError(f"raw image data has {len(image.data)} bytes, needs {need}")
     return np.frombuffer(image.data, dtype=np.uint8, count=need).reshape(image.height, step)

@@ -110,8 +110,11 @@ class LogWriter:
 
     def header(self, stamp_ns: int, frame_id: str) -> Any:
         """A ``std_msgs/msg/Header``."""
-        t = self.msg("builtin_interfaces/msg/Time", sec=int(stamp_ns // 1_000_000_000),
-                     nanosec=int(stamp_ns % 1_000_000_000))
+        t = self.msg(
+            "builtin_interfaces/msg/Time",
+            sec=int(stamp_ns // 1_000_000_000),
+            nanosec=int(stamp_ns % 1_000_000_000),
+        )
         return self.msg("std_msgs/msg/Header", stamp=t, frame_id=frame_id)
 
     # -- value types -------------------------------------------------------------------------
@@ -121,20 +124,30 @@ class LogWriter:
         n = scan.ranges.shape[0]
         inten = scan.intensities if scan.intensities is not None else np.zeros(0, np.float32)
         m = self.msg(
-            "sensor_msgs/msg/LaserScan", header=self.header(scan.stamp_ns, scan.frame_id),
-            angle_min=scan.angle_min, angle_max=scan.angle_min + scan.angle_increment * (n - 1),
-            angle_increment=scan.angle_increment, time_increment=0.0, scan_time=0.0,
-            range_min=scan.range_min, range_max=scan.range_max,
-            ranges=np.asarray(scan.ranges, np.float32), intensities=np.asarray(inten, np.float32),
+            "sensor_msgs/msg/LaserScan",
+            header=self.header(scan.stamp_ns, scan.frame_id),
+            angle_min=scan.angle_min,
+            angle_max=scan.angle_min + scan.angle_increment * (n - 1),
+            angle_increment=scan.angle_increment,
+            time_increment=0.0,
+            scan_time=0.0,
+            range_min=scan.range_min,
+            range_max=scan.range_max,
+            ranges=np.asarray(scan.ranges, np.float32),
+            intensities=np.asarray(inten, np.float32),
         )
         self.write(topic, "sensor_msgs/msg/LaserScan", m, _t(log_time_ns, scan.stamp_ns))
 
     def write_range(self, topic: str, r: RangeReading, log_time_ns: int | None = None) -> None:
         """Write a :class:`RangeReading` as ``sensor_msgs/msg/Range``."""
         m = self.msg(
-            "sensor_msgs/msg/Range", header=self.header(r.stamp_ns, r.frame_id),
-            radiation_type=r.radiation_type, field_of_view=r.field_of_view,
-            min_range=r.min_range, max_range=r.max_range, range=r.range_m,
+            "sensor_msgs/msg/Range",
+            header=self.header(r.stamp_ns, r.frame_id),
+            radiation_type=r.radiation_type,
+            field_of_view=r.field_of_view,
+            min_range=r.min_range,
+            max_range=r.max_range,
+            range=r.range_m,
         )
         self.write(topic, "sensor_msgs/msg/Range", m, _t(log_time_ns, r.stamp_ns))
 
@@ -143,55 +156,92 @@ class LogWriter:
         data = np.frombuffer(img.data, dtype=np.uint8)
         hdr = self.header(img.stamp_ns, img.frame_id)
         if img.encoding in ("jpeg", "png"):
-            m = self.msg("sensor_msgs/msg/CompressedImage", header=hdr, format=img.encoding,
-                         data=data)
+            m = self.msg(
+                "sensor_msgs/msg/CompressedImage", header=hdr, format=img.encoding, data=data
+            )
             self.write(topic, "sensor_msgs/msg/CompressedImage", m, _t(log_time_ns, img.stamp_ns))
             return
         # ROS readers need the row length; an Image made without one has unpadded rows
         step = img.step or (len(img.data) // img.height if img.height > 0 else 0)
         m = self.msg(
-            "sensor_msgs/msg/Image", header=hdr, height=img.height, width=img.width,
-            encoding=img.encoding, is_bigendian=0, step=step, data=data,
+            "sensor_msgs/msg/Image",
+            header=hdr,
+            height=img.height,
+            width=img.width,
+            encoding=img.encoding,
+            is_bigendian=0,
+            step=step,
+            data=data,
         )
         self.write(topic, "sensor_msgs/msg/Image", m, _t(log_time_ns, img.stamp_ns))
 
     def write_camera_info(self, topic: str, ci: CameraInfo, log_time_ns: int | None = None) -> None:
         """Write a :class:`CameraInfo` as ``sensor_msgs/msg/CameraInfo``."""
         p = ci.p if ci.p is not None else np.hstack([ci.k, np.zeros((3, 1))])
-        roi = self.msg("sensor_msgs/msg/RegionOfInterest", x_offset=0, y_offset=0, height=0,
-                       width=0, do_rectify=False)
+        roi = self.msg(
+            "sensor_msgs/msg/RegionOfInterest",
+            x_offset=0,
+            y_offset=0,
+            height=0,
+            width=0,
+            do_rectify=False,
+        )
         m = self.msg(
-            "sensor_msgs/msg/CameraInfo", header=self.header(ci.stamp_ns, ci.frame_id),
-            height=ci.height, width=ci.width, distortion_model=ci.distortion_model,
-            d=np.asarray(ci.d, np.float64), k=np.asarray(ci.k, np.float64).ravel(),
-            r=np.eye(3).ravel(), p=np.asarray(p, np.float64).ravel(), binning_x=0, binning_y=0,
+            "sensor_msgs/msg/CameraInfo",
+            header=self.header(ci.stamp_ns, ci.frame_id),
+            height=ci.height,
+            width=ci.width,
+            distortion_model=ci.distortion_model,
+            d=np.asarray(ci.d, np.float64),
+            k=np.asarray(ci.k, np.float64).ravel(),
+            r=np.eye(3).ravel(),
+            p=np.asarray(p, np.float64).ravel(),
+            binning_x=0,
+            binning_y=0,
             roi=roi,
         )
         self.write(topic, "sensor_msgs/msg/CameraInfo", m, _t(log_time_ns, ci.stamp_ns))
 
     def _pose(self, pose: PoseStamped) -> Any:
-        point = self.msg("geometry_msgs/msg/Point", x=pose.position[0], y=pose.position[1],
-                         z=pose.position[2])
-        q = self.msg("geometry_msgs/msg/Quaternion", x=pose.orientation[0],
-                     y=pose.orientation[1], z=pose.orientation[2], w=pose.orientation[3])
+        point = self.msg(
+            "geometry_msgs/msg/Point", x=pose.position[0], y=pose.position[1], z=pose.position[2]
+        )
+        q = self.msg(
+            "geometry_msgs/msg/Quaternion",
+            x=pose.orientation[0],
+            y=pose.orientation[1],
+            z=pose.orientation[2],
+            w=pose.orientation[3],
+        )
         return self.msg("geometry_msgs/msg/Pose", position=point, orientation=q)
 
     def write_pose(self, topic: str, pose: PoseStamped, log_time_ns: int | None = None) -> None:
         """Write a :class:`PoseStamped` as ``geometry_msgs/msg/PoseStamped``."""
-        m = self.msg("geometry_msgs/msg/PoseStamped",
-                     header=self.header(pose.stamp_ns, pose.frame_id), pose=self._pose(pose))
+        m = self.msg(
+            "geometry_msgs/msg/PoseStamped",
+            header=self.header(pose.stamp_ns, pose.frame_id),
+            pose=self._pose(pose),
+        )
         self.write(topic, "geometry_msgs/msg/PoseStamped", m, _t(log_time_ns, pose.stamp_ns))
 
     def write_odometry(self, topic: str, pose: PoseStamped, log_time_ns: int | None = None) -> None:
         """Write a :class:`PoseStamped` as ``nav_msgs/msg/Odometry`` (zero twist, covariance)."""
-        pwc = self.msg("geometry_msgs/msg/PoseWithCovariance", pose=self._pose(pose),
-                       covariance=np.zeros(36))
+        pwc = self.msg(
+            "geometry_msgs/msg/PoseWithCovariance", pose=self._pose(pose), covariance=np.zeros(36)
+        )
         zero = self.msg("geometry_msgs/msg/Vector3", x=0.0, y=0.0, z=0.0)
-        twist = self.msg("geometry_msgs/msg/TwistWithCovariance",
-                         twist=self.msg("geometry_msgs/msg/Twist", linear=zero, angular=zero),
-                         covariance=np.zeros(36))
-        m = self.msg("nav_msgs/msg/Odometry", header=self.header(pose.stamp_ns, pose.frame_id),
-                     child_frame_id=pose.child_frame_id or "base_link", pose=pwc, twist=twist)
+        twist = self.msg(
+            "geometry_msgs/msg/TwistWithCovariance",
+            twist=self.msg("geometry_msgs/msg/Twist", linear=zero, angular=zero),
+            covariance=np.zeros(36),
+        )
+        m = self.msg(
+            "nav_msgs/msg/Odometry",
+            header=self.header(pose.stamp_ns, pose.frame_id),
+            child_frame_id=pose.child_frame_id or "base_link",
+            pose=pwc,
+            twist=twist,
+        )
         self.write(topic, "nav_msgs/msg/Odometry", m, _t(log_time_ns, pose.stamp_ns))
 
     def write_transforms(
@@ -200,15 +250,27 @@ class LogWriter:
         """Write transforms as one ``tf2_msgs/msg/TFMessage`` (``/tf_static`` or ``/tf``)."""
         items = []
         for tr in transforms:
-            v = self.msg("geometry_msgs/msg/Vector3", x=tr.translation[0], y=tr.translation[1],
-                         z=tr.translation[2])
-            q = self.msg("geometry_msgs/msg/Quaternion", x=tr.rotation[0], y=tr.rotation[1],
-                         z=tr.rotation[2], w=tr.rotation[3])
-            items.append(self.msg(
-                "geometry_msgs/msg/TransformStamped", header=self.header(tr.stamp_ns, tr.parent),
-                child_frame_id=tr.child,
-                transform=self.msg("geometry_msgs/msg/Transform", translation=v, rotation=q),
-            ))
+            v = self.msg(
+                "geometry_msgs/msg/Vector3",
+                x=tr.translation[0],
+                y=tr.translation[1],
+                z=tr.translation[2],
+            )
+            q = self.msg(
+                "geometry_msgs/msg/Quaternion",
+                x=tr.rotation[0],
+                y=tr.rotation[1],
+                z=tr.rotation[2],
+                w=tr.rotation[3],
+            )
+            items.append(
+                self.msg(
+                    "geometry_msgs/msg/TransformStamped",
+                    header=self.header(tr.stamp_ns, tr.parent),
+                    child_frame_id=tr.child,
+                    transform=self.msg("geometry_msgs/msg/Transform", translation=v, rotation=q),
+                )
+            )
         stamp = transforms[0].stamp_ns if transforms else 0
         m = self.msg("tf2_msgs/msg/TFMessage", transforms=items)
         self.write(topic, "tf2_msgs/msg/TFMessage", m, _t(log_time_ns, stamp))
@@ -226,12 +288,22 @@ class LogWriter:
         rows, cols = values.shape
         meta = self.msg(
             "nav_msgs/msg/MapMetaData",
-            map_load_time=self.header(stamp_ns, frame_id).stamp, resolution=float(resolution),
-            width=cols, height=rows, origin=self._pose(PoseStamped(
-                stamp_ns, frame_id, (float(origin[0]), float(origin[1]), 0.0), (0, 0, 0, 1.0))),
+            map_load_time=self.header(stamp_ns, frame_id).stamp,
+            resolution=float(resolution),
+            width=cols,
+            height=rows,
+            origin=self._pose(
+                PoseStamped(
+                    stamp_ns, frame_id, (float(origin[0]), float(origin[1]), 0.0), (0, 0, 0, 1.0)
+                )
+            ),
         )
-        m = self.msg("nav_msgs/msg/OccupancyGrid", header=self.header(stamp_ns, frame_id),
-                     info=meta, data=np.ascontiguousarray(values, dtype=np.int8).ravel())
+        m = self.msg(
+            "nav_msgs/msg/OccupancyGrid",
+            header=self.header(stamp_ns, frame_id),
+            info=meta,
+            data=np.ascontiguousarray(values, dtype=np.int8).ravel(),
+        )
         self.write(topic, "nav_msgs/msg/OccupancyGrid", m, stamp_ns)
 
 

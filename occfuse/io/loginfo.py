@@ -79,12 +79,19 @@ class LogInfo:
             d["rate_hz"] = None if math.isnan(t.rate_hz) else round(t.rate_hz, 6)
             topics.append(d)
         return {
-            "path": self.path, "files": self.files, "size_bytes": self.size_bytes,
-            "profile": self.profile, "library": self.library,
-            "message_count": self.message_count, "start_ns": start, "end_ns": end,
+            "path": self.path,
+            "files": self.files,
+            "size_bytes": self.size_bytes,
+            "profile": self.profile,
+            "library": self.library,
+            "message_count": self.message_count,
+            "start_ns": start,
+            "end_ns": end,
             "duration_s": None if start is None or end is None else (end - start) / 1e9,
-            "topics": topics, "frames": self.frames,
-            "static_transforms": self.static_transforms, "salvage": self.salvage,
+            "topics": topics,
+            "frames": self.frames,
+            "static_transforms": self.static_transforms,
+            "salvage": self.salvage,
         }
 
 
@@ -135,8 +142,15 @@ def log_info(
     size = sum(os.path.getsize(f) for f in reader.files)
     report = reader.salvage_report.summary() if salvage else None
     return LogInfo(
-        str(path), [str(f) for f in reader.files], size, reader.profile, reader.library,
-        list(topics.values()), list(static.values()), all_frames, report,
+        str(path),
+        [str(f) for f in reader.files],
+        size,
+        reader.profile,
+        reader.library,
+        list(topics.values()),
+        list(static.values()),
+        all_frames,
+        report,
     )
 
 
@@ -148,7 +162,9 @@ def natural_key(text: str) -> list[Any]:
 def _transform_dict(tr: Any) -> dict[str, Any]:
     pose = tr.to_2d()
     return {
-        "parent": tr.parent, "child": tr.child,
-        "translation": list(tr.translation), "rotation": list(tr.rotation),
+        "parent": tr.parent,
+        "child": tr.child,
+        "translation": list(tr.translation),
+        "rotation": list(tr.rotation),
         "yaw_deg": round(math.degrees(pose.yaw), 6),
     }

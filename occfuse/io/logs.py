@@ -67,13 +67,21 @@ def _parse_chunk(data: bytes, wanted: set[int] | None) -> list[Any]:
                 raise ValueError(f"message record at chunk byte {body - 9} is too short")
             cid, seq, log_time, pub_time = _MESSAGE.unpack_from(data, body)
             if wanted is None or cid in wanted:
-                out.append(Message(channel_id=cid, sequence=seq, log_time=log_time,
-                                   publish_time=pub_time, data=data[body + _MESSAGE.size:off]))
+                out.append(
+                    Message(
+                        channel_id=cid,
+                        sequence=seq,
+                        log_time=log_time,
+                        publish_time=pub_time,
+                        data=data[body + _MESSAGE.size : off],
+                    )
+                )
         elif op == _OP_CHANNEL:
             out.append(Channel.read(ReadDataStream(io.BytesIO(data[body:off]))))
         elif op == _OP_SCHEMA:
             out.append(Schema.read(ReadDataStream(io.BytesIO(data[body:off]))))
     return out
+
 
 #: Default topic names per kind (ARCHITECTURE.md); preferred when present.
 DEFAULT_TOPICS = {
@@ -159,7 +167,8 @@ def _mcap_files(path: Path) -> list[Path]:
         raise LogFormatError(f"unreadable metadata.yaml: {err}", meta_path) from err
     if storage != "mcap":
         raise LogFormatError(
-            f"rosbag2 storage {storage!r} is not supported, only mcap", path,
+            f"rosbag2 storage {storage!r} is not supported, only mcap",
+            path,
             "convert it with `ros2 bag convert` or rosbags-convert to MCAP storage",
         )
     # rosbag2's own compression (whole .mcap.zstd files, or each message zstd'ed) would
@@ -167,7 +176,8 @@ def _mcap_files(path: Path) -> list[Path]:
     # compression is another thing and is read as usual.
     if str(compression).lower() in ("file", "message"):
         raise LogFormatError(
-            f"rosbag2 {compression}-compressed bags are not supported", path,
+            f"rosbag2 {compression}-compressed bags are not supported",
+            path,
             "convert it to an uncompressed MCAP bag with `ros2 bag convert`",
         )
     files = [path / n for n in names] or sorted(path.glob("*.mcap"))
@@ -196,7 +206,8 @@ class _McapFile:
             head = f.read(len(MCAP_MAGIC))
             if head != MCAP_MAGIC:
                 raise LogFormatError(
-                    "not an MCAP file (bad magic bytes at offset 0)", path,
+                    "not an MCAP file (bad magic bytes at offset 0)",
+                    path,
                     "give a .mcap file or a rosbag2 folder",
                 )
             self._read_header(f)
@@ -215,7 +226,8 @@ class _McapFile:
             detail = f"{type(err).__name__}: {err}" if str(err) else type(err).__name__
             raise LogFormatError(
                 f"damaged or truncated header record at byte {MAGIC_SIZE} "
-                f"(file ends at byte {self.size}): {detail}", self.path,
+                f"(file ends at byte {self.size}): {detail}",
+                self.path,
                 "the file is damaged at its start, where --salvage cannot help",
             ) from err
 
@@ -361,9 +373,13 @@ class _McapFile:
         if topics is not None:
             wanted = {cid for cid, ch in self.channels.items() if ch.topic in topics}
         chunks = [
-            ci for ci in self.chunk_indexes
-            if (wanted is None or not ci.message_index_offsets
-                or wanted & set(ci.message_index_offsets))
+            ci
+            for ci in self.chunk_indexes
+            if (
+                wanted is None
+                or not ci.message_index_offsets
+                or wanted & set(ci.message_index_offsets)
+            )
             and (start is None or ci.message_end_time >= start)
             and (end is None or ci.message_start_time < end)
         ]
@@ -384,12 +400,13 @@ class _McapFile:
                     if ch is None:  # _keep() drops these for topic reads; a full read gets here
                         raise LogFormatError(
                             f"message at log time {msg.log_time} ns has unknown channel id "
-                            f"{msg.channel_id}", self.path, "rerun with --salvage",
+                            f"{msg.channel_id}",
+                            self.path,
+                            "rerun with --salvage",
                         )
                     yield ch, self._schema(msg.channel_id), msg
 
-    def _chunk_records(self, f: BinaryIO, offset: int, wanted: set[int] | None = None
-                       ) -> list[Any]:
+    def _chunk_records(self, f: BinaryIO, offset: int, wanted: set[int] | None = None) -> list[Any]:
         """The records of the chunk at ``offset``; with ``wanted``, messages of other channels
         are left out (their bytes are not even copied)."""
         f.seek(offset)
@@ -402,7 +419,8 @@ class _McapFile:
             return _parse_chunk(stream.read(size), wanted)
         except Exception as err:  # damaged bytes raise anything
             raise LogFormatError(
-                f"damaged chunk at byte {offset}: {type(err).__name__}: {err}", self.path,
+                f"damaged chunk at byte {offset}: {type(err).__name__}: {err}",
+                self.path,
                 "rerun with --salvage to skip damaged chunks",
             ) from err
 
@@ -470,8 +488,9 @@ class _McapFile:
         except Exception as err:  # damaged bytes raise anything
             if not self.salvage:
                 detail = f"{type(err).__name__}: {err}" if str(err) else type(err).__name__
-                raise LogFormatError(f"damaged record at byte {offset}: {detail}", self.path,
-                                     "rerun with --salvage") from err
+                raise LogFormatError(
+                    f"damaged record at byte {offset}: {detail}", self.path, "rerun with --salvage"
+                ) from err
             self.report.bad_chunks.append((offset, str(err)))
             return []
 
@@ -585,14 +604,16 @@ class LogReader:
             if name in topics:
                 raise TopicNotFoundError(
                     f"topic {name} has type {topics[name].msgtype}, not a {kind} type",
-                    self.path, _alternatives(kind, of_kind),
+                    self.path,
+                    _alternatives(kind, of_kind),
                 )
             raise TopicNotFoundError(
                 f"topic {name} not found", self.path, _alternatives(kind, of_kind)
             )
         if not of_kind:
             raise TopicNotFoundError(
-                f"no {kind} topic in the log", self.path,
+                f"no {kind} topic in the log",
+                self.path,
                 f"topics present: {', '.join(topics) or 'none'}",
             )
         default = DEFAULT_TOPICS.get(kind)
@@ -677,7 +698,8 @@ class LogReader:
         if enc == "json":
             return dec.JsonDecoder()
         raise LogFormatError(
-            f"topic {ch.topic}: message encoding {enc!r} is not supported", self._files[fi].path,
+            f"topic {ch.topic}: message encoding {enc!r} is not supported",
+            self._files[fi].path,
             "occfuse reads ROS 2 CDR, Foxglove protobuf and JSON",
         )
 

@@ -60,9 +60,14 @@ class PathFormatError(OccfuseError):
 # --- documents ---------------------------------------------------------------------------------
 
 
-def path_document(result: Plan, spec: GridSpec, start_m: tuple[float, float],
-                  goal_m: tuple[float, float], grid_source: dict[str, Any] | None = None,
-                  wall_time_s: float | None = None) -> dict[str, Any]:
+def path_document(
+    result: Plan,
+    spec: GridSpec,
+    start_m: tuple[float, float],
+    goal_m: tuple[float, float],
+    grid_source: dict[str, Any] | None = None,
+    wall_time_s: float | None = None,
+) -> dict[str, Any]:
     """The ``path.json`` content of ``result`` planned on a grid of ``spec``."""
     x, y = spec.cell_to_world(result.path[:, 0], result.path[:, 1])
     params = {k: v for k, v in asdict(result.params).items() if k != "solver"}
@@ -79,11 +84,14 @@ def path_document(result: Plan, spec: GridSpec, start_m: tuple[float, float],
         "min_clearance_m": _finite(result.min_clearance_m),
         "completed_steps": result.completed_steps,
         "warnings": list(result.warnings),
-        "grid": {**(grid_source or {}), "resolution_m": spec.resolution_m,
-                 "origin_m": list(spec.origin_m), "shape": list(spec.shape)},
+        "grid": {
+            **(grid_source or {}),
+            "resolution_m": spec.resolution_m,
+            "origin_m": list(spec.origin_m),
+            "shape": list(spec.shape),
+        },
         "wall_time_s": None if wall_time_s is None else round(wall_time_s, 3),
-        "waypoints": {"world_m": np.round(np.c_[x, y], 9).tolist(),
-                      "cells": result.path.tolist()},
+        "waypoints": {"world_m": np.round(np.c_[x, y], 9).tolist(), "cells": result.path.tolist()},
     }
 
 
@@ -125,8 +133,9 @@ def read_path_json(path: StrPath) -> PathFile:
     return PathFile(found, cells, world, doc)
 
 
-def write_path_csv(path: StrPath, waypoints_m: NDArray[np.float64],
-                   overwrite: bool = False) -> None:
+def write_path_csv(
+    path: StrPath, waypoints_m: NDArray[np.float64], overwrite: bool = False
+) -> None:
     """Write ``x,y`` lines (metres, after an ``x,y`` header), atomically."""
     lines = ["x,y"] + [f"{x:.9g},{y:.9g}" for x, y in np.asarray(waypoints_m).reshape(-1, 2)]
     write_text_atomic(path, "\n".join(lines) + "\n", overwrite)
@@ -147,8 +156,9 @@ def read_path_csv(path: StrPath) -> NDArray[np.float64]:
 # --- images ------------------------------------------------------------------------------------
 
 
-def overlay_pixels(occupancy: NDArray[np.floating], grid: PlanningGrid,
-                   cells: NDArray[np.int64]) -> NDArray[np.uint8]:
+def overlay_pixels(
+    occupancy: NDArray[np.floating], grid: PlanningGrid, cells: NDArray[np.int64]
+) -> NDArray[np.uint8]:
     """BGR image rows (row 0 = lowest y, not flipped) of the grid, grown obstacles and path."""
     gray = np.rint(255.0 * (1.0 - np.asarray(occupancy, dtype=np.float64)))
     img = np.repeat(gray[..., None], 3, axis=2)
@@ -193,11 +203,18 @@ def sha256(path: StrPath) -> str:
     return digest.hexdigest()
 
 
-def plan_to_files(grid_path: StrPath, start: tuple[float, float], goal: tuple[float, float],
-                  output: StrPath, params: PlanParams | None = None, cells: bool = False,
-                  csv: StrPath | None = None, png: StrPath | None = None,
-                  potential: StrPath | None = None, overwrite: bool = False
-                  ) -> tuple[Plan, dict[str, Any]]:
+def plan_to_files(
+    grid_path: StrPath,
+    start: tuple[float, float],
+    goal: tuple[float, float],
+    output: StrPath,
+    params: PlanParams | None = None,
+    cells: bool = False,
+    csv: StrPath | None = None,
+    png: StrPath | None = None,
+    potential: StrPath | None = None,
+    overwrite: bool = False,
+) -> tuple[Plan, dict[str, Any]]:
     """``occfuse plan``: load a grid, plan, write ``output`` and the optional files.
 
     ``start``/``goal`` are world (x, y) in metres, or (row, col) cells with ``cells=True``.
@@ -231,8 +248,9 @@ def plan_to_files(grid_path: StrPath, start: tuple[float, float], goal: tuple[fl
     return result, doc
 
 
-def _ends(spec: GridSpec, start: tuple[float, float], goal: tuple[float, float], cells: bool
-          ) -> tuple[tuple[int, int], tuple[int, int], tuple[float, float], tuple[float, float]]:
+def _ends(
+    spec: GridSpec, start: tuple[float, float], goal: tuple[float, float], cells: bool
+) -> tuple[tuple[int, int], tuple[int, int], tuple[float, float], tuple[float, float]]:
     """Start and goal cells and world points."""
     if cells:
         s, g = (int(start[0]), int(start[1])), (int(goal[0]), int(goal[1]))
@@ -241,8 +259,14 @@ def _ends(spec: GridSpec, start: tuple[float, float], goal: tuple[float, float],
     return cell_of(spec, start, "start"), cell_of(spec, goal, "goal"), start, goal
 
 
-def _write_extras(result: Plan, grid: Grid, csv: StrPath | None, png: StrPath | None,
-                  potential: StrPath | None, overwrite: bool) -> None:
+def _write_extras(
+    result: Plan,
+    grid: Grid,
+    csv: StrPath | None,
+    png: StrPath | None,
+    potential: StrPath | None,
+    overwrite: bool,
+) -> None:
     """The CSV (only its header when no path was found) and the images."""
     if csv is not None:
         x, y = grid.spec.cell_to_world(result.path[:, 0], result.path[:, 1])

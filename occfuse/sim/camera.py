@@ -47,8 +47,10 @@ CEILING_BGR = (236.0, 234.0, 230.0)  #: colour above the horizon and above wall 
 SENSOR_NOISE_STD = 2.0  #: std of the per-pixel sensor noise, 0-255 units
 FACE_JITTER = 0.04  #: relative std of the fixed per-face brightness variation
 SHADOW_M, SHADOW_DEPTH = 0.15, 0.35  #: reach (m) and depth (fraction) of the floor shadows
-_NOISE_128 = np.array([128 + round(SENSOR_NOISE_STD * NormalDist().inv_cdf((k + 0.5) / 256))
-                       for k in range(256)], np.uint8)  # byte -> 128 + quantised Gaussian
+_NOISE_128 = np.array(
+    [128 + round(SENSOR_NOISE_STD * NormalDist().inv_cdf((k + 0.5) / 256)) for k in range(256)],
+    np.uint8,
+)  # byte -> 128 + quantised Gaussian
 
 
 def _pose(robot_pose: RobotPose) -> tuple[float, float, float]:
@@ -178,8 +180,7 @@ def _prepare(faces: Faces) -> _Scene:
     a0, a1 = (k / n[face])[:, None], ((k + 1) / n[face])[:, None]
     p0, p1 = seg[face, :2] + a0 * d[face], seg[face, :2] + a1 * d[face]
     jitter = 1.0 + FACE_JITTER * np.random.default_rng(7).standard_normal(len(seg))
-    return _Scene(p0, p1, face, k == 0, k == n[face] - 1, prev, nxt, normal, jitter,
-                  tuple(groups))
+    return _Scene(p0, p1, face, k == 0, k == n[face] - 1, prev, nxt, normal, jitter, tuple(groups))
 
 
 def _clip_near(poly: np.ndarray) -> np.ndarray | None:
@@ -212,8 +213,9 @@ def _inset_half_pixel(uv: np.ndarray, outline: np.ndarray) -> np.ndarray:
     det = nm[..., 0] * n[..., 1] - nm[..., 1] * n[..., 0]
     ok = np.abs(det) > 1e-6
     safe = np.where(ok, det, 1.0)
-    x = np.stack([(cm * n[..., 1] - nm[..., 1] * c) / safe,
-                  (nm[..., 0] * c - cm * n[..., 0]) / safe], -1)
+    x = np.stack(
+        [(cm * n[..., 1] - nm[..., 1] * c) / safe, (nm[..., 0] * c - cm * n[..., 0]) / safe], -1
+    )
     x = np.where(ok[..., None], x, uv + (c - np.sum(n * uv, -1))[..., None] * n)
     kept = np.sum((np.roll(x, -1, axis=1) - x) * e, -1) > 0
     return np.where(kept.all(1)[:, None, None], x, uv)
@@ -324,8 +326,9 @@ class CameraModel:
         # the canvas' view frustum: inward normals (3, 4) of its side planes, camera frame
         ax0, ay0 = (lo - 0.5 - [self.cx, self.cy]) / [self.spec.fx, self.spec.fy]
         ax1, ay1 = (hi - 0.5 - [self.cx, self.cy]) / [self.spec.fx, self.spec.fy]
-        self._frustum = np.array([[1.0, 0.0, -ax0], [-1.0, 0.0, ax1], [0.0, 1.0, -ay0],
-                                  [0.0, -1.0, ay1]]).T
+        self._frustum = np.array(
+            [[1.0, 0.0, -ax0], [-1.0, 0.0, ax1], [0.0, 1.0, -ay0], [0.0, -1.0, ay1]]
+        ).T
         self._maps = None
         if any(self.coef):
             m = (ideal - lo).astype(np.float32)
@@ -337,8 +340,9 @@ class CameraModel:
         """Resample an ideal canvas into the observed image (the distortion, eq. 1-3)."""
         if self._maps is None:
             return canvas
-        return cv2.remap(canvas, self._maps[0], self._maps[1], cv2.INTER_LINEAR,
-                         borderMode=cv2.BORDER_REPLICATE)
+        return cv2.remap(
+            canvas, self._maps[0], self._maps[1], cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE
+        )
 
     # ---- geometry ---------------------------------------------------------------------------
 
@@ -381,8 +385,9 @@ class CameraModel:
         pc = (np.asarray(points_world, float).reshape(-1, 3) - t) @ rot
         front = pc[:, 2] > 0
         z = np.where(front, pc[:, 2], np.nan)
-        ideal = np.stack([self.spec.fx * pc[:, 0] / z + self.cx,
-                          self.spec.fy * pc[:, 1] / z + self.cy], axis=1)
+        ideal = np.stack(
+            [self.spec.fx * pc[:, 0] / z + self.cx, self.spec.fy * pc[:, 1] / z + self.cy], axis=1
+        )
         uv = np.full_like(ideal, np.nan)
         uv[front] = self.distort_points(ideal[front])
         w, h = self.spec.width, self.spec.height
@@ -445,7 +450,7 @@ class CameraModel:
         canvas = np.empty((hc, wc, 3), np.uint8)
         canvas[: self._n_sky] = CEILING_BGR
         if self._n_sky < hc:
-            self._draw_floor(canvas[self._n_sky:], rot, t, floor_texture)
+            self._draw_floor(canvas[self._n_sky :], rot, t, floor_texture)
         if len(faces.seg) and np.any(present):
             canvas = self._draw_faces(canvas, rot, t, faces, np.asarray(present, bool))
         return self._expose(self._warp(canvas), gain, rng)
@@ -460,15 +465,22 @@ class CameraModel:
         b = np.frombuffer(rng.bytes(img.size), np.uint8).reshape(img.shape)
         return cv2.addWeighted(img, float(gain), cv2.LUT(b, _NOISE_128), 1.0, -128.0)
 
-    def _draw_floor(self, dst: np.ndarray, rot: np.ndarray, t: np.ndarray,
-                    tex: FloorTexture) -> None:
+    def _draw_floor(
+        self, dst: np.ndarray, rot: np.ndarray, t: np.ndarray, tex: FloorTexture
+    ) -> None:
         """Warp the floor texture into the canvas rows below the horizon (``dst``, in place)."""
         rc = rot.T
         floor_to_cam = np.column_stack([rc[:, 0], rc[:, 1], -rc @ t])
         shift = np.array([[1.0, 0, 0], [0, 1.0, -self._n_sky], [0, 0, 1.0]])
         hom = shift @ self._k_canvas @ floor_to_cam @ tex.texel_to_world()
-        cv2.warpPerspective(tex.image, hom, (dst.shape[1], dst.shape[0]), dst=dst,
-                            flags=cv2.INTER_LINEAR, borderMode=cv2.BORDER_REFLECT_101)
+        cv2.warpPerspective(
+            tex.image,
+            hom,
+            (dst.shape[1], dst.shape[0]),
+            dst=dst,
+            flags=cv2.INTER_LINEAR,
+            borderMode=cv2.BORDER_REFLECT_101,
+        )
 
     def _prepared(self, faces: Faces) -> _Scene:
         if self._scene is None or self._scene[0] is not faces:
@@ -484,15 +496,21 @@ class CameraModel:
         a (sub-)pixel. ``outline`` (k, m) marks the edges to inset (:func:`_inset_half_pixel`).
         """
         k = self._k_canvas
-        uv = np.stack([k[0, 0] * pc[..., 0] / pc[..., 2] + k[0, 2],
-                       k[1, 1] * pc[..., 1] / pc[..., 2] + k[1, 2]], axis=-1)
+        uv = np.stack(
+            [
+                k[0, 0] * pc[..., 0] / pc[..., 2] + k[0, 2],
+                k[1, 1] * pc[..., 1] / pc[..., 2] + k[1, 2],
+            ],
+            axis=-1,
+        )
         uv = SUPER * uv + 0.5 * (SUPER - 1)  # sub-pixel centres at integers
         if outline is not None:
             uv = _inset_half_pixel(uv, outline)
         return np.clip(np.round(uv * (1 << SHIFT)), -(2**30), 2**30).astype(np.int32)
 
-    def _draw_faces(self, canvas: np.ndarray, rot: np.ndarray, t: np.ndarray, faces: Faces,
-                    present: np.ndarray) -> np.ndarray:
+    def _draw_faces(
+        self, canvas: np.ndarray, rot: np.ndarray, t: np.ndarray, faces: Faces, present: np.ndarray
+    ) -> np.ndarray:
         """The canvas with the faces painted over it, far to near (painter's algorithm).
 
         Faces are filled into a BGRA layer of ``SUPER`` x ``SUPER`` sub-pixels per pixel, which is
@@ -544,30 +562,53 @@ class CameraModel:
         for poly, col in zip(polys, cols, strict=True):
             cv2.fillPoly(small, [poly - off], [*col.tolist(), 255.0], cv2.LINE_8, SHIFT)
         while small.shape[0] > y1 - y0:  # box-average 2x2 at a time: OpenCV's fast path
-            small = cv2.resize(small, (small.shape[1] // 2, small.shape[0] // 2),
-                               interpolation=cv2.INTER_AREA)
+            small = cv2.resize(
+                small, (small.shape[1] // 2, small.shape[0] // 2), interpolation=cv2.INTER_AREA
+            )
         clear = cv2.cvtColor(255 - small[..., 3], cv2.COLOR_GRAY2BGR)
         box = canvas[y0:y1, x0:x1]
-        box[:] = cv2.add(cv2.multiply(box, clear, scale=1 / 255),
-                         cv2.cvtColor(small, cv2.COLOR_BGRA2BGR))
+        box[:] = cv2.add(
+            cv2.multiply(box, clear, scale=1 / 255), cv2.cvtColor(small, cv2.COLOR_BGRA2BGR)
+        )
 
-    def _sides(self, sc: _Scene, faces: Faces, seen: np.ndarray, capped: np.ndarray,
-               rot: np.ndarray, t: np.ndarray) -> tuple[list[np.ndarray], np.ndarray, np.ndarray]:
+    def _sides(
+        self,
+        sc: _Scene,
+        faces: Faces,
+        seen: np.ndarray,
+        capped: np.ndarray,
+        rot: np.ndarray,
+        t: np.ndarray,
+    ) -> tuple[list[np.ndarray], np.ndarray, np.ndarray]:
         """Layer polygons of the visible side pieces, their depth keys and their faces."""
         keep = np.flatnonzero(seen[sc.face])
         f = sc.face[keep]
         p0, p1, z = sc.p0[keep], sc.p1[keep], faces.height[f]
         zero = np.zeros_like(z)
-        quads = np.stack([np.column_stack([p0, zero]), np.column_stack([p1, zero]),
-                          np.column_stack([p1, z]), np.column_stack([p0, z])], axis=1)
+        quads = np.stack(
+            [
+                np.column_stack([p0, zero]),
+                np.column_stack([p1, zero]),
+                np.column_stack([p1, z]),
+                np.column_stack([p0, z]),
+            ],
+            axis=1,
+        )
         pc = (quads - t) @ rot
         inview = ((pc @ self._frustum).max(1) >= 0).all(1)  # not wholly outside a side plane
         keep, f, pc = keep[inview], f[inview], pc[inview]
         # outline edges: bottom, end side, top, start side (not those shared within an object)
         joined_next = (sc.next[f] >= 0) & seen[np.maximum(sc.next[f], 0)]
         joined_prev = (sc.prev[f] >= 0) & seen[np.maximum(sc.prev[f], 0)]
-        outline = np.stack([np.ones(len(f), bool), sc.last[keep] & ~joined_next, ~capped[f],
-                            sc.first[keep] & ~joined_prev], axis=1).astype(float)
+        outline = np.stack(
+            [
+                np.ones(len(f), bool),
+                sc.last[keep] & ~joined_next,
+                ~capped[f],
+                sc.first[keep] & ~joined_prev,
+            ],
+            axis=1,
+        ).astype(float)
         dist = np.hypot(*(0.5 * (sc.p0[keep] + sc.p1[keep]) - t[:2]).T)
         ahead = (pc[..., 2] > NEAR_M).all(1)
         polys: list[np.ndarray] = list(self._to_layer(pc[ahead], outline[ahead]))
@@ -581,8 +622,9 @@ class CameraModel:
         return polys, dist[sel], f[sel]
 
     @staticmethod
-    def _visible(sc: _Scene, faces: Faces, present: np.ndarray, t: np.ndarray
-                 ) -> tuple[np.ndarray, list[tuple[np.ndarray, np.ndarray, float]]]:
+    def _visible(
+        sc: _Scene, faces: Faces, present: np.ndarray, t: np.ndarray
+    ) -> tuple[np.ndarray, list[tuple[np.ndarray, np.ndarray, float]]]:
         """Faces to draw (back faces of closed obstacles seen from outside culled) and the tops."""
         seen = present.copy()
         tops = []
@@ -612,8 +654,16 @@ class CameraModel:
         """
         spec = self.spec
         p = np.hstack([self.k, np.zeros((3, 1))])
-        return CameraInfo(stamp_ns, spec.frame_id, spec.width, spec.height, "plumb_bob",
-                          self.plumb_bob(), self.k.copy(), p)
+        return CameraInfo(
+            stamp_ns,
+            spec.frame_id,
+            spec.width,
+            spec.height,
+            "plumb_bob",
+            self.plumb_bob(),
+            self.k.copy(),
+            p,
+        )
 
     def plumb_bob(self) -> np.ndarray:
         """The fitted ``plumb_bob`` coefficients ``(k1, k2, p1=0, p2=0, k3)``; see camera_info."""
@@ -718,11 +768,20 @@ def calibration_truth(spec: CameraSpec) -> dict[str, Any]:
     }
     p1, p2, p3 = model.coef
     return {
-        "width": int(spec.width), "height": int(spec.height),
-        "fx": float(fx), "fy": float(fy), "cx": model.cx, "cy": model.cy,
-        "uc": model.uc, "vc": model.vc, "p1": p1, "p2": p2, "p3": p3,
+        "width": int(spec.width),
+        "height": int(spec.height),
+        "fx": float(fx),
+        "fy": float(fy),
+        "cx": model.cx,
+        "cy": model.cy,
+        "uc": model.uc,
+        "vc": model.vc,
+        "p1": p1,
+        "p2": p2,
+        "p3": p3,
         "mount": {"x": float(m.x), "y": float(m.y), "z": float(m.z), "yaw": float(m.yaw)},
-        "pitch_deg": float(spec.pitch_deg), "pitch": th,
+        "pitch_deg": float(spec.pitch_deg),
+        "pitch": th,
         "plumb_bob": [float(v) for v in model.plumb_bob()],
         "paper": {k: float(v) for k, v in paper.items()},
     }

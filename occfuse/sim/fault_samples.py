@@ -27,8 +27,9 @@ FAULT_LOGS = {
 }
 
 
-def write_fault_logs(out_dir: str | Path, root: Path = ROOT,
-                     names: Iterable[str] | None = None) -> list[Path]:
+def write_fault_logs(
+    out_dir: str | Path, root: Path = ROOT, names: Iterable[str] | None = None
+) -> list[Path]:
     """Write the fault logs (all, or ``names``) and their sidecars into ``out_dir``.
 
     Existing files are replaced. Returns every file written.

@@ -25,9 +25,7 @@ GLASS = 2
 SMOOTH = 1
 
 
-def ray_face_distances(
-    origins: np.ndarray, angles: np.ndarray, seg: np.ndarray
-) -> np.ndarray:
+def ray_face_distances(origins: np.ndarray, angles: np.ndarray, seg: np.ndarray) -> np.ndarray:
     """Distance along each ray to each segment, ``inf`` where it misses.
 
     ``origins`` (n, 2) m, ``angles`` (n,) rad, ``seg`` (m, 4); returns (n, m) float64.
@@ -45,8 +43,12 @@ def ray_face_distances(
 
 
 def laser_scan(
-    spec: LaserSpec, pose: np.ndarray, faces: Faces, present: np.ndarray,
-    rng: np.random.Generator, blind: bool = False,
+    spec: LaserSpec,
+    pose: np.ndarray,
+    faces: Faces,
+    present: np.ndarray,
+    rng: np.random.Generator,
+    blind: bool = False,
 ) -> np.ndarray:
     """One scan's ranges (float32, beams from -fov/2 to +fov/2) from the laser at ``pose``.
 
@@ -77,8 +79,12 @@ def sonar_axes(spec: SonarSpec) -> np.ndarray:
 
 
 def sonar_ring(
-    spec: SonarSpec, robot: np.ndarray, faces: Faces, present: np.ndarray,
-    rng: np.random.Generator, crosstalk: float | None = None,
+    spec: SonarSpec,
+    robot: np.ndarray,
+    faces: Faces,
+    present: np.ndarray,
+    rng: np.random.Generator,
+    crosstalk: float | None = None,
 ) -> np.ndarray:
     """Ranges of all transducers (count,) for the robot at ``robot`` (x, y, yaw); no echo -> max."""
     axes = sonar_axes(spec) + robot[2]

@@ -111,8 +111,13 @@ def fill_polygon(img: np.ndarray, spec: GridSpec, poly: np.ndarray, value: int =
 
 def _mounted(pose: np.ndarray, mount: Mount) -> np.ndarray:
     c, s = math.cos(pose[2]), math.sin(pose[2])
-    return np.array([pose[0] + c * mount.x - s * mount.y, pose[1] + s * mount.x + c * mount.y,
-                     pose[2] + mount.yaw])
+    return np.array(
+        [
+            pose[0] + c * mount.x - s * mount.y,
+            pose[1] + s * mount.x + c * mount.y,
+            pose[2] + mount.yaw,
+        ]
+    )
 
 
 def _times(duration: float, rate: float, phase: float = 0.0) -> np.ndarray:
@@ -162,14 +167,25 @@ class _Streams:
         tfs: list[Transform] = []
         if s.laser is not None:
             m = s.laser.mount
-            tfs.append(Transform(self.t0, "base_link", s.laser.frame_id, (m.x, m.y, m.z),
-                                 yaw_quaternion(m.yaw), True))
+            tfs.append(
+                Transform(
+                    self.t0,
+                    "base_link",
+                    s.laser.frame_id,
+                    (m.x, m.y, m.z),
+                    yaw_quaternion(m.yaw),
+                    True,
+                )
+            )
         if s.sonar is not None:
             sp = s.sonar
             for k, a in enumerate(sonar_axes(sp)):
                 xyz = (sp.ring_radius * math.cos(a), sp.ring_radius * math.sin(a), sp.height)
-                tfs.append(Transform(self.t0, "base_link", f"sonar_{k}", xyz,
-                                     yaw_quaternion(float(a)), True))
+                tfs.append(
+                    Transform(
+                        self.t0, "base_link", f"sonar_{k}", xyz, yaw_quaternion(float(a)), True
+                    )
+                )
         if s.camera is not None:
             tfs.append(_camera_tf(self.t0, s.camera))
         if tfs:
@@ -180,8 +196,9 @@ class _Streams:
         spec = self.world.sensors.pose
         times = _times(self.traj.duration, spec.rate)
         for t, p in zip(times, self.traj.at(times), strict=True):
-            msg = PoseStamped(self.ns(t), "map", (float(p[0]), float(p[1]), 0.0),
-                              yaw_quaternion(float(p[2])))
+            msg = PoseStamped(
+                self.ns(t), "map", (float(p[0]), float(p[1]), 0.0), yaw_quaternion(float(p[2]))
+            )
             self._count("pose")
             yield (msg.stamp_ns, 1, _writer(LogWriter.write_pose, spec.topic, msg))
 
@@ -191,8 +208,13 @@ class _Streams:
         times = _times(self.traj.duration, spec.odom_rate)
         idx = np.clip(np.round(times / DT).astype(int), 0, odo.shape[0] - 1)
         for t, p in zip(times, odo[idx], strict=True):
-            msg = PoseStamped(self.ns(t), "odom", (float(p[0]), float(p[1]), 0.0),
-                              yaw_quaternion(float(p[2])), "base_link")
+            msg = PoseStamped(
+                self.ns(t),
+                "odom",
+                (float(p[0]), float(p[1]), 0.0),
+                yaw_quaternion(float(p[2])),
+                "base_link",
+            )
             self._count("odom")
             yield (msg.stamp_ns, 2, _writer(LogWriter.write_odometry, spec.odom_topic, msg))
 
@@ -208,8 +230,15 @@ class _Streams:
             pose = _mounted(self.traj.at(np.array([t]))[0], spec.mount)
             blind = _in_fault(faults, "laser", "max_range", t)
             r = laser_scan(spec, pose, self.faces, self.faces.present(t), rng, blind)
-            scan = LaserScan(self.ns(t), spec.frame_id, -math.radians(spec.fov_deg / 2.0), inc,
-                             spec.min_range, spec.max_range, r)
+            scan = LaserScan(
+                self.ns(t),
+                spec.frame_id,
+                -math.radians(spec.fov_deg / 2.0),
+                inc,
+                spec.min_range,
+                spec.max_range,
+                r,
+            )
             self._count("laser")
             yield (scan.stamp_ns, 3, _writer(LogWriter.write_scan, spec.topic, scan))
 
@@ -226,8 +255,10 @@ class _Streams:
             burst = 0.3 if _in_fault(faults, "sonar", "crosstalk", t) else None
             r = sonar_ring(spec, robot, self.faces, self.faces.present(t), rng, burst)
             stamp = self.ns(t)
-            readings = [RangeReading(stamp, f"sonar_{k}", float(r[k]), spec.min_range,
-                                     spec.max_range, fov) for k in range(spec.count)]
+            readings = [
+                RangeReading(stamp, f"sonar_{k}", float(r[k]), spec.min_range, spec.max_range, fov)
+                for k in range(spec.count)
+            ]
             self._count("sonar", spec.count)
             yield (stamp, 4, _writer(_write_ranges, spec.topic, readings))
 
@@ -239,8 +270,9 @@ class _Streams:
 
         model = CameraModel(spec)
         rng, faults = self.rng["camera"], self.world.faults
-        texture = make_floor_texture(self.world.floor, world_bounds(self.world),
-                                     self.rng["texture"], self.faces)
+        texture = make_floor_texture(
+            self.world.floor, world_bounds(self.world), self.rng["texture"], self.faces
+        )
         see = self.faces.surface != 2  # the camera sees through glass
         for t in _times(self.traj.duration, spec.rate, 0.1 / spec.rate):
             if _in_fault(faults, "camera", "dropout", t):
@@ -251,8 +283,9 @@ class _Streams:
             elif _in_fault(faults, "camera", "underexposed", t):
                 gain *= 0.15
             robot = self.traj.at(np.array([t]))[0]
-            bgr = model.render(robot, self.faces, self.faces.present(t) & see, texture,
-                               max(gain, 0.0), rng)
+            bgr = model.render(
+                robot, self.faces, self.faces.present(t) & see, texture, max(gain, 0.0), rng
+            )
             ok, buf = cv2.imencode(".jpg", bgr, [cv2.IMWRITE_JPEG_QUALITY, spec.jpeg_quality])
             assert ok
             stamp = self.ns(t)
@@ -338,8 +371,14 @@ def simulate(
     check_outputs(outputs, overwrite)
     traj = drive(world.robot)
     streams = _Streams(world, traj, seed)
-    gens = [streams.static_tf(), streams.poses(), streams.odometry(), streams.laser(),
-            streams.sonar(), streams.camera()]
+    gens = [
+        streams.static_tf(),
+        streams.poses(),
+        streams.odometry(),
+        streams.laser(),
+        streams.sonar(),
+        streams.camera(),
+    ]
     with LogWriter(out, overwrite=overwrite) as writer:
         for stamp, _, put in heapq.merge(*gens, key=lambda item: (item[0], item[1])):
             put(writer)
@@ -356,13 +395,19 @@ def simulate(
 
 def _write_truth(world: World, seed: int, traj: Trajectory, path: Path, overwrite: bool) -> None:
     doc: dict[str, Any] = {
-        "world": world.name, "seed": seed, "duration_s": round(traj.duration, 6),
+        "world": world.name,
+        "seed": seed,
+        "duration_s": round(traj.duration, 6),
         "robot": {"radius": world.robot.radius},
         "sensors": to_dict(world.sensors),
         "reference_boxes": [
-            {"name": ob.name, "polygon": [list(p) for p in ob.polygon],
-             "present": list(ob.present) if ob.present else None}
-            for ob in world.obstacles if ob.present is not None
+            {
+                "name": ob.name,
+                "polygon": [list(p) for p in ob.polygon],
+                "present": list(ob.present) if ob.present else None,
+            }
+            for ob in world.obstacles
+            if ob.present is not None
         ],
     }
     if world.sensors.camera is not None:
@@ -374,7 +419,9 @@ def _write_truth(world: World, seed: int, traj: Trajectory, path: Path, overwrit
 
 
 def write_preview(
-    log: str | os.PathLike[str], out: str | os.PathLike[str], overwrite: bool = False,
+    log: str | os.PathLike[str],
+    out: str | os.PathLike[str],
+    overwrite: bool = False,
     frames: int = 8,
 ) -> Path:
     """A contact sheet PNG of ``frames`` evenly spaced camera images of ``log``, 4 per row."""
@@ -389,8 +436,16 @@ def write_preview(
         if i in pick:
             tile = img.bgr.copy()
             t = (img.stamp_ns % (1000 * NS)) / NS
-            cv2.putText(tile, f"{t:.1f} s", (4, 14), cv2.FONT_HERSHEY_SIMPLEX, 0.45,
-                        (0, 255, 255), 1, cv2.LINE_AA)
+            cv2.putText(
+                tile,
+                f"{t:.1f} s",
+                (4, 14),
+                cv2.FONT_HERSHEY_SIMPLEX,
+                0.45,
+                (0, 255, 255),
+                1,
+                cv2.LINE_AA,
+            )
             tiles.append(tile)
     if not tiles:
         tiles = [np.zeros((120, 160, 3), np.uint8)]

@@ -350,16 +350,33 @@ def faces(world: World) -> Faces:
     for k, wall in enumerate(world.walls):
         pts = list(wall.points) + ([wall.points[0]] if wall.closed else [])
         for a, b in itertools.pairwise(pts):
-            rows.append((*a, *b, wall.height, *wall.colour.bgr(), SURFACES[wall.surface],
-                         -math.inf, math.inf, k))
+            rows.append(
+                (
+                    *a,
+                    *b,
+                    wall.height,
+                    *wall.colour.bgr(),
+                    SURFACES[wall.surface],
+                    -math.inf,
+                    math.inf,
+                    k,
+                )
+            )
     for k, ob in enumerate(world.obstacles, start=len(world.walls)):
         pts = [*list(ob.polygon), ob.polygon[0]]
         t0, t1 = ob.present if ob.present is not None else (-math.inf, math.inf)
         for a, b in itertools.pairwise(pts):
             rows.append((*a, *b, ob.height, *ob.colour.bgr(), SURFACES[ob.surface], t0, t1, k))
     arr = np.array(rows, dtype=float)
-    return Faces(arr[:, 0:4], arr[:, 4], arr[:, 5:8], arr[:, 8].astype(int), arr[:, 9],
-                 arr[:, 10], arr[:, 11].astype(int))
+    return Faces(
+        arr[:, 0:4],
+        arr[:, 4],
+        arr[:, 5:8],
+        arr[:, 8].astype(int),
+        arr[:, 9],
+        arr[:, 10],
+        arr[:, 11].astype(int),
+    )
 
 
 def world_bounds(world: World, margin: float = 0.5) -> tuple[float, float, float, float]:
@@ -368,8 +385,12 @@ def world_bounds(world: World, margin: float = 0.5) -> tuple[float, float, float
         return world.bounds
     f = faces(world)
     xs, ys = f.seg[:, [0, 2]], f.seg[:, [1, 3]]
-    return (float(xs.min()) - margin, float(ys.min()) - margin,
-            float(xs.max()) + margin, float(ys.max()) + margin)
+    return (
+        float(xs.min()) - margin,
+        float(ys.min()) - margin,
+        float(xs.max()) + margin,
+        float(ys.max()) + margin,
+    )
 
 
 def check_world(world: World, source: str | None = None) -> None:
@@ -380,5 +401,6 @@ def check_world(world: World, source: str | None = None) -> None:
         if not (xmin <= px <= xmax and ymin <= py <= ymax):
             raise ConfigError(
                 f"robot waypoint ({px}, {py}) lies outside the world bounds "
-                f"[{xmin}, {ymin}, {xmax}, {ymax}]", source,
+                f"[{xmin}, {ymin}, {xmax}, {ymax}]",
+                source,
             )

@@ -68,38 +68,48 @@ class CameraPipeline:
         cells = np.where(lk.in_view, cells, np.nan).astype(np.float32)
         return FrameResult(cells, beams, fnew)
 
-    def integrate(self, grid: LogOddsMap, bgr: np.ndarray,
-                  robot_pose: tuple[float, float, float]) -> FrameResult:
+    def integrate(
+        self, grid: LogOddsMap, bgr: np.ndarray, robot_pose: tuple[float, float, float]
+    ) -> FrameResult:
         """Process one image taken at ``robot_pose`` (x, y, yaw in ``map``) into ``grid``."""
         res = self.frame(bgr)
         self.integrate_ranges(grid, res.beams, robot_pose)
         return res
 
-    def integrate_ranges(self, grid: LogOddsMap, beams: BeamRanges,
-                         robot_pose: tuple[float, float, float]) -> int:
+    def integrate_ranges(
+        self, grid: LogOddsMap, beams: BeamRanges, robot_pose: tuple[float, float, float]
+    ) -> int:
         """Eq. 16-17: one frame's ranges into ``grid``; returns the beams used."""
-        fx, fy = base_to_world(np.array(self.lookup.foot[0]), np.array(self.lookup.foot[1]),
-                               robot_pose)
+        fx, fy = base_to_world(
+            np.array(self.lookup.foot[0]), np.array(self.lookup.foot[1]), robot_pose
+        )
         angles = self.lookup.beam_angles + robot_pose[2]
-        return integrate_beams(grid, (float(fx), float(fy)), angles, beams.start, beams.range,
-                               beams.hit, self.model)
+        return integrate_beams(
+            grid, (float(fx), float(fy)), angles, beams.start, beams.range, beams.hit, self.model
+        )
 
 
-def make_pipeline(geom: CameraGeometry, profile: GaussianProfile | HistogramProfile,
-                  resolution: float = 0.05, max_range: float = 5.0,
-                  visibility: VisibilityParams | None = None,
-                  model: CameraRangeModel | None = None) -> CameraPipeline:
+def make_pipeline(
+    geom: CameraGeometry,
+    profile: GaussianProfile | HistogramProfile,
+    resolution: float = 0.05,
+    max_range: float = 5.0,
+    visibility: VisibilityParams | None = None,
+    model: CameraRangeModel | None = None,
+) -> CameraPipeline:
     """Build a :class:`CameraPipeline`: the lookup once, ξ(d) fitted from the floor parameters.
 
     ``model`` without explicit ``xi`` coefficients (the default ``CameraRangeModel()``) gets
     the quadratic of :func:`~occfuse.core.camera.model.fit_xi`.
     """
     lookup = build_floor_lookup(geom, resolution, max_range)
-    _, foot_fwd = base_to_paper(np.array(lookup.foot[0]), np.array(lookup.foot[1]),
-                                geom.floor.alpha)
+    _, foot_fwd = base_to_paper(
+        np.array(lookup.foot[0]), np.array(lookup.foot[1]), geom.floor.alpha
+    )
     xi = fit_xi(geom.floor, float(foot_fwd), max_range)
     base = model or CameraRangeModel()
     if base.xi == CameraRangeModel().xi:
         base = CameraRangeModel(xi, base.p_occ, base.p_free_min, base.weight)
-    return CameraPipeline(lookup, compile_profile(profile), visibility or VisibilityParams(),
-                          base, geom)
+    return CameraPipeline(
+        lookup, compile_profile(profile), visibility or VisibilityParams(), base, geom
+    )

@@ -119,8 +119,11 @@ class OpenCVDistortion:
             ideal = cv2.fisheye.undistortPoints(pts, k, d[:4], P=k)
         else:
             crit = (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 40, 1e-10)
-            ideal = cv2.undistortPointsIter(pts, k, d, None, k, crit) if hasattr(
-                cv2, "undistortPointsIter") else cv2.undistortPoints(pts, k, d, None, k, None, crit)
+            ideal = (
+                cv2.undistortPointsIter(pts, k, d, None, k, crit)
+                if hasattr(cv2, "undistortPointsIter")
+                else cv2.undistortPoints(pts, k, d, None, k, None, crit)
+            )
         return ideal.reshape(-1, 2) - self.centre
 
     def distort(self, ideal: np.ndarray, r_max: float = 1e4) -> np.ndarray:
@@ -157,9 +160,9 @@ class FloorParams:
     alpha: float
 
 
-def image_to_paper(up: np.ndarray, vp: np.ndarray, fp: FloorParams) -> tuple[np.ndarray,
-                                                                              np.ndarray,
-                                                                              np.ndarray]:
+def image_to_paper(
+    up: np.ndarray, vp: np.ndarray, fp: FloorParams
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Eq. 4-5: corrected pixels -> ``(x0, y0)`` in the camera-aligned paper frame, and validity.
 
     Valid (on the floor) where ``-Y / (v' - Δv) > 0``; at and above the horizon the outputs are NaN.
@@ -172,9 +175,9 @@ def image_to_paper(up: np.ndarray, vp: np.ndarray, fp: FloorParams) -> tuple[np.
     return x0, y0, valid
 
 
-def paper_to_image(x0: np.ndarray, y0: np.ndarray, fp: FloorParams) -> tuple[np.ndarray,
-                                                                             np.ndarray,
-                                                                             np.ndarray]:
+def paper_to_image(
+    x0: np.ndarray, y0: np.ndarray, fp: FloorParams
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Inverse of eq. 4-5: floor ``(x0, y0)`` -> corrected ``(u', v')``; valid in front."""
     dy = np.asarray(y0, float) - fp.ycam
     with np.errstate(divide="ignore", invalid="ignore"):
@@ -201,22 +204,33 @@ def base_to_paper(xb: np.ndarray, yb: np.ndarray, alpha: float) -> tuple[np.ndar
     return xb * sa - yb * ca, xb * ca + yb * sa
 
 
-def base_to_world(xb: np.ndarray, yb: np.ndarray, pose: tuple[float, float, float]
-                  ) -> tuple[np.ndarray, np.ndarray]:
+def base_to_world(
+    xb: np.ndarray, yb: np.ndarray, pose: tuple[float, float, float]
+) -> tuple[np.ndarray, np.ndarray]:
     """``base_link`` points -> ``map`` for the robot pose (x, y, yaw)."""
     c, s = math.cos(pose[2]), math.sin(pose[2])
     return pose[0] + c * xb - s * yb, pose[1] + s * xb + c * yb
 
 
-def paper_to_world(x0: np.ndarray, y0: np.ndarray, alpha: float,
-                   pose: tuple[float, float, float]) -> tuple[np.ndarray, np.ndarray]:
+def paper_to_world(
+    x0: np.ndarray, y0: np.ndarray, alpha: float, pose: tuple[float, float, float]
+) -> tuple[np.ndarray, np.ndarray]:
     """Eq. 6-7 in REP-103: paper floor point -> ``map`` for the robot pose (x, y, yaw)."""
     return base_to_world(*paper_to_base(x0, y0, alpha), pose)
 
 
-def floor_from_pinhole(fx: float, fy: float, cx: float, cy: float, centre: tuple[float, float],
-                       height: float, pitch: float, mount_x: float, mount_y: float,
-                       yaw: float) -> FloorParams:
+def floor_from_pinhole(
+    fx: float,
+    fy: float,
+    cx: float,
+    cy: float,
+    centre: tuple[float, float],
+    height: float,
+    pitch: float,
+    mount_x: float,
+    mount_y: float,
+    yaw: float,
+) -> FloorParams:
     """Eq. 4-7's parameters of a pinhole camera at ``height`` m, pitched down ``pitch`` rad.
 
     The derivation of :func:`occfuse.sim.camera.calibration_truth` (no roll; v axis down):
@@ -226,8 +240,15 @@ def floor_from_pinhole(fx: float, fy: float, cx: float, cy: float, centre: tuple
     uc, vc = centre
     ct, tt = math.cos(pitch), math.tan(pitch)
     ca, sa = math.cos(yaw), math.sin(yaw)
-    return FloorParams(cx - uc, cy - vc - fy * tt, -height * fy / (fx * ct), -height * fy / ct**2,
-                       -mount_y * ca + mount_x * sa, mount_x * ca + mount_y * sa - height * tt, yaw)
+    return FloorParams(
+        cx - uc,
+        cy - vc - fy * tt,
+        -height * fy / (fx * ct),
+        -height * fy / ct**2,
+        -mount_y * ca + mount_x * sa,
+        mount_x * ca + mount_y * sa - height * tt,
+        yaw,
+    )
 
 
 def camera_foot(fp: FloorParams) -> tuple[float, float]:
@@ -338,8 +359,12 @@ class FloorLookup:
         return out.reshape(*self.shape, *pixels.shape[2:]).astype(np.float32)
 
 
-def build_floor_lookup(geom: CameraGeometry, resolution: float = 0.05, max_range: float = 5.0,
-                       beam_step_rad: float | None = None) -> FloorLookup:
+def build_floor_lookup(
+    geom: CameraGeometry,
+    resolution: float = 0.05,
+    max_range: float = 5.0,
+    beam_step_rad: float | None = None,
+) -> FloorLookup:
     """Build the :class:`FloorLookup` of a camera once (eq. 1-5 for every pixel).
 
     Pixels at or above the horizon, and those whose floor point lies farther than ``max_range``
@@ -387,15 +412,32 @@ def build_floor_lookup(geom: CameraGeometry, resolution: float = 0.05, max_range
     cols = np.concatenate([pix, pix_fill])
     matrix = sparse.csr_matrix((data.astype(np.float32), (rows, cols)), shape=(n_cells, n_pix))
     in_view = (np.diff(matrix.indptr) > 0).reshape(shape)
-    angles, cells, steps = _beams(in_view, (float(lo[0]), float(lo[1])), res, foot, max_range,
-                                  beam_step_rad)
-    return FloorLookup((float(lo[0]), float(lo[1])), res, shape, row0, w, matrix, in_view, foot,
-                       angles, cells, steps)
+    angles, cells, steps = _beams(
+        in_view, (float(lo[0]), float(lo[1])), res, foot, max_range, beam_step_rad
+    )
+    return FloorLookup(
+        (float(lo[0]), float(lo[1])),
+        res,
+        shape,
+        row0,
+        w,
+        matrix,
+        in_view,
+        foot,
+        angles,
+        cells,
+        steps,
+    )
 
 
-def _beams(in_view: np.ndarray, origin: tuple[float, float], res: float,
-           foot: tuple[float, float], max_range: float, step: float | None
-           ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def _beams(
+    in_view: np.ndarray,
+    origin: tuple[float, float],
+    res: float,
+    foot: tuple[float, float],
+    max_range: float,
+    step: float | None,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Beams from the foot over the view: angles, local cells per step (-1 outside), distances."""
     rows, cols = in_view.shape
     rr, cc = np.nonzero(in_view)

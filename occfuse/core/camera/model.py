@@ -38,8 +38,12 @@ def xi_exact(y: np.ndarray, fp: FloorParams, pixels: float = 2.0) -> np.ndarray:
     return np.abs(-fp.Y / den + fp.Y / near)
 
 
-def fit_xi(fp: FloorParams, foot_forward: float, d_max: float = 5.0, pixels: float = 2.0,
-           ) -> tuple[float, float, float]:
+def fit_xi(
+    fp: FloorParams,
+    foot_forward: float,
+    d_max: float = 5.0,
+    pixels: float = 2.0,
+) -> tuple[float, float, float]:
     """The quadratic ``ξ(d) = c0 + c1 d + c2 d²`` fitted to eq. 16 over ``d`` in (0.3, d_max] m.
 
     ``foot_forward`` is the paper-frame forward coordinate (y0) of the camera's foot; d is
@@ -71,8 +75,14 @@ class CameraRangeModel:
         return np.maximum(c0 + c1 * d + c2 * d * d, 0.0)
 
 
-def beam_logodds(s: np.ndarray, start: np.ndarray, r: np.ndarray, hit: np.ndarray,
-                 model: CameraRangeModel, cell: float) -> np.ndarray:
+def beam_logodds(
+    s: np.ndarray,
+    start: np.ndarray,
+    r: np.ndarray,
+    hit: np.ndarray,
+    model: CameraRangeModel,
+    cell: float,
+) -> np.ndarray:
     """Eq. 17 as log-odds at distances ``s`` (n, m) along beams with ``start``, ``r``, ``hit`` (n,).
 
     NaN where the beam gives no update (before its first visible cell, behind its border).
@@ -93,9 +103,15 @@ def beam_logodds(s: np.ndarray, start: np.ndarray, r: np.ndarray, hit: np.ndarra
     return out * model.weight
 
 
-def integrate_beams(grid: LogOddsMap, foot: tuple[float, float], angles: np.ndarray,
-                    start: np.ndarray, ranges: np.ndarray, hit: np.ndarray,
-                    model: CameraRangeModel) -> int:
+def integrate_beams(
+    grid: LogOddsMap,
+    foot: tuple[float, float],
+    angles: np.ndarray,
+    start: np.ndarray,
+    ranges: np.ndarray,
+    hit: np.ndarray,
+    model: CameraRangeModel,
+) -> int:
     """Update ``grid`` with one frame's camera ranges (eq. 17); returns the beams used.
 
     ``foot`` (x, y) m and ``angles`` (n,) rad are in ``map``; ``start``, ``ranges`` m from the foot.

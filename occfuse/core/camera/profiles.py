@@ -54,8 +54,11 @@ class GaussianProfile:
     def p_occ(self, hsv: np.ndarray) -> np.ndarray:
         """``pOcc`` of colours (..., 3) in [0, 1]: ``1 - dif(Δh) dif(Δs) dif(Δv)``, hue wrapped."""
         hsv = np.asarray(hsv, float)
-        d2 = (hue_difference(hsv[..., 0], self.h_r) ** 2 + (hsv[..., 1] - self.s_r) ** 2
-              + (hsv[..., 2] - self.v_r) ** 2)
+        d2 = (
+            hue_difference(hsv[..., 0], self.h_r) ** 2
+            + (hsv[..., 1] - self.s_r) ** 2
+            + (hsv[..., 2] - self.v_r) ** 2
+        )
         return 1.0 - np.exp(-d2 / (2.0 * self.sigma**2))
 
     def table(self) -> np.ndarray:
@@ -181,7 +184,8 @@ def fit_gaussian(hsv8_free: np.ndarray, quantile: float = 0.95) -> GaussianProfi
     ang = 2 * np.pi * hsv[:, 0]
     h_r = float(np.arctan2(np.sin(ang).mean(), np.cos(ang).mean()) / (2 * np.pi)) % 1.0
     s_r, v_r = float(np.median(hsv[:, 1])), float(np.median(hsv[:, 2]))
-    d = np.sqrt(hue_difference(hsv[:, 0], h_r) ** 2 + (hsv[:, 1] - s_r) ** 2
-                + (hsv[:, 2] - v_r) ** 2)
+    d = np.sqrt(
+        hue_difference(hsv[:, 0], h_r) ** 2 + (hsv[:, 1] - s_r) ** 2 + (hsv[:, 2] - v_r) ** 2
+    )
     sigma = max(float(np.quantile(d, quantile)) / np.sqrt(2 * np.log(2)), 1e-3)
     return GaussianProfile(h_r, s_r, v_r, sigma)

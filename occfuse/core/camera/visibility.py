@@ -54,8 +54,9 @@ class BeamRanges:
     hit: np.ndarray
 
 
-def post_process(p_occ: np.ndarray, valid: np.ndarray,
-                 params: VisibilityParams = VisibilityParams()) -> np.ndarray:
+def post_process(
+    p_occ: np.ndarray, valid: np.ndarray, params: VisibilityParams = VisibilityParams()
+) -> np.ndarray:
     """Eq. 14: ``Fnew`` (n_beams, n_steps) from cell occupancies along beams; NaN where invalid.
 
     ``valid`` marks in-view steps; an invalid step does not change the accumulation.
@@ -101,8 +102,12 @@ def first_run(mask: np.ndarray, run: int) -> np.ndarray:
     return np.where(ok.any(1), ok.argmax(1), -1)
 
 
-def beam_ranges(p_occ: np.ndarray, valid: np.ndarray, dist: np.ndarray,
-                params: VisibilityParams = VisibilityParams()) -> tuple[BeamRanges, np.ndarray]:
+def beam_ranges(
+    p_occ: np.ndarray,
+    valid: np.ndarray,
+    dist: np.ndarray,
+    params: VisibilityParams = VisibilityParams(),
+) -> tuple[BeamRanges, np.ndarray]:
     """Post-process beams (eq. 14-15) and detect the first obstacle border on each.
 
     Parameters

@@ -68,8 +68,9 @@ class ReadingStats:
         self.invalid += other.invalid
 
 
-def classify(ranges: np.ndarray, range_min: float, range_max: float) -> tuple[np.ndarray,
-                                                                              np.ndarray]:
+def classify(
+    ranges: np.ndarray, range_min: float, range_max: float
+) -> tuple[np.ndarray, np.ndarray]:
     """Masks of hits (usable end points) and max-range readings; the rest is invalid.
 
     A hit is finite, positive, ``>= range_min``, ``< range_max`` and at most
@@ -151,8 +152,9 @@ def integrate_scan(
     fan = np.empty((r.size, 2, 2), np.float64)
     fan[:, 0, 0], fan[:, 1, 0] = px + left * ux, px + right * ux
     fan[:, 0, 1], fan[:, 1, 1] = py + left * uy, py + right * uy
-    cv2.fillPoly(free, [np.rint(fan).astype(np.int32).reshape(-1, 2)], 1, lineType=cv2.LINE_8,
-                 shift=SHIFT)
+    cv2.fillPoly(
+        free, [np.rint(fan).astype(np.int32).reshape(-1, 2)], 1, lineType=cv2.LINE_8, shift=SHIFT
+    )
     # beams reaching more than a cell beyond the fan: their line from just inside it to the end
     reach = np.maximum(left, right)
     spike = np.flatnonzero(use & (rd - res > reach + 1e-9))
@@ -161,13 +163,26 @@ def integrate_scan(
         seg = np.empty((spike.size, 2, 2), np.float64)
         seg[:, 0, 0], seg[:, 0, 1] = px + back * su, py + back * sv
         seg[:, 1, 0], seg[:, 1, 1] = px + rs * su, py + rs * sv
-        cv2.polylines(free, list(np.rint(seg).astype(np.int32)), False, 1, thickness=1,
-                      lineType=cv2.LINE_8, shift=SHIFT)
+        cv2.polylines(
+            free,
+            list(np.rint(seg).astype(np.int32)),
+            False,
+            1,
+            thickness=1,
+            lineType=cv2.LINE_8,
+            shift=SHIFT,
+        )
     fc, fr = np.floor(ex[hit]) - c0, np.floor(ey[hit]) - r0
     inside = (fr >= 0) & (fr < h) & (fc >= 0) & (fc < w)  # before the cast: hits may lie far out
-    grid.add_scan(r0, c0, free, logit(model.p_free) * model.weight,
-                  fr[inside].astype(np.int64), fc[inside].astype(np.int64),
-                  logit(model.p_occ) * model.weight)
+    grid.add_scan(
+        r0,
+        c0,
+        free,
+        logit(model.p_free) * model.weight,
+        fr[inside].astype(np.int64),
+        fc[inside].astype(np.int64),
+        logit(model.p_occ) * model.weight,
+    )
     return stats
 
 

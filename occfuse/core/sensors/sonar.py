@@ -60,10 +60,17 @@ def classify_ranges(
 ) -> tuple[np.ndarray, np.ndarray]:
     """Masks of usable echoes and of max-range readings; the rest is invalid."""
     with np.errstate(invalid="ignore"):
-        maxr = (r == np.inf) | (np.isfinite(r) & (r > 0) & (max_range > 0)
-                                & (r >= max_range - margin))
-        echo = (np.isfinite(r) & np.isfinite(min_range) & (r >= min_range) & (r > 0)
-                & (r <= ABSURD_RANGE_M) & ~maxr)
+        maxr = (r == np.inf) | (
+            np.isfinite(r) & (r > 0) & (max_range > 0) & (r >= max_range - margin)
+        )
+        echo = (
+            np.isfinite(r)
+            & np.isfinite(min_range)
+            & (r >= min_range)
+            & (r > 0)
+            & (r <= ABSURD_RANGE_M)
+            & ~maxr
+        )
         maxr &= np.isfinite(min_range)  # a corrupt min_range: the reading is invalid
     return echo, maxr
 
@@ -74,8 +81,12 @@ def sane_geometry(poses: np.ndarray, width: np.ndarray) -> np.ndarray:
     A corrupt field of view or pose makes a reading invalid, whatever its range.
     """
     w = np.asarray(width, np.float64)
-    return (np.isfinite(w) & (w > 0) & (w < math.pi)
-            & np.isfinite(np.asarray(poses, np.float64).reshape(-1, 3)).all(axis=1))
+    return (
+        np.isfinite(w)
+        & (w > 0)
+        & (w < math.pi)
+        & np.isfinite(np.asarray(poses, np.float64).reshape(-1, 3)).all(axis=1)
+    )
 
 
 def integrate_readings(
@@ -95,10 +106,14 @@ def integrate_readings(
     cone only (used by the sonar filter for readings that the laser already maps).
     """
     r = np.asarray(ranges, np.float64)
-    echo, maxr = classify_ranges(r, np.asarray(min_range), np.asarray(max_range),
-                                 model.max_range_margin)
-    width = (np.full(r.shape, math.radians(model.beam_width_deg))
-             if model.beam_width_deg is not None else np.asarray(fov, np.float64))
+    echo, maxr = classify_ranges(
+        r, np.asarray(min_range), np.asarray(max_range), model.max_range_margin
+    )
+    width = (
+        np.full(r.shape, math.radians(model.beam_width_deg))
+        if model.beam_width_deg is not None
+        else np.asarray(fov, np.float64)
+    )
     sane = sane_geometry(poses, width)
     echo &= sane
     maxr &= sane
@@ -110,8 +125,16 @@ def integrate_readings(
     for k in np.flatnonzero(echo | clear):
         top = float(max_range[k])
         rk = r[k] if echo[k] else (min(model.clear_range, top) if top > 0 else model.clear_range)
-        _cone(grid, poses[k], rk, float(width[k]), float(min_range[k]), model, lf,
-              lo if (echo[k] and mark[k]) else 0.0)
+        _cone(
+            grid,
+            poses[k],
+            rk,
+            float(width[k]),
+            float(min_range[k]),
+            model,
+            lf,
+            lo if (echo[k] and mark[k]) else 0.0,
+        )
     return stats
 
 
@@ -137,8 +160,11 @@ def cone_cells(
     """The cells of ``spec`` inside a cone of ``width`` (rad) out to ``reach`` from ``pose``."""
     half = width / 2.0
     px, py, yaw = float(pose[0]), float(pose[1]), float(pose[2])
-    if (not all(math.isfinite(v) for v in (px, py, yaw)) or not 0 < width < math.pi
-            or not 0 < reach <= 2 * ABSURD_RANGE_M):
+    if (
+        not all(math.isfinite(v) for v in (px, py, yaw))
+        or not 0 < width < math.pi
+        or not 0 < reach <= 2 * ABSURD_RANGE_M
+    ):
         return None  # no cone to draw: a max-range reading of a sensor whose max_range is inf...
     # the window: the apex and seven points along the arc (as window_of, in plain floats: this
     # runs once per reading, on a handful of numbers)
@@ -165,13 +191,18 @@ def cone_cells(
     idx = np.flatnonzero(inside)
     if idx.size == 0:
         return None
-    return Cone(r0, c0, inside, d.ravel()[idx],
-                np.arctan2(across.ravel()[idx], along.ravel()[idx]))
+    return Cone(r0, c0, inside, d.ravel()[idx], np.arctan2(across.ravel()[idx], along.ravel()[idx]))
 
 
 def _cone(
-    grid: LogOddsMap, pose: np.ndarray, r: float, width: float, r_min: float,
-    model: SonarModel, lf: float, lo: float,
+    grid: LogOddsMap,
+    pose: np.ndarray,
+    r: float,
+    width: float,
+    r_min: float,
+    model: SonarModel,
+    lf: float,
+    lo: float,
 ) -> None:
     """Add one reading's evidence (Elfes' model) on the window around its cone."""
     eps = max(model.range_noise_abs, model.range_noise_rel * r)

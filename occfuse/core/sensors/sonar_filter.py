@@ -83,8 +83,9 @@ def classify_reading(
     cone = cone_cells(spec, pose, look + tau, width, r_min)
     if cone is None:
         return UNVERIFIED
-    window = laser_logodds[cone.r0 : cone.r0 + cone.inside.shape[0],
-                        cone.c0 : cone.c0 + cone.inside.shape[1]]
+    window = laser_logodds[
+        cone.r0 : cone.r0 + cone.inside.shape[0], cone.c0 : cone.c0 + cone.inside.shape[1]
+    ]
     p = window[cone.inside]
     surface = p > logit(params.occupied)
     r_laser = float(cone.d[surface].min()) if surface.any() else math.inf
