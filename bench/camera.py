@@ -24,15 +24,15 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from occfuse.core.camera import make_pipeline  # noqa: E402
-from occfuse.core.camera.geometry import (  # noqa: E402
+from occfuse.core.grid import GridSpec  # noqa: E402
+from occfuse.core.mapping import LogOddsMap  # noqa: E402
+from occfuse.core.sensors.camera.geometry import (  # noqa: E402
     CameraGeometry,
     PaperDistortion,
     floor_from_pinhole,
 )
-from occfuse.core.camera.profiles import GaussianProfile  # noqa: E402
-from occfuse.core.grid import GridSpec  # noqa: E402
-from occfuse.core.mapping import LogOddsMap  # noqa: E402
+from occfuse.core.sensors.camera.pipeline import make_pipeline  # noqa: E402
+from occfuse.core.sensors.camera.profiles import GaussianProfile  # noqa: E402
 from occfuse.io.logs import LogReader  # noqa: E402
 from occfuse.types import Image  # noqa: E402
 

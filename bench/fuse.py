@@ -14,7 +14,13 @@ For each pair it prints the best of ``--repeat`` wall times for
 * each rule of ``FUSION_RULES`` on the arrays (``two-grid``, ``two-grid-acc``,
   ``occfuse-evidence``; ``acc`` = 2 cells, a 5 x 5 window),
 * the whole ``occfuse fuse A.npz B.npz --method M -o F.npz`` stage (load, hash, align, fuse,
-  write the compressed .npz) for the same methods.
+  write the compressed .npz) for the same methods,
+
+and, from a log (``--log``, default ``sample_logs/doorway.mcap``), ``fuse LOG --sensors
+sonar,laser --method two-grid-filtered-acc`` as it was (each source grid built on its own: the
+log opened, read and hashed once per source, the laser map built twice) and as it is (every
+source in one pass, the filter's laser map the laser source's own grid), with the log opens,
+reads and hashes each made, and a check that both give the same fused grid.
 
 Measures and prints; never fails on time. Target: the stage under 1 s per method.
 
@@ -25,16 +31,20 @@ from __future__ import annotations
 
 import argparse
 import tempfile
+from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from timing import best_of
 
-from occfuse.core.fusion import FUSION_RULES
+from occfuse.core.fusion.rules import FUSION_RULES
 from occfuse.core.grid import Grid, GridSpec
-from occfuse.fusion_methods import fuse_to_files
 from occfuse.io.grids import save_grid
+from occfuse.stages.fuse import FusionOptions, fuse_to_files
+from occfuse.stages.outputs import GridOutputs
 
+ROOT = Path(__file__).resolve().parents[1]
 TARGET_S = 1.0
 METHOD_OF_RULE = {
     "two-grid": "two-grid",
@@ -45,7 +55,7 @@ METHOD_OF_RULE = {
 
 def sample_grids(n: int) -> tuple[np.ndarray, np.ndarray]:
     """The doorway log's filtered sonar and laser grids, tiled to n x n cells."""
-    from occfuse.build import build_grid
+    from occfuse.stages.build_grid import build_grid
 
     log = Path(__file__).resolve().parents[1] / "sample_logs" / "doorway.mcap"
     sonar = build_grid(log, ["sonar"], None, filter_sonar=True).grid.occupancy
@@ -74,11 +84,83 @@ def main() -> None:
     parser.add_argument("--size", type=int, default=2000)
     parser.add_argument("--repeat", type=int, default=3)
     parser.add_argument("--grids", choices=["samples", "noise", "both"], default="both")
+    parser.add_argument("--log", type=Path, default=ROOT / "sample_logs" / "doorway.mcap")
     args = parser.parse_args()
+    bench_log(args.log, args.repeat)
     kinds = ["samples", "noise"] if args.grids == "both" else [args.grids]
     for kind in kinds:
         make = sample_grids if kind == "samples" else noise_grids
         bench(kind, *make(args.size), args.repeat)
+
+
+def _separately(log: Path) -> np.ndarray:
+    """The former ``fuse LOG``: each source grid built by its own build_grid, then fused."""
+    from occfuse.core.fusion.combine import fuse_grids
+    from occfuse.core.fusion.methods import METHODS, FusionSection, rule_params, sources_for
+    from occfuse.stages.build_grid import build_grid
+
+    method = METHODS["two-grid-filtered-acc"]
+    sources = sources_for(method, ["sonar", "laser"])
+    grids = [build_grid(log, s.sensors, None, s.filter_sonar).grid for s in sources]
+    params = rule_params(method, FusionSection())
+    assert method.rule is not None
+    return fuse_grids(grids, [s.name for s in sources], method.rule, params)[0].occupancy
+
+
+def _together(log: Path) -> np.ndarray:
+    from occfuse.stages.fuse import fuse_log
+
+    return fuse_log(log, ["sonar", "laser"], "two-grid-filtered-acc").grid.occupancy
+
+
+def _counting(fn: Callable[[Path], np.ndarray], log: Path) -> tuple[np.ndarray, dict[str, int]]:
+    """``fn(log)`` and how often it opened, read (one pass over the log) and hashed the log."""
+    import occfuse.io.hashing
+    import occfuse.io.logs
+
+    counts = {"opens": 0, "reads": 0, "hashes": 0}
+    reader, read, sha = occfuse.io.logs.LogReader, occfuse.io.logs.LogReader.read, None
+    init = reader.__init__
+
+    def counted_init(self: Any, *a: Any, **k: Any) -> None:
+        counts["opens"] += 1
+        init(self, *a, **k)
+
+    def counted_read(self: Any, *a: Any, **k: Any) -> Any:
+        counts["reads"] += 1
+        return read(self, *a, **k)
+
+    import occfuse.stages.build_grid as bg
+    import occfuse.stages.fuse as fu
+
+    sha = occfuse.io.hashing.file_sha256
+
+    def counted_sha(path: Any) -> str:
+        counts["hashes"] += 1
+        return sha(path)
+
+    saved = (bg.file_sha256, fu.file_sha256)
+    reader.__init__, reader.read = counted_init, counted_read  # type: ignore[method-assign]
+    bg.file_sha256 = fu.file_sha256 = counted_sha
+    try:
+        return fn(log), counts
+    finally:
+        reader.__init__, reader.read = init, read  # type: ignore[method-assign]
+        bg.file_sha256, fu.file_sha256 = saved
+
+
+def bench_log(log: Path, repeat: int) -> None:
+    """``fuse LOG`` as it was and as it is: time, passes over the log, same result."""
+    print(f"fuse {log.name} --sensors sonar,laser --method two-grid-filtered-acc, best of {repeat}")
+    before, n_before = _counting(_separately, log)
+    after, n_after = _counting(_together, log)
+    same = bool(np.array_equal(before, after))
+    t_before = best_of(lambda: _separately(log), repeat)
+    t_after = best_of(lambda: _together(log), repeat)
+    for name, t, n in (("before", t_before, n_before), ("after", t_after, n_after)):
+        counts = ", ".join(f"{v} {k}" for k, v in n.items())
+        print(f"  {name:6s} {t * 1e3:8.1f} ms  ({counts})")
+    print(f"  after / before {t_after / t_before:.2f}; same fused grid: {same}")
 
 
 def bench(kind: str, sonar: np.ndarray, laser: np.ndarray, repeat: int) -> None:
@@ -95,7 +177,10 @@ def bench(kind: str, sonar: np.ndarray, laser: np.ndarray, repeat: int) -> None:
         save_grid(Grid(laser, spec, meta={"sensors": ["laser"]}), b)
         for method in METHOD_OF_RULE.values():
             secs = best_of(
-                lambda m=method: fuse_to_files([a, b], out, method=m, overwrite=True), repeat
+                lambda m=method: fuse_to_files(
+                    [a, b], GridOutputs(out, overwrite=True), FusionOptions(method=m)
+                ),
+                repeat,
             )
             verdict = "ok" if secs < TARGET_S else f"over the {TARGET_S:.0f} s target"
             size = out.stat().st_size / 1e6

@@ -31,7 +31,7 @@ import yaml
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from occfuse.sim.api import simulate_file  # noqa: E402
+from occfuse.stages.simulate import simulate_file  # noqa: E402
 
 OFFICE = ROOT / "configs" / "worlds" / "office.yaml"
 #: one loop (about 100 s at 0.3 m/s): the lower room, up through the door, round the upper room
@@ -68,11 +68,11 @@ def hwm():
         if line.startswith("VmHWM:"):
             return int(line.split()[1]) / 1024.0  # kB -> MiB
 
-from occfuse.build import build_grid
+from occfuse.stages.build_grid import CameraInputs, build_grid
 log, sensors, camera = sys.argv[1], sys.argv[2].split(","), sys.argv[3]
 base = hwm()
 t0 = time.perf_counter()
-result = build_grid(log, sensors, camera=camera if "camera" in sensors else None)
+result = build_grid(log, sensors, camera=CameraInputs(camera) if "camera" in sensors else None)
 wall = time.perf_counter() - t0
 health = {k: v.as_dict() for k, v in result.health.items()}
 print(json.dumps({"wall": wall, "base_mib": base, "peak_mib": hwm(), "health": health,

@@ -14,8 +14,9 @@ import tempfile
 import time
 from pathlib import Path
 
-from occfuse.build import BuildConfig, GridSection, build_grid
-from occfuse.io.carmen import import_carmen
+from occfuse.stages.build_config import BuildConfig, GridSection
+from occfuse.stages.build_grid import build_grid
+from occfuse.stages.import_carmen import import_carmen_to_files as import_carmen
 
 DEFAULT = Path(__file__).resolve().parents[2] / "shared" / "data" / "real" / "intel.clf.bz2"
 

@@ -1,6 +1,6 @@
 # Sensor faults: the paper's robustness claim, measured.
 #
-#   python -m occfuse.sim.fault_samples out/fault_logs     (once: writes the fault logs)
+#   python -m occfuse.stages.fault_samples out/fault_logs     (once: writes the fault logs)
 #   occfuse run configs/robustness.yaml -j 2               (writes out/robustness/, ~30 s)
 #
 # Run from the checkout's root: the fault logs are read from out/fault_logs/. They are the

@@ -122,7 +122,7 @@ class Image:
     @cached_property
     def bgr(self) -> np.ndarray:
         """The image as BGR uint8, shape (height, width, 3); decoded on first access."""
-        from occfuse.io.images import decode_image  # local: keep types free of I/O imports
+        from occfuse.imaging import decode_image  # local: cv2 loads on first use
 
         return decode_image(self)
 

@@ -10,12 +10,13 @@ import numpy as np
 import pytest
 from click.testing import CliRunner
 
-from occfuse.build import BuildConfig, build_grid
 from occfuse.cli.main import cli
 from occfuse.core.evaluation import grid_quality
 from occfuse.core.grid import Grid, align_to
 from occfuse.io.grids import load_grid
 from occfuse.io.log_writer import LogWriter, yaw_quaternion
+from occfuse.stages.build_config import BuildConfig
+from occfuse.stages.build_grid import build_grid
 from occfuse.types import LaserScan, PoseStamped, RangeReading, Transform
 
 SAMPLES = Path(__file__).resolve().parents[1] / "sample_logs"

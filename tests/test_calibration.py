@@ -10,10 +10,11 @@ import numpy as np
 import pytest
 from click.testing import CliRunner
 
-from occfuse import camera_stage as cs
 from occfuse.core import calibration as cal
-from occfuse.core.camera.geometry import PaperDistortion, monotone_radius
+from occfuse.core.sensors.camera.geometry import PaperDistortion, monotone_radius
 from occfuse.io.camera_files import load_camera, load_profile
+from occfuse.stages import calibrate as cs
+from occfuse.stages.camera import camera_geometry
 
 SAMPLES = Path(__file__).resolve().parents[1] / "sample_logs"
 
@@ -39,7 +40,7 @@ def test_distortion_makes_lines_straight(calibrated: tuple, lines: list[np.ndarr
     _, fit, _ = calibrated
     assert fit.rms_after < 0.5 and fit.rms_after < fit.rms_before
     assert fit.monotone and fit.lines >= 20
-    truth = cs.camera_geometry(SAMPLES / "calib_pattern.truth.yaml").distortion
+    truth = camera_geometry(SAMPLES / "calib_pattern.truth.yaml").distortion
     uu, vv = np.meshgrid(np.arange(0, 320, 8.0), np.arange(0, 240, 8.0))
     uv = np.column_stack([uu.ravel(), vv.ravel()])
     got = fit.distortion.corrected(uv) + fit.distortion.centre
@@ -64,7 +65,7 @@ def test_a_folding_correction_is_caught() -> None:
 
 def test_ground_reproduces_the_floor(calibrated: tuple) -> None:
     cam, _, fit = calibrated
-    truth = cs.camera_geometry(SAMPLES / "calib_ground.truth.yaml")
+    truth = camera_geometry(SAMPLES / "calib_ground.truth.yaml")
     got = load_camera(cam).floor
     assert got is not None and fit.boxes == 12
     err = cal.floor_error(got, truth.floor, truth, 4.0)

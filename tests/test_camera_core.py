@@ -9,7 +9,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from occfuse.core.camera.geometry import (
+from occfuse.core.mapping import logit
+from occfuse.core.sensors.camera.geometry import (
     CameraGeometry,
     FloorParams,
     PaperDistortion,
@@ -21,8 +22,8 @@ from occfuse.core.camera.geometry import (
     paper_to_base,
     paper_to_world,
 )
-from occfuse.core.camera.model import CameraRangeModel, beam_logodds, fit_xi, xi_exact
-from occfuse.core.camera.profiles import (
+from occfuse.core.sensors.camera.model import CameraRangeModel, beam_logodds, fit_xi, xi_exact
+from occfuse.core.sensors.camera.profiles import (
     GaussianProfile,
     HistogramProfile,
     accumulate,
@@ -32,8 +33,12 @@ from occfuse.core.camera.profiles import (
     hue_difference,
     occupancy_image,
 )
-from occfuse.core.camera.visibility import VisibilityParams, beam_ranges, first_run, post_process
-from occfuse.core.mapping import logit
+from occfuse.core.sensors.camera.visibility import (
+    VisibilityParams,
+    beam_ranges,
+    first_run,
+    post_process,
+)
 from occfuse.sim.camera import CameraModel, calibration_truth
 from occfuse.sim.world import CameraSpec, Distortion, Mount
 

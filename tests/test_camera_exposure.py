@@ -7,8 +7,8 @@ from pathlib import Path
 import numpy as np
 from click.testing import CliRunner
 
-from occfuse.camera_stage import exposure_fault
 from occfuse.cli.main import cli
+from occfuse.core.sensors.camera.pipeline import exposure_fault
 from occfuse.io.grids import load_grid
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -8,14 +8,16 @@ import numpy as np
 import pytest
 import yaml
 
-from occfuse import camera_stage as cs
-from occfuse.build import BuildConfig, GridSection
 from occfuse.core.evaluation import grid_quality
 from occfuse.core.grid import Grid
 from occfuse.core.mapping import LogOddsMap
 from occfuse.io.camera_files import load_camera, parse_camera, save_camera
 from occfuse.io.grids import load_npz
 from occfuse.io.logs import LogReader
+from occfuse.stages import calibrate as cal
+from occfuse.stages import camera as cs
+from occfuse.stages.build_config import BuildConfig, GridSection
+from occfuse.stages.build_grid import CameraInputs, build_grid
 from occfuse.types import Image
 
 SAMPLES = Path(__file__).resolve().parents[1] / "sample_logs"
@@ -27,9 +29,15 @@ def _config(name: str) -> BuildConfig:
     return BuildConfig(grid=GridSection(spec.resolution_m, spec.origin_m, (x1 - x0, y1 - y0)))
 
 
-def _grid(name: str, profile: str = "gaussian", **kw: object) -> Grid:
+def _grid(
+    name: str, profile: str = "gaussian", debug_dir: Path | None = None, debug_frame: int = 0
+) -> Grid:
     truth = SAMPLES / f"{name}.truth.yaml"
-    return cs.camera_grid(SAMPLES / f"{name}.mcap", truth, profile, _config(name), **kw).grid
+    camera = CameraInputs(truth, profile, debug_frame if debug_dir is not None else None)
+    result = build_grid(SAMPLES / f"{name}.mcap", ["camera"], _config(name), camera=camera)
+    if debug_dir is not None:
+        cs.write_debug_images(debug_dir, result.debug_images)
+    return result.grid
 
 
 def _f1(name: str, grid: Grid) -> float:
@@ -46,7 +54,7 @@ def low(tmp_path_factory: pytest.TempPathFactory) -> tuple[Grid, Path]:
 @pytest.fixture(scope="module")
 def profiles(tmp_path_factory: pytest.TempPathFactory) -> Path:
     out = tmp_path_factory.mktemp("prof") / "profile.npz"
-    cs.calibrate_profile(
+    cal.calibrate_profile(
         SAMPLES / "calib_profile.mcap",
         SAMPLES / "calib_profile.truth.yaml",
         str(SAMPLES / "calib_profile.pattern.yaml"),
@@ -96,7 +104,7 @@ def test_histogram_beats_gaussian_on_the_floor_coloured_crate(profiles: Path) ->
 
 def test_integrator_for_build_grid() -> None:
     reader = LogReader(SAMPLES / "low_obstacles.mcap")
-    from occfuse.build import read_poses
+    from occfuse.stages.build_grid import read_poses
 
     track = read_poses(reader, "/pose")
     spec = load_npz(SAMPLES / "low_obstacles.pattern.npz").spec

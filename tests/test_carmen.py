@@ -12,12 +12,13 @@ import pytest
 from click.testing import CliRunner
 from scipy import ndimage
 
-from occfuse.build import BuildConfig, GridSection, build_grid
 from occfuse.cli.main import cli
 from occfuse.errors import LogFormatError
-from occfuse.io.carmen import import_carmen
 from occfuse.io.log_writer import LogWriter
 from occfuse.io.logs import LogReader
+from occfuse.stages.build_config import BuildConfig, GridSection
+from occfuse.stages.build_grid import build_grid
+from occfuse.stages.import_carmen import import_carmen_to_files as import_carmen
 from occfuse.types import PoseStamped
 
 REAL = Path(__file__).resolve().parents[1] / "sample_logs" / "real" / "intel-corrected.mcap"

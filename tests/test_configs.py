@@ -8,10 +8,10 @@ from pathlib import Path
 import pytest
 import yaml
 
-from occfuse.build import BuildConfig
 from occfuse.config import load_yaml, parse_section
-from occfuse.pipeline import load_pipeline
+from occfuse.pipeline.config import load_pipeline
 from occfuse.sim.world import CameraSpec, load_world
+from occfuse.stages.build_config import BuildConfig
 
 ROOT = Path(__file__).resolve().parents[1]
 

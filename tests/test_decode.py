@@ -336,7 +336,7 @@ def test_cdr_frame_id_reads_the_header_without_decoding(occfuse_log: Path) -> No
 
 
 def test_decode_image_rejects_bad_bytes() -> None:
-    from occfuse.io.images import decode_image
+    from occfuse.imaging import decode_image
 
     with pytest.raises(DecodeError):
         decode_image(Image(1, "camera", "jpeg", b"not a jpeg"))
@@ -347,7 +347,7 @@ def test_decode_image_rejects_bad_bytes() -> None:
 
 
 def test_decode_raw_image_with_padded_rows() -> None:
-    from occfuse.io.images import decode_image
+    from occfuse.imaging import decode_image
 
     bgr = textured_image(6, 5)
     padded = np.zeros((6, 5 * 3 + 4), np.uint8)

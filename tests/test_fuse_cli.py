@@ -12,12 +12,13 @@ import pytest
 import yaml
 from click.testing import CliRunner
 
-from occfuse.build import build_grid, file_sha256
 from occfuse.cli.fuse import fuse
 from occfuse.cli.main import _Group
 from occfuse.core.grid import Grid, GridSpec, align_to
 from occfuse.errors import EXIT_DATA, EXIT_USAGE
 from occfuse.io.grids import load_grid, save_grid
+from occfuse.io.hashing import file_sha256
+from occfuse.stages.build_grid import build_grid
 
 ROOT = Path(__file__).resolve().parents[1]
 SAMPLES = ROOT / "sample_logs"

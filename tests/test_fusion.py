@@ -1,5 +1,5 @@
 """Fusion rules (occfuse.core.fusion) on hand-computed cells, their properties, and the
-method table and grid alignment of occfuse.fusion_methods."""
+method table and grid alignment of occfuse.core.fusion."""
 
 from __future__ import annotations
 
@@ -12,8 +12,10 @@ from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
 from occfuse.config import parse_section
-from occfuse.core.fusion import (
-    DEFAULT_THRESHOLD,
+from occfuse.core.fusion.combine import common_spec, fuse_grids
+from occfuse.core.fusion.methods import METHODS, FusionSection, Source, parse_sensors, sources_for
+from occfuse.core.fusion.params import DEFAULT_THRESHOLD
+from occfuse.core.fusion.rules import (
     FUSION_RULES,
     bayes,
     fuse,
@@ -25,15 +27,6 @@ from occfuse.core.fusion import (
 )
 from occfuse.core.grid import Grid, GridSpec
 from occfuse.errors import ConfigError, GridError, UsageError
-from occfuse.fusion_methods import (
-    METHODS,
-    FusionSection,
-    Source,
-    common_spec,
-    fuse_grids,
-    parse_sensors,
-    sources_for,
-)
 
 T = 0.8  # the hand-computed cells below use T = 0.8: (2T - 1) = 0.6 keeps the numbers short
 

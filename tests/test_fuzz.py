@@ -37,15 +37,15 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from mcap.reader import make_reader
 
-from occfuse.build import BuildConfig
 from occfuse.cli.main import cli
 from occfuse.config import MAX_CONFIG_BYTES, load_yaml, parse_section
 from occfuse.errors import OccfuseError
-from occfuse.io.carmen import import_carmen
 from occfuse.io.log_writer import LogWriter
 from occfuse.io.logs import LogReader
-from occfuse.pipeline import load_pipeline
+from occfuse.pipeline.config import load_pipeline
 from occfuse.sim.world import load_world
+from occfuse.stages.build_config import BuildConfig
+from occfuse.stages.import_carmen import import_carmen_to_files as import_carmen
 from occfuse.types import CameraInfo, Image, LaserScan, PoseStamped, RangeReading, Transform
 
 ROOT = Path(__file__).resolve().parents[1]

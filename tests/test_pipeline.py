@@ -11,11 +11,12 @@ from pathlib import Path
 import pytest
 from click.testing import CliRunner
 
-from occfuse import __version__, pipeline
+from occfuse import __version__
 from occfuse.cli.main import cli
 from occfuse.errors import ConfigError
-from occfuse.pipeline import load_pipeline
-from occfuse.runner import run_pipeline
+from occfuse.pipeline import jobs as pipeline
+from occfuse.pipeline.config import load_pipeline
+from occfuse.pipeline.run import run_pipeline
 
 ROOT = Path(__file__).resolve().parents[1]
 SAMPLES = ROOT / "sample_logs"

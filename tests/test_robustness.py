@@ -15,11 +15,12 @@ from typing import Any
 import pytest
 import yaml
 
-from occfuse.build import BuildConfig, GridSection, build_grid
-from occfuse.pipeline import load_pipeline
-from occfuse.runner import run_pipeline
-from occfuse.sim.fault_samples import FAULT_LOGS, write_fault_logs
+from occfuse.pipeline.config import load_pipeline
+from occfuse.pipeline.run import run_pipeline
 from occfuse.sim.world import load_world
+from occfuse.stages.build_config import BuildConfig, GridSection
+from occfuse.stages.build_grid import build_grid
+from occfuse.stages.fault_samples import FAULT_LOGS, write_fault_logs
 
 ROOT = Path(__file__).resolve().parents[1]
 FAULTS = ROOT / "configs" / "worlds" / "faults"

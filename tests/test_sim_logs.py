@@ -15,8 +15,8 @@ from occfuse.core.poses import PoseTrack
 from occfuse.io.logs import LogReader
 from occfuse.sim.camera import CameraModel
 from occfuse.sim.rangers import ray_face_distances
-from occfuse.sim.samples import LOGS, ROOT, write_samples
 from occfuse.sim.world import faces, load_world
+from occfuse.stages.samples import LOGS, ROOT, write_samples
 
 SAMPLES = ROOT / "sample_logs"
 WORLDS = ROOT / "configs" / "worlds"

@@ -116,26 +116,25 @@ def build_grid(
     overwrite: bool,
 ) -> None:
     """Build an occupancy grid from the laser, sonar and/or camera of LOG."""
-    from occfuse.stages import build_grid_to_files
+    from occfuse.stages.build_grid import CameraInputs, build_grid_to_files
+    from occfuse.stages.outputs import GridOutputs
 
+    outputs = GridOutputs(output, png, map_yaml, mcap_out, overwrite)
+    cam = None
+    if camera is not None:
+        cam = CameraInputs(camera, profile, debug_frame if debug_dir is not None else None)
     with progress("building grid", total=1.0) as update:
         result = build_grid_to_files(
             log,
             sensors,
-            output,
+            outputs,
             config_path=config_path,
-            png=png,
-            map_yaml=map_yaml,
-            mcap_out=mcap_out,
             filter_sonar=filter_sonar,
             resolution=resolution,
             salvage=salvage,
-            overwrite=overwrite,
             progress=update,
-            camera=camera,
-            profile=profile,
+            camera=cam,
             debug_dir=debug_dir,
-            debug_frame=debug_frame,
         )
     health = {k: v.as_dict() for k, v in result.health.items()}
     if as_json:

@@ -57,7 +57,7 @@ def distortion(
     pattern: str, output: str, camera: str | None, as_json: bool, overwrite: bool
 ) -> None:
     """Fit uc, vc, p1, p2, p3 to the straight lines of PATTERN (the paper's Fig. 2)."""
-    from occfuse.camera_stage import calibrate_distortion
+    from occfuse.stages.calibrate import calibrate_distortion
 
     fit = calibrate_distortion(pattern, output, overwrite, camera)
     _report("distortion", fit.report(), output, as_json)
@@ -71,7 +71,7 @@ def distortion(
 @overwrite_opt
 def ground(log: str, camera: str, output: str, as_json: bool, overwrite: bool) -> None:
     """Fit Δu, Δv, X, Y, xcam, ycam, α to the reference-box passes of LOG (robot still)."""
-    from occfuse.camera_stage import calibrate_ground
+    from occfuse.stages.calibrate import calibrate_ground
 
     fit = calibrate_ground(log, camera, output, overwrite)
     _report("ground", fit.report(), output, as_json)
@@ -100,7 +100,7 @@ def profile(
     log: str, camera: str, labels: str, images: int, output: str, as_json: bool, overwrite: bool
 ) -> None:
     """Learn the 20x20x20 HSV histograms (eq. 13) and the floor colour (eq. 11-12) from LOG."""
-    from occfuse.camera_stage import calibrate_profile
+    from occfuse.stages.calibrate import calibrate_profile
 
     report = calibrate_profile(log, camera, labels, output, overwrite, images)
     _report("profile", report.as_dict(), output, as_json)

@@ -7,7 +7,7 @@ from typing import Any
 
 import click
 
-from occfuse.cli.options import FiniteFloatRange
+from occfuse.cli.options import FiniteFloatRange, overwrite_opt
 from occfuse.io import jsonout
 
 
@@ -61,7 +61,14 @@ with a warning.
     type=click.IntRange(min=0),
     help="Cells, for matching occupied cells of --grid.",
 )
+@click.option(
+    "-o",
+    "--output",
+    type=click.Path(dir_okay=False),
+    help="Also write the JSON to this file (METRICS.json, as occfuse run's metrics.json).",
+)
 @click.option("--json", "as_json", is_flag=True, help="Print JSON to stdout.")
+@overwrite_opt
 def evaluate(
     path_file: str,
     pattern: str,
@@ -69,18 +76,21 @@ def evaluate(
     robot_radius: float,
     cell_size: float,
     tolerance: int,
+    output: str | None,
     as_json: bool,
+    overwrite: bool,
 ) -> None:
     """Score PATH.json (from occfuse plan) against a pattern grid."""
-    from occfuse.stages import evaluate_files
+    from occfuse.stages.evaluate import EvaluateParams, evaluate_to_files
 
-    result = evaluate_files(path_file, pattern, grid_file, robot_radius, cell_size, tolerance)
-    for warning in result["warnings"]:  # type: ignore[attr-defined]
+    params = EvaluateParams(robot_radius, cell_size, tolerance)
+    result = evaluate_to_files(path_file, pattern, grid_file, params, output, overwrite)
+    for warning in result.warnings:
         click.echo(f"warning: {path_file}: {warning}", err=True)
     if as_json:
-        click.echo(jsonout.dumps(result, indent=2))
+        click.echo(jsonout.dumps(result.document(), indent=2))
         return
-    _print(result)
+    _print(result.document())
 
 
 def _print(result: dict[str, Any]) -> None:

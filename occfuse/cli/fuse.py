@@ -8,8 +8,8 @@ import click
 
 from occfuse.cli.options import FiniteFloatRange, grid_output_opts, overwrite_opt, salvage_opt
 from occfuse.cli.progress import progress
-from occfuse.core.fusion import DEFAULT_ACC, DEFAULT_EVIDENCE_THRESHOLD, DEFAULT_THRESHOLD
-from occfuse.fusion_methods import METHODS
+from occfuse.core.fusion.methods import METHODS
+from occfuse.core.fusion.params import DEFAULT_ACC, DEFAULT_EVIDENCE_THRESHOLD, DEFAULT_THRESHOLD
 from occfuse.io import jsonout
 
 _METHODS_HELP = "\n".join(f"  {name:22s} {m.summary}" for name, m in METHODS.items())
@@ -127,24 +127,18 @@ def fuse(
     overwrite: bool,
 ) -> None:
     """Fuse occupancy grids (GRID1 the least accurate), or build and fuse those of a LOG."""
-    from occfuse.fusion_methods import fuse_to_files
+    from occfuse.stages.fuse import FusionOptions, fuse_to_files
+    from occfuse.stages.outputs import GridOutputs
 
     with progress("fusing", total=1.0) as update:
         result = fuse_to_files(
             inputs,
-            output,
-            method=method,
+            GridOutputs(output, png, map_yaml, mcap_out, overwrite),
+            FusionOptions(method, threshold, acc, evidence_threshold),
             sensors=sensors,
-            threshold=threshold,
-            acc=acc,
-            evidence_threshold=evidence_threshold,
             config_path=config_path,
             layers=layers,
-            png=png,
-            map_yaml=map_yaml,
-            mcap_out=mcap_out,
             salvage=salvage,
-            overwrite=overwrite,
             progress=update,
             camera=camera,
             profile=profile,

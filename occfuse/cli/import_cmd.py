@@ -43,12 +43,10 @@ writes /scan (/scan_rear), /pose (the robot pose from the laser pose), /odom, /t
 @overwrite_opt
 def carmen(log: str, output: str, max_range: float | None, overwrite: bool) -> None:
     """Convert the CARMEN text log LOG to a ROS 2 MCAP log."""
-    from occfuse.io.atomic import check_outputs
-    from occfuse.io.carmen import import_carmen
+    from occfuse.stages.import_carmen import import_carmen_to_files
 
-    check_outputs([output], overwrite)
     with progress("importing") as update:
-        report = import_carmen(log, output, overwrite, max_range, update)
+        report = import_carmen_to_files(log, output, overwrite, max_range, update)
     if report.malformed:
         click.echo(f"warning: {log}: {report.malformed} malformed line(s) skipped", err=True)
     click.echo(f"wrote {output}: {report.summary()}", err=True)

@@ -11,7 +11,7 @@ import click
 from occfuse.cli.options import json_opt, log_arg, salvage_opt
 from occfuse.cli.progress import progress
 from occfuse.io import jsonout
-from occfuse.io.loginfo import LogInfo, log_info
+from occfuse.stages.info import LogInfo, log_info
 
 
 @click.command(

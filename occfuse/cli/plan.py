@@ -141,7 +141,7 @@ def plan(
     overwrite: bool,
 ) -> None:
     """Plan a path on GRID from --start to --goal and write it to PATH.json."""
-    from occfuse.io.paths import plan_to_files
+    from occfuse.stages.plan import PlanOutputs, plan_to_files
 
     params = PlanParams(
         robot_radius_m=robot_radius,
@@ -151,18 +151,9 @@ def plan(
         unknown=unknown,  # type: ignore[arg-type]
         solver=solver,
     )
-    result, doc = plan_to_files(
-        grid,
-        start,
-        goal,
-        output,
-        params,
-        cells=cells,
-        csv=csv,
-        png=png,
-        potential=potential,
-        overwrite=overwrite,
-    )
+    outputs = PlanOutputs(output, csv, png, potential, overwrite)
+    planned = plan_to_files(grid, start, goal, outputs, params, cells=cells)
+    result, doc = planned.plan, planned.document
     for warning in result.warnings:
         log.warning(warning)
     clear = doc["min_clearance_m"]  # None on a grid without obstacles

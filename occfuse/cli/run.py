@@ -55,7 +55,7 @@ def run(
     pipeline_file: str, workers: int, scheduler: str | None, output: str | None, overwrite: bool
 ) -> None:
     """Run every job of PIPELINE.yaml and write the report."""
-    from occfuse.runner import run_pipeline
+    from occfuse.pipeline.run import run_pipeline
 
     if not Path(pipeline_file).is_file():
         raise UsageError("no such file", pipeline_file, "check the path")

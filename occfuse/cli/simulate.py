@@ -60,7 +60,7 @@ def simulate(
     overwrite: bool,
 ) -> None:
     """Simulate WORLD.yaml: write a ROS 2 MCAP log and its pattern grid."""
-    from occfuse.sim import api
+    from occfuse.stages import simulate as api
 
     if pattern_camera is not None:
         if world is not None:

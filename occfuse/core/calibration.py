@@ -24,7 +24,8 @@ import cv2
 import numpy as np
 from scipy import ndimage, optimize
 
-from occfuse.core.camera.geometry import (
+from occfuse.core.grid import GridSpec
+from occfuse.core.sensors.camera.geometry import (
     CameraGeometry,
     Distortion,
     FloorParams,
@@ -35,8 +36,7 @@ from occfuse.core.camera.geometry import (
     monotone_radius,
     paper_to_base,
 )
-from occfuse.core.camera.profiles import HistogramProfile, accumulate, merge
-from occfuse.core.grid import GridSpec
+from occfuse.core.sensors.camera.profiles import HistogramProfile, accumulate, merge
 
 # ---- distortion -----------------------------------------------------------------------------
 

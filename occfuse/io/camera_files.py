@@ -40,7 +40,7 @@ from typing import Any
 import numpy as np
 import yaml
 
-from occfuse.core.camera.geometry import (
+from occfuse.core.sensors.camera.geometry import (
     CameraGeometry,
     Distortion,
     FloorParams,
@@ -48,7 +48,7 @@ from occfuse.core.camera.geometry import (
     PaperDistortion,
     floor_from_pinhole,
 )
-from occfuse.core.camera.profiles import GaussianProfile, HistogramProfile
+from occfuse.core.sensors.camera.profiles import GaussianProfile, HistogramProfile
 from occfuse.errors import ConfigError
 from occfuse.io.atomic import write_bytes_atomic, write_text_atomic
 from occfuse.types import CameraInfo

@@ -32,7 +32,6 @@ import bz2
 import gzip
 import io
 import math
-import os
 import zlib
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
@@ -41,7 +40,7 @@ from typing import IO
 
 import numpy as np
 
-from occfuse.errors import LogFormatError, UsageError
+from occfuse.errors import LogFormatError
 from occfuse.io.log_writer import LogWriter, yaw_quaternion
 from occfuse.types import LaserScan, PoseStamped, Transform
 
@@ -262,61 +261,49 @@ def _records(f: IO[str]) -> Iterator[tuple[int, list[str]]]:
             yield lineno, tokens
 
 
-def import_carmen(
-    src: str | os.PathLike[str],
-    out: str | os.PathLike[str],
-    overwrite: bool = False,
+READ_ERRORS = (OSError, EOFError, UnicodeError, gzip.BadGzipFile, zlib.error)
+"""What reading a (compressed) text log can raise."""
+
+
+def convert(
+    f: IO[str],
+    writer: LogWriter,
+    report: ImportReport,
+    path: Path,
     max_range: float | None = None,
     progress: Callable[[int], None] | None = None,
-) -> ImportReport:
-    """Convert the CARMEN log ``src`` to the ROS 2 MCAP ``out``.
+) -> None:
+    """Convert the records of the CARMEN text ``f`` (read from ``path``) into ``writer``.
 
-    Raises
-    ------
-    LogFormatError
-        The file holds no CARMEN message (or cannot be decompressed); nothing is written.
+    Malformed lines are counted in ``report``; a file whose first lines hold no known message
+    is a :class:`LogFormatError`.
     """
-    path = Path(src)
-    if not path.is_file():
-        raise UsageError("no such file", path, "check the path")
-    report = ImportReport()
-    try:
-        with open_text(path) as f, LogWriter(out, overwrite=overwrite) as writer:
-            conv = _Converter(writer, report, max_range)
-            handlers: dict[str, Callable[[list[str]], None]] = {
-                "FLASER": conv.laser,
-                "RLASER": conv.laser,
-                "ROBOTLASER1": conv.robotlaser,
-                "ODOM": conv.odom,
-                "TRUEPOS": conv.truepos,
-                "PARAM": conv.param,
-            }
-            for lineno, tokens in _records(f):
-                report.lines = lineno
-                kind = tokens[0]
-                handler = handlers.get(kind)
-                if handler is None:
-                    if kind not in KNOWN_SKIPPED:
-                        report.unknown[kind] = report.unknown.get(kind, 0) + 1
-                        if not report.messages and sum(report.unknown.values()) > 50:
-                            raise LogFormatError(
-                                "not a CARMEN log (no known message in its first lines)", path
-                            )
-                    continue
-                try:
-                    handler(tokens)
-                except (ValueError, IndexError) as err:
-                    report.bad(lineno, str(err))
-                    continue
-                report.messages[kind] = report.messages.get(kind, 0) + 1
-                if progress is not None and lineno % 5000 == 0:
-                    progress(lineno)
-            if not report.written:
-                raise LogFormatError(
-                    "not a CARMEN log: no FLASER, RLASER, ROBOTLASER1, ODOM "
-                    "or TRUEPOS line could be read",
-                    path,
-                )
-    except (OSError, EOFError, UnicodeError, gzip.BadGzipFile, zlib.error) as err:
-        raise LogFormatError(f"cannot read: {err}", path) from err
-    return report
+    conv = _Converter(writer, report, max_range)
+    handlers: dict[str, Callable[[list[str]], None]] = {
+        "FLASER": conv.laser,
+        "RLASER": conv.laser,
+        "ROBOTLASER1": conv.robotlaser,
+        "ODOM": conv.odom,
+        "TRUEPOS": conv.truepos,
+        "PARAM": conv.param,
+    }
+    for lineno, tokens in _records(f):
+        report.lines = lineno
+        kind = tokens[0]
+        handler = handlers.get(kind)
+        if handler is None:
+            if kind not in KNOWN_SKIPPED:
+                report.unknown[kind] = report.unknown.get(kind, 0) + 1
+                if not report.messages and sum(report.unknown.values()) > 50:
+                    raise LogFormatError(
+                        "not a CARMEN log (no known message in its first lines)", path
+                    )
+            continue
+        try:
+            handler(tokens)
+        except (ValueError, IndexError) as err:
+            report.bad(lineno, str(err))
+            continue
+        report.messages[kind] = report.messages.get(kind, 0) + 1
+        if progress is not None and lineno % 5000 == 0:
+            progress(lineno)

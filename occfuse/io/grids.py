@@ -58,8 +58,8 @@ from numpy.typing import NDArray
 
 from occfuse.core.grid import UNKNOWN, Grid, GridSpec
 from occfuse.errors import GridError, UsageError
+from occfuse.imaging import imdecode_quiet
 from occfuse.io.atomic import atomic_paths
-from occfuse.io.images import imdecode_quiet
 
 StrPath = str | PathLike[str]
 

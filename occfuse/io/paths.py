@@ -15,11 +15,9 @@ linearly from its smallest finite value (1) to the goal's (255); U = 0 is black.
 
 from __future__ import annotations
 
-import hashlib
 import json
 import math
 import os
-import time
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
@@ -29,11 +27,10 @@ import numpy as np
 from numpy.typing import NDArray
 
 from occfuse import __version__
-from occfuse.core.grid import Grid, GridSpec
-from occfuse.core.planning import Plan, PlanningGrid, PlanParams, cell_of, plan
-from occfuse.errors import NoPathError, OccfuseError
-from occfuse.io.atomic import check_outputs, write_bytes_atomic, write_text_atomic
-from occfuse.io.grids import load_grid
+from occfuse.core.grid import GridSpec
+from occfuse.core.planning import Plan, PlanningGrid
+from occfuse.errors import OccfuseError
+from occfuse.io.atomic import write_bytes_atomic, write_text_atomic
 
 StrPath = str | os.PathLike[str]
 
@@ -66,9 +63,12 @@ def path_document(
     start_m: tuple[float, float],
     goal_m: tuple[float, float],
     grid_source: dict[str, Any] | None = None,
-    wall_time_s: float | None = None,
 ) -> dict[str, Any]:
-    """The ``path.json`` content of ``result`` planned on a grid of ``spec``."""
+    """The ``path.json`` content of ``result`` planned on a grid of ``spec``.
+
+    A pure function of the plan: the same grid and parameters give the same bytes, from
+    ``occfuse plan`` and from ``occfuse run`` alike (the planning time is not in it).
+    """
     x, y = spec.cell_to_world(result.path[:, 0], result.path[:, 1])
     params = {k: v for k, v in asdict(result.params).items() if k != "solver"}
     return {
@@ -90,7 +90,6 @@ def path_document(
             "origin_m": list(spec.origin_m),
             "shape": list(spec.shape),
         },
-        "wall_time_s": None if wall_time_s is None else round(wall_time_s, 3),
         "waypoints": {"world_m": np.round(np.c_[x, y], 9).tolist(), "cells": result.path.tolist()},
     }
 
@@ -189,89 +188,3 @@ def write_png(path: StrPath, rows: NDArray[np.uint8], overwrite: bool = False) -
     if not ok:  # pragma: no cover - OpenCV does not fail on a valid uint8 image
         raise OccfuseError("PNG encoding failed", path)
     write_bytes_atomic(path, buffer.tobytes(), overwrite)
-
-
-# --- the stage ---------------------------------------------------------------------------------
-
-
-def sha256(path: StrPath) -> str:
-    """Hex SHA-256 of a file's bytes."""
-    digest = hashlib.sha256()
-    with open(path, "rb") as f:
-        for block in iter(lambda: f.read(1 << 20), b""):
-            digest.update(block)
-    return digest.hexdigest()
-
-
-def plan_to_files(
-    grid_path: StrPath,
-    start: tuple[float, float],
-    goal: tuple[float, float],
-    output: StrPath,
-    params: PlanParams | None = None,
-    cells: bool = False,
-    csv: StrPath | None = None,
-    png: StrPath | None = None,
-    potential: StrPath | None = None,
-    overwrite: bool = False,
-) -> tuple[Plan, dict[str, Any]]:
-    """``occfuse plan``: load a grid, plan, write ``output`` and the optional files.
-
-    ``start``/``goal`` are world (x, y) in metres, or (row, col) cells with ``cells=True``.
-
-    Raises
-    ------
-    UsageError
-        Start or goal outside the grid or in a grown obstacle (before anything is written).
-    NoPathError
-        Start and goal are not connected; ``output`` (and the images) are written first with
-        ``found: false``.
-    """
-    check_outputs([output, csv, png, potential], overwrite)
-    grid = load_grid(grid_path)
-    spec = grid.spec
-    s_cell, g_cell, s_m, g_m = _ends(spec, start, goal, cells)
-    t0 = time.perf_counter()
-    result = plan(grid.occupancy, spec.resolution_m, s_cell, g_cell, params)
-    source = {"path": str(grid_path), "sha256": sha256(grid_path), "frame_id": grid.frame_id}
-    doc = path_document(result, spec, s_m, g_m, source, time.perf_counter() - t0)
-    write_path_json(output, doc, overwrite)
-    _write_extras(result, grid, csv, png, potential, overwrite)
-    if not result.found:
-        raise NoPathError(
-            f"no path from start cell {list(s_cell)} to goal cell {list(g_cell)}: they are not "
-            f"connected in the free space grown by the robot radius "
-            f"{result.params.robot_radius_m:g} m",
-            grid_path,
-            f"{output} records found: false; try a smaller --robot-radius or --unknown free",
-        )
-    return result, doc
-
-
-def _ends(
-    spec: GridSpec, start: tuple[float, float], goal: tuple[float, float], cells: bool
-) -> tuple[tuple[int, int], tuple[int, int], tuple[float, float], tuple[float, float]]:
-    """Start and goal cells and world points."""
-    if cells:
-        s, g = (int(start[0]), int(start[1])), (int(goal[0]), int(goal[1]))
-        sm, gm = (spec.cell_to_world(*s), spec.cell_to_world(*g))
-        return s, g, (float(sm[0]), float(sm[1])), (float(gm[0]), float(gm[1]))
-    return cell_of(spec, start, "start"), cell_of(spec, goal, "goal"), start, goal
-
-
-def _write_extras(
-    result: Plan,
-    grid: Grid,
-    csv: StrPath | None,
-    png: StrPath | None,
-    potential: StrPath | None,
-    overwrite: bool,
-) -> None:
-    """The CSV (only its header when no path was found) and the images."""
-    if csv is not None:
-        x, y = grid.spec.cell_to_world(result.path[:, 0], result.path[:, 1])
-        write_path_csv(csv, np.c_[x, y], overwrite)
-    if png is not None:
-        write_png(png, overlay_pixels(grid.occupancy, result.grid, result.path), overwrite)
-    if potential is not None:
-        write_png(potential, potential_pixels(result.log_potential), overwrite)

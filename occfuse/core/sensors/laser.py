@@ -87,6 +87,17 @@ def classify(
     return hit, maxr
 
 
+def is_blind(ranges: np.ndarray, range_min: float, range_max: float, model: LaserModel) -> bool:
+    """Whether a scan is a blind laser's: at least ``model.blind_fraction`` of its (10 or more)
+    beams at max range.
+
+    A blind laser (every beam at max range while surfaces are in range: a covered window, a
+    failed receiver) would wipe the map with free space, so such a scan is not integrated.
+    """
+    _, maxr = classify(ranges, range_min, range_max)
+    return bool(maxr.size >= 10 and np.count_nonzero(maxr) / maxr.size >= model.blind_fraction)
+
+
 def integrate_scan(
     grid: LogOddsMap,
     pose: tuple[float, float, float],

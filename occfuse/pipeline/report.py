@@ -1,6 +1,7 @@
 """The report of a pipeline run: Table I's analogue (``table.md``, ``table.csv``) and figures.
 
-Built from every job's ``metrics.json``, so a re-run that skipped every job still writes the
+Built from every job's ``metrics.json`` (what ``occfuse evaluate`` wrote) and ``manifest.json``
+(the plan's outcome), so a re-run that skipped every job still writes the
 whole report. Figures: per situation a montage of every method's grid with its planned path over
 the pattern's obstacles (like the paper's Figs. 12-13), and the potential field of the method
 with the best minimum safety (Fig. 11).
@@ -20,14 +21,24 @@ import numpy as np
 
 from occfuse.io.atomic import write_bytes_atomic, write_text_atomic
 from occfuse.io.grids import load_grid
-from occfuse.pipeline import Job, Pipeline
+from occfuse.pipeline.config import Pipeline
+from occfuse.pipeline.jobs import Job
 
 
 def _metrics(job: Job) -> dict[str, Any] | None:
+    """The job's evaluation and plan outcome; None for a job that failed or never ran."""
+    folder = Path(job.out_dir)
     try:
-        return json.loads((Path(job.out_dir) / "metrics.json").read_text())
+        manifest = json.loads((folder / "manifest.json").read_text())
     except (OSError, ValueError):
         return None
+    if manifest.get("status") != "ok":
+        return None
+    try:
+        metrics = json.loads((folder / "metrics.json").read_text())
+    except (OSError, ValueError):
+        metrics = {}
+    return {**metrics, "plan": manifest.get("plan") or {}}
 
 
 def cell_text(m: dict[str, Any] | None, radius_cells: float) -> str:

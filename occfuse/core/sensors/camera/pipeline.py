@@ -1,4 +1,4 @@
-"""The monocular colour camera of the paper's Section II, as pure functions on arrays.
+"""The per-image camera pipeline of the paper's Section II, as pure functions on arrays.
 
 - :mod:`.geometry`: distortion (eq. 1-3), inverse perspective (eq. 4-7), the pixel/cell lookup;
 - :mod:`.profiles`: colour probability profiles (eq. 11-13);
@@ -16,23 +16,23 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from occfuse.core.camera.geometry import (
+from occfuse.core.mapping import LogOddsMap
+from occfuse.core.sensors.camera.geometry import (
     CameraGeometry,
     FloorLookup,
     base_to_paper,
     base_to_world,
     build_floor_lookup,
 )
-from occfuse.core.camera.model import CameraRangeModel, fit_xi, integrate_beams
-from occfuse.core.camera.profiles import (
+from occfuse.core.sensors.camera.model import CameraRangeModel, fit_xi, integrate_beams
+from occfuse.core.sensors.camera.profiles import (
     CompiledProfile,
     GaussianProfile,
     HistogramProfile,
     compile_profile,
     occupancy_image,
 )
-from occfuse.core.camera.visibility import BeamRanges, VisibilityParams, beam_ranges
-from occfuse.core.mapping import LogOddsMap
+from occfuse.core.sensors.camera.visibility import BeamRanges, VisibilityParams, beam_ranges
 
 __all__ = ["CameraPipeline", "FrameResult", "make_pipeline"]
 
@@ -100,7 +100,7 @@ def make_pipeline(
     """Build a :class:`CameraPipeline`: the lookup once, ξ(d) fitted from the floor parameters.
 
     ``model`` without explicit ``xi`` coefficients (the default ``CameraRangeModel()``) gets
-    the quadratic of :func:`~occfuse.core.camera.model.fit_xi`.
+    the quadratic of :func:`~occfuse.core.sensors.camera.model.fit_xi`.
     """
     lookup = build_floor_lookup(geom, resolution, max_range)
     _, foot_fwd = base_to_paper(
@@ -113,3 +113,18 @@ def make_pipeline(
     return CameraPipeline(
         lookup, compile_profile(profile), visibility or VisibilityParams(), base, geom
     )
+
+
+def exposure_fault(floor_view: np.ndarray, brightness: tuple[float, float]) -> str | None:
+    """``overexposed`` / ``underexposed`` when the mean brightness (0-255) of the part of a
+    frame that shows the floor lies outside ``brightness``, else None.
+
+    A burnt-out or black frame holds no colour to tell floor from obstacle, and its pixels
+    would read as whatever the profile says of white or black: such frames are not integrated.
+    """
+    mean = float(floor_view.mean()) if floor_view.size else 128.0
+    if mean > brightness[1]:
+        return "overexposed"
+    if mean < brightness[0]:
+        return "underexposed"
+    return None

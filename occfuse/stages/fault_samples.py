@@ -1,6 +1,6 @@
 """The sensor-fault logs of ``configs/robustness.yaml``: which world makes which file.
 
-``python -m occfuse.sim.fault_samples out/fault_logs`` writes every fault log with its pattern
+``python -m occfuse.stages.fault_samples out/fault_logs`` writes every fault log with its pattern
 grid and truth file into ``out/fault_logs`` (about 21 MB, 15 s). They are not committed
 to ``sample_logs/``: they are the sample situations (``configs/worlds/{doorway,low_obstacles}``)
 with the simulator's fault injection (``configs/worlds/faults/*.yaml``), and the same seed
@@ -13,7 +13,7 @@ import sys
 from collections.abc import Iterable
 from pathlib import Path
 
-from occfuse.sim.api import simulate_file
+from occfuse.stages.simulate import simulate_file
 
 ROOT = Path(__file__).resolve().parents[2]
 SEED = 0

@@ -26,8 +26,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from occfuse.core.camera.geometry import FloorParams, paper_to_image
 from occfuse.core.mapping import LogOddsMap, logit, window_of
+from occfuse.core.sensors.camera.geometry import FloorParams, paper_to_image
 
 
 def xi_exact(y: np.ndarray, fp: FloorParams, pixels: float = 2.0) -> np.ndarray:

@@ -2,13 +2,15 @@
 
 from __future__ import annotations
 
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import cv2
 import numpy as np
 
 from occfuse.errors import DecodeError
-from occfuse.types import Image
+
+if TYPE_CHECKING:  # (types decodes its images with this module)
+    from occfuse.types import Image
 
 _CHANNELS = {"rgb8": 3, "bgr8": 3, "mono8": 1, "8uc1": 1, "8uc3": 3, "rgba8": 4, "bgra8": 4}
 

@@ -10,16 +10,10 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from occfuse.io.atomic import write_text_atomic
-from occfuse.pipeline import (
-    JobOutcome,
-    Pipeline,
-    code_identity,
-    input_hash,
-    load_pipeline,
-    make_jobs,
-    run_jobs,
-)
-from occfuse.report import write_report
+from occfuse.pipeline.config import Pipeline, load_pipeline
+from occfuse.pipeline.execute import JobOutcome, run_jobs
+from occfuse.pipeline.jobs import code_identity, input_hash, make_jobs
+from occfuse.pipeline.report import write_report
 
 
 @dataclass
@@ -64,7 +58,7 @@ def calibrate(pipe: Pipeline, base: Path, out: Path) -> dict[str, str]:
     }
     if not steps:
         return files
-    from occfuse import camera_stage
+    from occfuse.stages import calibrate as camera_stage
 
     folder = out / "calibration"
     folder.mkdir(parents=True, exist_ok=True)

@@ -1,6 +1,6 @@
 """The shipped sample logs: which world makes which file, and a function that remakes them all.
 
-``python -m occfuse.sim.samples sample_logs`` rewrites every sample log, its pattern grid, truth
+``python -m occfuse.stages.samples sample_logs`` rewrites every sample log, its pattern grid, truth
 file and preview from ``configs/``; a test checks that the result equals the committed files.
 """
 
@@ -9,7 +9,7 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from occfuse.sim.api import calibration_pattern, simulate_file
+from occfuse.stages.simulate import calibration_pattern, simulate_file
 
 ROOT = Path(__file__).resolve().parents[2]
 SEED = 0

@@ -1,0 +1,182 @@
+"""Running jobs: in this process, in worker processes, or on a Dask cluster; each job's manifest."""
+
+from __future__ import annotations
+
+import itertools
+import logging
+import signal
+import time
+import traceback
+from collections.abc import Callable, Iterable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from occfuse import __version__
+from occfuse.errors import OccfuseError, UsageError
+from occfuse.io import jsonout
+from occfuse.io.atomic import write_text_atomic
+from occfuse.pipeline.jobs import Job, code_identity, input_hash, is_done
+
+log = logging.getLogger(__name__)
+
+
+@dataclass
+class JobOutcome:
+    """What happened to a job."""
+
+    name: str
+    status: str  # ok, skipped, failed
+    seconds: float = 0.0
+    error: str | None = None
+
+
+JobRunner = Callable[[Job], dict[str, Any]]
+
+
+def execute(job: Job, runner: JobRunner) -> JobOutcome:
+    """Run one job in this process: its files (the runner writes them) and ``manifest.json``
+    (which records the plan's outcome and the time per stage).
+
+    Any error is caught and recorded (the manifest says ``failed``), so one bad job never stops
+    the batch.
+    """
+    out = Path(job.out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    t0 = time.perf_counter()
+    manifest: dict[str, Any] = {
+        "key": job.key,
+        "occfuse_version": __version__,
+        "code": code_identity(),
+        "job": job.name,
+        "method": job.method,
+        "effective_config": job.params,
+        "inputs": {
+            k: {"path": v, "sha256": input_hash(Path(v)) if Path(v).exists() else None}
+            for k, v in job.inputs.items()
+        },
+    }
+    try:
+        result = runner(job)
+        manifest["status"] = "ok"
+        manifest["seconds_per_stage"] = result.pop("_timings", {})
+        manifest.update(result)
+        error = None
+    except Exception as err:  # noqa: BLE001 - a job's failure must not stop the batch
+        manifest["status"] = "failed"
+        error = str(err) if isinstance(err, OccfuseError) else f"{type(err).__name__}: {err}"
+        manifest["error"] = error
+        if not isinstance(err, OccfuseError):
+            manifest["traceback"] = traceback.format_exc()
+    manifest["seconds"] = round(time.perf_counter() - t0, 3)
+    write_text_atomic(out / "manifest.json", jsonout.dumps(manifest, indent=2))
+    return JobOutcome(job.name, manifest["status"], manifest["seconds"], error)
+
+
+def _execute_default(job: Job) -> JobOutcome:
+    from occfuse.pipeline.job import run_job
+
+    return execute(job, run_job)
+
+
+def run_jobs(
+    jobs: Iterable[Job],
+    workers: int = 1,
+    scheduler: str | None = None,
+    progress: Callable[[int, int], None] | None = None,
+    runner: Callable[[Job], JobOutcome] = _execute_default,
+    force: bool = False,
+) -> list[JobOutcome]:
+    """Run the jobs not already done (every job with ``force``); return every job's outcome."""
+    jobs = list(jobs)
+    outcomes: dict[str, JobOutcome] = {}
+    todo = []
+    for job in jobs:
+        if not force and is_done(job):
+            outcomes[job.name] = JobOutcome(job.name, "skipped")
+        else:
+            todo.append(job)
+    done = len(outcomes)
+    if progress is not None:
+        progress(done, len(jobs))
+    for outcome in _dispatch(todo, workers, scheduler, runner):
+        outcomes[outcome.name] = outcome
+        done += 1
+        if progress is not None:
+            progress(done, len(jobs))
+        if outcome.status == "failed":
+            log.debug("job %s failed: %s", outcome.name, outcome.error)
+    return [outcomes[j.name] for j in jobs]
+
+
+def _dispatch(
+    todo: list[Job], workers: int, scheduler: str | None, runner: Callable[[Job], JobOutcome]
+) -> Iterable[JobOutcome]:
+    if not todo:
+        return
+    if scheduler is not None:
+        yield from _dispatch_dask(todo, scheduler, runner)
+        return
+    if workers <= 1 or len(todo) == 1:
+        for job in todo:
+            yield runner(job)
+        return
+    from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+
+    # Only as many jobs in flight as workers: on an interrupt (Ctrl-C reaches the workers too)
+    # the parent waits for the running jobs alone, not for a queue the pool has prefetched.
+    queue = iter(todo)
+    with ProcessPoolExecutor(max_workers=workers, initializer=_ignore_sigint) as pool:
+        running = {
+            pool.submit(_interruptible, runner, job) for job in itertools.islice(queue, workers)
+        }
+        try:
+            while running:
+                done, running = wait(running, return_when=FIRST_COMPLETED)
+                for fut in done:
+                    running.update(
+                        pool.submit(_interruptible, runner, job)
+                        for job in itertools.islice(queue, 1)
+                    )
+                    yield fut.result()
+        except BaseException:
+            pool.shutdown(wait=True, cancel_futures=True)
+            raise
+
+
+def _ignore_sigint() -> None:
+    """Pool workers ignore Ctrl-C while idle (multiprocessing would print a traceback)."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+def _interruptible(runner: Callable[[Job], JobOutcome], job: Job) -> JobOutcome:
+    """Run one job in a pool worker with Ctrl-C enabled: it stops the job, not the worker."""
+    signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        return runner(job)
+    finally:
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+def _dispatch_dask(
+    todo: list[Job], address: str, runner: Callable[[Job], JobOutcome]
+) -> Iterable[JobOutcome]:
+    try:
+        from distributed import Client, as_completed
+    except ImportError as err:
+        raise UsageError(
+            "--scheduler needs Dask distributed", hint="pip install 'occfuse[dask]'"
+        ) from err
+    try:
+        client = Client(address, timeout=10)
+    except (OSError, TimeoutError) as err:
+        raise UsageError(
+            f"cannot reach the Dask scheduler at {address}: {err}",
+            hint="start one with `dask scheduler` and workers with `dask worker`",
+        ) from err
+    try:
+        futures = client.map(runner, todo, pure=False)
+        for fut in as_completed(futures):
+            yield fut.result()
+    finally:
+        client.close()

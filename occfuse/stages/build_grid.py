@@ -1,0 +1,630 @@
+"""``build-grid``: a log's range and camera readings into occupancy grids.
+
+Joins the log reader, the pose track, the sensor mountings and the inverse sensor models of
+:mod:`occfuse.core.sensors`. Several sensors go into the same grid (the paper's "one grid",
+Section III-A); with ``filter_sonar`` the sonar readings are first filtered against the laser map
+built so far (:mod:`occfuse.core.sensors.sonar_filter`). Messages are streamed in log-time order.
+
+:func:`build_sources` builds several grids of one log in one pass (what ``fuse LOG`` and
+``occfuse run`` need: a sonar grid filtered by the laser and the laser grid share the same laser
+map); :func:`build_grid` is the one grid of ``build-grid``; :func:`build_grid_to_files` the
+command.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import logging
+import math
+import os
+from array import array
+from collections.abc import Callable, Iterable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Protocol
+
+import numpy as np
+
+from occfuse import __version__
+from occfuse.config import to_dict
+from occfuse.core.frames import compose, compose_one, is_finite, mount_2d, static_transforms
+from occfuse.core.fusion.methods import Source
+from occfuse.core.grid import Grid, GridSpec
+from occfuse.core.mapping import LogOddsMap
+from occfuse.core.poses import PoseTrack
+from occfuse.core.sensors.laser import ReadingStats, integrate_scan, is_blind
+from occfuse.core.sensors.sonar import classify_ranges, integrate_readings, sane_geometry
+from occfuse.core.sensors.sonar_filter import DECISIONS, FREE_ONLY, REMOVE, classify_reading
+from occfuse.errors import LogFormatError, UsageError
+from occfuse.io.hashing import file_sha256
+from occfuse.io.logs import LogReader
+from occfuse.stages.build_config import (
+    RANGE_SENSORS,
+    SENSORS,
+    BuildConfig,
+    GridSection,
+    MountSection,
+    load_build_config,
+)
+from occfuse.stages.outputs import GridOutputs
+from occfuse.types import Image, LaserScan, PoseStamped, RangeReading, Transform
+
+log = logging.getLogger(__name__)
+
+PathLike = str | os.PathLike[str]
+
+
+@dataclass
+class BuildResult:
+    """One grid built: the grid (its ``meta`` is the provenance), per-sensor health, config.
+
+    ``health`` holds a :class:`SensorHealth` per range sensor and the camera's
+    :class:`~occfuse.stages.camera.CameraHealth`; ``debug_images`` the paper's Figs. 3-7 of one
+    camera frame when they were asked for.
+    """
+
+    grid: Grid
+    health: dict[str, Any]
+    config: BuildConfig
+    debug_images: dict[str, np.ndarray] = field(default_factory=dict)
+
+    def health_dicts(self) -> dict[str, dict[str, Any]]:
+        """The health as plain data (what the grid's provenance records)."""
+        return {k: v.as_dict() for k, v in self.health.items()}
+
+
+@dataclass(frozen=True)
+class CameraInputs:
+    """The camera file (``camera.yaml`` or a ``*.truth.yaml``), the colour profile (``gaussian``
+    or ``profile.npz``) and, for ``--debug-dir``, which used frame to show."""
+
+    camera: Any
+    profile: Any = "gaussian"
+    debug_frame: int | None = None
+
+
+class SourceCache(Protocol):
+    """Source grids built before (``occfuse run`` keeps them on disk by content hash)."""
+
+    def load(self, source: Source) -> Grid | None:
+        """The grid of ``source`` if it was built before with the same inputs, else None."""
+
+    def store(self, source: Source, grid: Grid) -> None:
+        """Keep the grid of ``source``."""
+
+
+@dataclass
+class SensorHealth:
+    """What happened to one sensor's readings."""
+
+    messages: int = 0
+    readings: ReadingStats = field(default_factory=ReadingStats)
+    pose_gap: int = 0
+    blind: int = 0  # readings of blind scans (see LaserModel.blind_fraction), not integrated
+    blind_scans: int = 0
+    filter: dict[str, int] = field(default_factory=dict)
+
+    def as_dict(self) -> dict[str, Any]:
+        """Plain data for meta and reports: counts, and each count's share of the readings."""
+        total = self.readings.used + self.readings.max_range + self.readings.invalid
+        total += self.pose_gap + self.blind + self.filter.get("removed", 0)
+        d: dict[str, Any] = {
+            "messages": self.messages,
+            "readings": total,
+            "used": self.readings.used,
+            "max_range": self.readings.max_range,
+            "invalid": self.readings.invalid,
+            "pose_gap": self.pose_gap,
+        }
+        if self.blind_scans:
+            d["blind"], d["blind_scans"] = self.blind, self.blind_scans
+        if self.filter:
+            d["filter"] = dict(self.filter)
+        if total:
+            keys = ("used", "max_range", "invalid", "pose_gap", "blind")
+            d["share"] = {k: round(d[k] / total, 4) for k in keys if k in d}
+            if "removed" in self.filter:
+                d["share"]["filtered_out"] = round(self.filter["removed"] / total, 4)
+        return d
+
+
+def read_poses(
+    reader: LogReader, topic: str, static: dict[str, Transform] | None = None
+) -> PoseTrack:
+    """The pose track of ``topic`` (PoseStamped-like messages), sorted by stamp.
+
+    A pose with a NaN or infinite position or orientation (a localiser that lost track, a
+    corrupt message) is skipped, with a warning that counts them: the readings around it take
+    the neighbouring poses, or are refused by the pose-gap rule. With ``static``, the log's
+    static transforms are collected into it by child frame in the same pass over the log.
+    """
+    # typed arrays, not lists of Python floats: 32 B a pose, not ~250 (an hour at 20 Hz is 72k)
+    stamps, xs, ys, yaws = array("q"), array("d"), array("d"), array("d")
+    corrupt = 0
+    tf_topics: set[str] = set()
+    if static is not None:
+        tf_topics = {t for t, info in reader.topics().items() if info.kind == "tf"} - {topic}
+    for name, msg in reader.read([topic, *sorted(tf_topics)]):
+        if name in tf_topics:
+            static.update(static_transforms([msg]))  # type: ignore[union-attr]
+            continue
+        if not isinstance(msg, PoseStamped):
+            continue
+        p = msg.to_2d()
+        if not all(math.isfinite(v) for v in (p.x, p.y, p.yaw, *msg.orientation)):
+            corrupt += 1
+            continue
+        stamps.append(msg.stamp_ns)
+        xs.append(p.x)
+        ys.append(p.y)
+        yaws.append(p.yaw)
+    if corrupt:
+        log.warning(
+            "%s: %d pose(s) on %s with NaN or infinite values skipped", reader.path, corrupt, topic
+        )
+    if not stamps:
+        what = "has no messages" if not corrupt else "has no finite pose"
+        raise LogFormatError(
+            f"pose topic {topic} {what}",
+            reader.path,
+            "choose another pose topic with poses.topic in the config",
+        )
+    try:
+        return PoseTrack.from_arrays(
+            np.frombuffer(stamps, np.int64),
+            np.frombuffer(xs),
+            np.frombuffer(ys),
+            np.frombuffer(yaws),
+        )
+    except Exception as err:
+        raise LogFormatError(f"poses on {topic}: {err}", reader.path) from err
+
+
+class _Mounts:
+    """Sensor frame -> (x, y, yaw) on base_link, from the config or ``/tf_static``."""
+
+    def __init__(
+        self, static: dict[str, Transform], config: dict[str, MountSection], path: Path
+    ) -> None:
+        self.static, self.config, self.path = static, config, path
+        self.cache: dict[str, tuple[float, float, float]] = {}
+
+    def get(self, frame: str, sensor: str) -> tuple[float, float, float]:
+        hit = self.cache.get(frame)
+        if hit is not None:
+            return hit
+        tf = self.static.get(frame)
+        conf = self.config.get(frame) or self.config.get("*")
+        key = f"{sensor}.mount" if sensor == "laser" else f"{sensor}.mounts.{frame}"
+        if tf is not None and not is_finite(tf):
+            if conf is None:
+                raise LogFormatError(
+                    f"the static transform {tf.parent} -> {frame} has NaN or infinite values",
+                    self.path,
+                    f"give {key} (x, y, yaw) in the config",
+                )
+            tf = None  # the config's mount stands; nothing to compare it with
+        if conf is not None:
+            mount = (conf.x, conf.y, conf.yaw)
+            if tf is not None:
+                p = tf.to_2d()
+                if max(abs(p.x - conf.x), abs(p.y - conf.y), abs(p.yaw - conf.yaw)) > 1e-3:
+                    log.warning(
+                        "%s: the config's mount of %s (%s) differs from /tf_static "
+                        "(%.3f, %.3f, %.3f); using the config",
+                        self.path,
+                        frame,
+                        mount,
+                        p.x,
+                        p.y,
+                        p.yaw,
+                    )
+        elif tf is not None:
+            if tf.parent not in ("base_link", "base_footprint"):
+                log.warning(
+                    "%s: %s is mounted on %s, taken as base_link", self.path, frame, tf.parent
+                )
+            mount = mount_2d(tf)
+        else:
+            raise LogFormatError(
+                f"no static transform base_link -> {frame} for the {sensor}",
+                self.path,
+                f"give {key} (x, y, yaw) in the config",
+            )
+        self.cache[frame] = mount
+        return mount
+
+
+def grid_spec_for(track: PoseTrack, conf: GridSection) -> GridSpec:
+    """The grid's spec: the config's, or the trajectory plus ``extent_range``, cell-aligned."""
+    res = conf.resolution
+    if conf.origin is not None and conf.size is not None:
+        shape = (
+            max(1, math.ceil(conf.size[1] / res - 1e-9)),
+            max(1, math.ceil(conf.size[0] / res - 1e-9)),
+        )
+        return GridSpec(conf.origin, res, shape)
+    lo = track.xy.min(axis=0) - conf.extent_range
+    hi = track.xy.max(axis=0) + conf.extent_range
+    origin = np.round(np.floor(lo / res) * res, 9)  # 9 decimals: no 0.150000000000002
+    shape = np.ceil((hi - origin) / res - 1e-9).astype(int)
+    if int(shape[0]) * int(shape[1]) > 400_000_000:
+        raise UsageError(
+            f"the grid would have {int(shape[0]) * int(shape[1])} cells",
+            hint="set grid.origin and grid.size, or a coarser grid.resolution",
+        )
+    return GridSpec((float(origin[0]), float(origin[1])), res, (int(shape[1]), int(shape[0])))
+
+
+def check_sensors(sensors: Sequence[str], filter_sonar: bool, camera: CameraInputs | None) -> None:
+    """Refuse unknown sensors, none, the camera without a camera file, filtering without sonar."""
+    for s in sensors:
+        if s not in SENSORS:
+            raise UsageError(f"unknown sensor {s!r}", hint="use laser, sonar and/or camera")
+    if not sensors:
+        raise UsageError("no sensor given", hint="pass --sensor laser, sonar or camera")
+    if "camera" in sensors and camera is None:
+        raise UsageError(
+            "--sensor camera needs --camera CAMERA.yaml",
+            hint="make one with occfuse calibrate, or give a *.truth.yaml",
+        )
+    if filter_sonar and "sonar" not in sensors:
+        raise UsageError("--filter-sonar-with-laser needs --sensor sonar")
+
+
+def build_grid(
+    log_path: PathLike,
+    sensors: Iterable[str],
+    config: BuildConfig | None = None,
+    filter_sonar: bool = False,
+    salvage: bool = False,
+    progress: Callable[[float], None] | None = None,
+    camera: CameraInputs | None = None,
+) -> BuildResult:
+    """Build one occupancy grid of ``sensors`` (laser, sonar, camera) from a log.
+
+    Parameters
+    ----------
+    log_path
+        An ``.mcap`` file or rosbag2 folder.
+    sensors
+        Any of ``laser``, ``sonar``, ``camera``: all go into the same grid.
+    config
+        Models, topics, grid extent (defaults where ``None``).
+    filter_sonar
+        Filter the sonar readings with the laser before integrating them.
+    progress
+        Called with the fraction of the log's time span done.
+    camera
+        With ``camera`` among the sensors: the camera file and colour profile.
+    """
+    source = Source(tuple(dict.fromkeys(sensors)), filter_sonar)
+    check_sensors(source.sensors, filter_sonar, camera)
+    return build_sources(log_path, [source], config, salvage, progress, camera)[source.name]
+
+
+def build_sources(
+    log_path: PathLike,
+    sources: Sequence[Source],
+    config: BuildConfig | None = None,
+    salvage: bool = False,
+    progress: Callable[[float], None] | None = None,
+    camera: CameraInputs | None = None,
+    cache: SourceCache | None = None,
+) -> dict[str, BuildResult]:
+    """Build the grids of several sources of one log in one pass over its sensor messages.
+
+    Each source's grid is the grid :func:`build_grid` gives for its sensors (bit for bit): the
+    poses, mounts and grid extent are read once, every scan is cast once into each grid that
+    holds the laser, and the laser map that filters the sonar is the laser source's own grid
+    when there is one. Sources found in ``cache`` are not built again (their health is the one
+    recorded in their provenance).
+    """
+    config = config or BuildConfig()
+    results: dict[str, BuildResult] = {}
+    todo: list[Source] = []
+    for src in sources:
+        cached = cache.load(src) if cache is not None else None
+        if cached is not None:
+            results[src.name] = BuildResult(cached, _recorded_health(cached), config)
+        else:
+            todo.append(src)
+    if todo:
+        built = _Build(log_path, todo, config, salvage, camera).run(progress)
+        for src in todo:
+            if cache is not None:
+                cache.store(src, built[src.name].grid)
+        results.update(built)
+    return {src.name: results[src.name] for src in sources}
+
+
+class _Recorded(dict[str, Any]):
+    """A health recorded in a grid's provenance; ``as_dict`` gives it back as it was."""
+
+    def as_dict(self) -> dict[str, Any]:
+        return dict(self)
+
+
+def _recorded_health(grid: Grid) -> dict[str, Any]:
+    return {k: _Recorded(v) for k, v in (grid.meta.get("health") or {}).items()}
+
+
+def build_grid_to_files(
+    log_path: PathLike,
+    sensors: Iterable[str],
+    outputs: GridOutputs,
+    config_path: PathLike | None = None,
+    filter_sonar: bool = False,
+    resolution: float | None = None,
+    salvage: bool = False,
+    progress: Callable[[float], None] | None = None,
+    camera: CameraInputs | None = None,
+    debug_dir: PathLike | None = None,
+) -> BuildResult:
+    """``occfuse build-grid``: build the grid of ``sensors`` from ``log_path`` and write it.
+
+    Every output is checked before any work; with ``debug_dir`` (and a camera) the paper's
+    Figs. 3-7 of frame ``camera.debug_frame`` are written there too.
+    """
+    outputs.check()
+    config = load_build_config(config_path)
+    if resolution is not None:
+        config = dataclasses.replace(
+            config, grid=dataclasses.replace(config.grid, resolution=resolution)
+        )
+    if debug_dir is not None:
+        Path(debug_dir).mkdir(parents=True, exist_ok=True)
+    result = build_grid(log_path, sensors, config, filter_sonar, salvage, progress, camera)
+    outputs.write(result.grid)
+    if debug_dir is not None and result.debug_images:
+        from occfuse.stages.camera import write_debug_images
+
+        write_debug_images(debug_dir, result.debug_images)
+    return result
+
+
+def msg_stamp(msg: Any) -> int:
+    """A message's stamp (ns), 0 when it has none."""
+    return int(getattr(msg, "stamp_ns", 0))
+
+
+@dataclass
+class _Layer:
+    """One source's grid being built and its sensors' health."""
+
+    source: Source
+    out: LogOddsMap
+    health: dict[str, SensorHealth]
+    topics: dict[str, str | None]
+
+
+class _Build:
+    """Builds the grids of several sources of one log as its messages stream by."""
+
+    def __init__(
+        self,
+        log_path: PathLike,
+        sources: Sequence[Source],
+        config: BuildConfig,
+        salvage: bool,
+        camera: CameraInputs | None,
+    ) -> None:
+        for src in sources:
+            check_sensors(src.sensors, src.filter_sonar, camera)
+        if sum("camera" in s.sensors for s in sources) > 1:
+            raise UsageError("the camera can go into one grid of a build only")
+        self.log_path, self.sources, self.config, self.salvage = log_path, sources, config, salvage
+        self.camera = camera
+        self.reader = reader = LogReader(log_path, salvage=salvage)
+        need_laser = any("laser" in s.sensors or s.filter_sonar for s in sources)
+        need_sonar = any("sonar" in s.sensors for s in sources)
+        pose_topic = reader.select_topic("pose", config.poses.topic)
+        self.laser_topic = reader.select_topic("laser", config.laser.topic) if need_laser else None
+        self.sonar_topic = reader.select_topic("sonar", config.sonar.topic) if need_sonar else None
+        static: dict[str, Transform] = {}
+        self.track = read_poses(reader, pose_topic, static)  # (one pass: poses and transforms)
+        laser_mounts = {"*": config.laser.mount} if config.laser.mount else {}
+        self.mounts = {
+            "laser": _Mounts(static, laser_mounts, reader.path),
+            "sonar": _Mounts(static, dict(config.sonar.mounts), reader.path),
+        }
+        self.spec = grid_spec_for(self.track, config.grid)
+        clamp = (config.mapping.clamp_min, config.mapping.clamp_max)
+        self.layers = []
+        for src in sources:
+            topics: dict[str, str | None] = {
+                "pose": pose_topic,
+                "laser": self.laser_topic if "laser" in src.sensors or src.filter_sonar else None,
+                "sonar": self.sonar_topic if "sonar" in src.sensors else None,
+            }
+            health = {s: SensorHealth() for s in src.sensors if s in RANGE_SENSORS}
+            self.layers.append(_Layer(src, LogOddsMap(self.spec, *clamp), health, topics))
+        self.laser_layers = [ly for ly in self.layers if "laser" in ly.source.sensors]
+        self.sonar_layers = [ly for ly in self.layers if "sonar" in ly.source.sensors]
+        # the laser map that filters the sonar: the laser source's grid, or one of its own
+        self.filter_map: LogOddsMap | None = None
+        if any(ly.source.filter_sonar for ly in self.layers):
+            alone = [ly for ly in self.layers if ly.source.sensors == ("laser",)]
+            self.filter_map = alone[0].out if alone else LogOddsMap(self.spec, *clamp)
+        # a filter map of its own (no laser grid to share) takes every scan besides the grids
+        shared = any(ly.out is self.filter_map for ly in self.laser_layers)
+        self.own_filter_map = None if shared else self.filter_map
+        self.max_gap = int(config.poses.max_gap * 1e9)
+        self.ring: list[RangeReading] = []
+
+    def run(self, progress: Callable[[float], None] | None) -> dict[str, BuildResult]:
+        reader, track = self.reader, self.track
+        wanted = [t for t in (self.laser_topic, self.sonar_topic) if t is not None]
+        cam = cam_layer = None
+        if self.camera is not None and any("camera" in ly.source.sensors for ly in self.layers):
+            from occfuse.stages.camera import integrate_camera
+
+            cam_layer = next(ly for ly in self.layers if "camera" in ly.source.sensors)
+            cam = integrate_camera(
+                reader,
+                track,
+                cam_layer.out,
+                self.camera.camera,
+                self.camera.profile,
+                self.config.camera,
+                self.max_gap,
+            )
+            cam.debug_index = self.camera.debug_frame
+            cam_layer.topics["camera"] = str(cam.topic)
+            wanted.append(str(cam.topic))
+        t_start, t_end = int(track.stamps_ns[0]), int(track.stamps_ns[-1])
+        for i, (topic, msg) in enumerate(reader.read(wanted)):
+            if topic == self.laser_topic and isinstance(msg, LaserScan):
+                self.scan(msg)
+            elif topic == self.sonar_topic and isinstance(msg, RangeReading):
+                self.sonar(msg)
+            elif cam is not None and topic == cam.topic and isinstance(msg, Image):
+                cam.image(msg)
+            if progress is not None and i % 200 == 0 and t_end > t_start:
+                progress(min(max((msg_stamp(msg) - t_start) / (t_end - t_start), 0.0), 1.0))
+        self.flush()
+        inputs = [{"path": str(self.log_path), "sha256": file_sha256(self.log_path)}]
+        results = {}
+        for ly in self.layers:
+            src = ly.source
+            meta: dict[str, Any] = {
+                "occfuse_version": __version__,
+                "stage": "build-grid",
+                "sensors": list(src.sensors),
+                "method": "one-grid-filtered" if src.filter_sonar else "one-grid",
+                "filter_sonar_with_laser": src.filter_sonar,
+                "topics": ly.topics,
+                "config": to_dict(self.config),
+                "inputs": inputs,
+                "health": {k: v.as_dict() for k, v in ly.health.items()},
+            }
+            health: dict[str, Any] = dict(ly.health)
+            debug: dict[str, np.ndarray] = {}
+            if cam is not None and ly is cam_layer:
+                assert self.camera is not None
+                meta["health"]["camera"] = cam.health.as_dict()
+                meta["camera"] = {
+                    "camera": str(self.camera.camera),
+                    "profile": str(self.camera.profile),
+                }
+                health["camera"] = cam.health
+                if cam.debug is not None:
+                    from occfuse.stages.camera import debug_images
+
+                    debug = debug_images(cam.pipeline, *cam.debug)
+            if self.salvage:
+                meta["salvage"] = reader.salvage_report.summary()
+            results[src.name] = BuildResult(ly.out.to_grid(meta), health, self.config, debug)
+        return results
+
+    def scan(self, scan: LaserScan) -> None:
+        pose = self.track.pose_at(scan.stamp_ns, self.max_gap)
+        for ly in self.laser_layers:
+            ly.health["laser"].messages += 1
+        if pose is None:
+            for ly in self.laser_layers:
+                ly.health["laser"].pose_gap += scan.ranges.shape[0]
+            return
+        model = self.config.laser.model
+        if is_blind(scan.ranges, scan.range_min, scan.range_max, model):
+            for ly in self.laser_layers:
+                ly.health["laser"].blind_scans += 1
+                ly.health["laser"].blind += scan.ranges.shape[0]
+            return
+        args = (
+            compose_one(pose, self.mounts["laser"].get(scan.frame_id, "laser")),
+            scan.angles,
+            scan.ranges,
+            scan.range_min,
+            scan.range_max,
+            model,
+        )
+        for ly in self.laser_layers:
+            ly.health["laser"].readings.add(integrate_scan(ly.out, *args))
+        if self.filter_map is not None and all(
+            ly.out is not self.filter_map for ly in self.laser_layers
+        ):
+            integrate_scan(self.filter_map, *args)
+
+    def sonar(self, reading: RangeReading) -> None:
+        if self.ring and self.ring[0].stamp_ns != reading.stamp_ns:
+            self.flush()
+        self.ring.append(reading)
+
+    def flush(self) -> None:
+        ring, self.ring = self.ring, []
+        if not ring:
+            return
+        healths = [ly.health["sonar"] for ly in self.sonar_layers]
+        for h in healths:
+            h.messages += len(ring)
+        stamps = np.array([r.stamp_ns for r in ring])
+        robot, ok = self.track.lookup(stamps, self.max_gap)
+        for h in healths:
+            h.pose_gap += int((~ok).sum())
+        ring = [r for r, good in zip(ring, ok, strict=True) if good]
+        if not ring:
+            return
+        robot = robot[ok]
+        mounts = np.array([self.mounts["sonar"].get(r.frame_id, "sonar") for r in ring])
+        poses = compose(robot, mounts)
+        ranges = np.array([r.range_m for r in ring])
+        fov = np.array([r.field_of_view for r in ring])
+        rmin = np.array([r.min_range for r in ring])
+        rmax = np.array([r.max_range for r in ring])
+        model = self.config.sonar.model
+        everything = np.ones(len(ring), bool)
+        filtered: tuple[np.ndarray, np.ndarray, dict[str, int]] | None = None
+        for ly in self.sonar_layers:
+            h = ly.health["sonar"]
+            use = mark = everything
+            if ly.source.filter_sonar:
+                if filtered is None:
+                    filtered = self._filter(poses, ranges, fov, rmin, rmax)
+                use, mark, counts = filtered
+                for name, n in counts.items():
+                    h.filter[name] = h.filter.get(name, 0) + n
+            stats = integrate_readings(
+                ly.out, poses[use], ranges[use], fov[use], rmin[use], rmax[use], model, mark[use]
+            )
+            h.readings.add(stats)
+            if ly.source.filter_sonar:
+                h.filter["removed"] = h.filter.get("removed", 0) + int((~use).sum())
+
+    def _filter(
+        self,
+        poses: np.ndarray,
+        ranges: np.ndarray,
+        fov: np.ndarray,
+        rmin: np.ndarray,
+        rmax: np.ndarray,
+    ) -> tuple[np.ndarray, np.ndarray, dict[str, int]]:
+        """Which readings to use and which to mark occupied, and the filter's decision counts."""
+        assert self.filter_map is not None
+        model, params = self.config.sonar.model, self.config.filter
+        echo, maxr = classify_ranges(ranges, rmin, rmax, model.max_range_margin)
+        use = np.ones(ranges.shape, bool)
+        mark = np.ones(ranges.shape, bool)
+        counts: dict[str, int] = {}
+        width = fov
+        if model.beam_width_deg is not None:
+            width = np.full(fov.shape, math.radians(model.beam_width_deg))
+        lmap = self.filter_map
+        # readings of corrupt geometry are left to integrate_readings, which counts them invalid
+        for k in np.flatnonzero((echo | maxr) & sane_geometry(poses, width)):
+            d = classify_reading(
+                lmap.logodds,
+                lmap.spec,
+                poses[k],
+                float(ranges[k]),
+                float(width[k]),
+                float(rmin[k]),
+                float(rmax[k]),
+                bool(maxr[k]),
+                params,
+            )
+            if d != REMOVE:
+                counts[DECISIONS[d]] = counts.get(DECISIONS[d], 0) + 1
+            use[k] = d != REMOVE
+            mark[k] = d != FREE_ONLY
+        return use, mark, counts

@@ -1,0 +1,48 @@
+"""``import carmen``: a CARMEN text log (Radish, the Freiburg SLAM benchmarks) to ROS 2 MCAP.
+
+The parsing is :mod:`occfuse.io.carmen`'s; this stage streams its records into a log writer.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Callable
+from pathlib import Path
+
+from occfuse.errors import LogFormatError, UsageError
+from occfuse.io.atomic import check_outputs
+from occfuse.io.carmen import READ_ERRORS, ImportReport, convert, open_text
+from occfuse.io.log_writer import LogWriter
+
+
+def import_carmen_to_files(
+    src: str | os.PathLike[str],
+    out: str | os.PathLike[str],
+    overwrite: bool = False,
+    max_range: float | None = None,
+    progress: Callable[[int], None] | None = None,
+) -> ImportReport:
+    """Convert the CARMEN log ``src`` to the ROS 2 MCAP ``out``.
+
+    Raises
+    ------
+    LogFormatError
+        The file holds no CARMEN message (or cannot be decompressed); nothing is written.
+    """
+    check_outputs([out], overwrite)
+    path = Path(src)
+    if not path.is_file():
+        raise UsageError("no such file", path, "check the path")
+    report = ImportReport()
+    try:
+        with open_text(path) as f, LogWriter(out, overwrite=overwrite) as writer:
+            convert(f, writer, report, path, max_range, progress)
+            if not report.written:
+                raise LogFormatError(
+                    "not a CARMEN log: no FLASER, RLASER, ROBOTLASER1, ODOM "
+                    "or TRUEPOS line could be read",
+                    path,
+                )
+    except READ_ERRORS as err:
+        raise LogFormatError(f"cannot read: {err}", path) from err
+    return report

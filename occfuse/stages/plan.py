@@ -1,0 +1,144 @@
+"""``plan``: a path on a grid by the harmonic potential field of the paper's Section IV."""
+
+from __future__ import annotations
+
+import os
+import time
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from occfuse.core.grid import Grid, GridSpec
+from occfuse.core.planning import Plan, PlanParams, cell_of, plan
+from occfuse.errors import NoPathError
+from occfuse.io.atomic import check_outputs
+from occfuse.io.grids import load_grid
+from occfuse.io.hashing import file_sha256
+from occfuse.io.paths import (
+    overlay_pixels,
+    path_document,
+    potential_pixels,
+    write_path_csv,
+    write_path_json,
+    write_png,
+)
+
+StrPath = str | os.PathLike[str]
+
+
+@dataclass
+class PlanResult:
+    """A plan on a grid: the planner's result, the ``path.json`` document, the time it took."""
+
+    plan: Plan
+    document: dict[str, Any]
+    seconds: float
+
+    @property
+    def found(self) -> bool:
+        """Whether start and goal are connected."""
+        return self.plan.found
+
+
+@dataclass(frozen=True)
+class PlanOutputs:
+    """``plan``'s files: the path (``PATH.json``) and, optionally, x,y waypoints as CSV, the grid
+    with grown obstacles and the path (PNG), and ``ln U`` as an image (PNG)."""
+
+    output: StrPath
+    csv: StrPath | None = None
+    png: StrPath | None = None
+    potential: StrPath | None = None
+    overwrite: bool = False
+
+    def check(self) -> None:
+        """Refuse outputs that exist (without ``overwrite``) before any work is done."""
+        check_outputs([self.output, self.csv, self.png, self.potential], self.overwrite)
+
+
+def plan_on_grid(
+    grid: Grid,
+    start: tuple[float, float],
+    goal: tuple[float, float],
+    params: PlanParams | None = None,
+    cells: bool = False,
+    grid_source: dict[str, Any] | None = None,
+) -> PlanResult:
+    """Plan from ``start`` to ``goal`` on ``grid``.
+
+    ``start``/``goal`` are world (x, y) in metres, or (row, col) cells with ``cells=True``;
+    ``grid_source`` (file, hash) is recorded in the document.
+
+    Raises
+    ------
+    UsageError
+        Start or goal outside the grid or in a grown obstacle.
+    """
+    spec = grid.spec
+    s_cell, g_cell, s_m, g_m = _ends(spec, start, goal, cells)
+    t0 = time.perf_counter()
+    result = plan(grid.occupancy, spec.resolution_m, s_cell, g_cell, params)
+    seconds = time.perf_counter() - t0
+    return PlanResult(result, path_document(result, spec, s_m, g_m, grid_source), seconds)
+
+
+def plan_to_files(
+    grid_path: StrPath,
+    start: tuple[float, float],
+    goal: tuple[float, float],
+    outputs: PlanOutputs,
+    params: PlanParams | None = None,
+    cells: bool = False,
+) -> PlanResult:
+    """``occfuse plan``: load a grid, plan, write the path and the optional files.
+
+    Raises
+    ------
+    UsageError
+        Start or goal outside the grid or in a grown obstacle (before anything is written).
+    NoPathError
+        Start and goal are not connected; the path file (and the images) are written first
+        with ``found: false``.
+    """
+    outputs.check()
+    grid = load_grid(grid_path)
+    source = {"path": str(grid_path), "sha256": file_sha256(grid_path), "frame_id": grid.frame_id}
+    result = plan_on_grid(grid, start, goal, params, cells, source)
+    write_plan(result, grid, outputs)
+    if not result.found:
+        s_cell, g_cell = result.plan.start, result.plan.goal
+        raise NoPathError(
+            f"no path from start cell {list(s_cell)} to goal cell {list(g_cell)}: they are not "
+            f"connected in the free space grown by the robot radius "
+            f"{result.plan.params.robot_radius_m:g} m",
+            grid_path,
+            f"{outputs.output} records found: false; try a smaller --robot-radius or "
+            "--unknown free",
+        )
+    return result
+
+
+def write_plan(result: PlanResult, grid: Grid, outputs: PlanOutputs) -> None:
+    """The path file, the CSV (only its header when no path was found) and the images."""
+    plan_ = result.plan
+    write_path_json(outputs.output, result.document, outputs.overwrite)
+    if outputs.csv is not None:
+        x, y = grid.spec.cell_to_world(plan_.path[:, 0], plan_.path[:, 1])
+        write_path_csv(outputs.csv, np.c_[x, y], outputs.overwrite)
+    if outputs.png is not None:
+        pixels = overlay_pixels(grid.occupancy, plan_.grid, plan_.path)
+        write_png(outputs.png, pixels, outputs.overwrite)
+    if outputs.potential is not None:
+        write_png(outputs.potential, potential_pixels(plan_.log_potential), outputs.overwrite)
+
+
+def _ends(
+    spec: GridSpec, start: tuple[float, float], goal: tuple[float, float], cells: bool
+) -> tuple[tuple[int, int], tuple[int, int], tuple[float, float], tuple[float, float]]:
+    """Start and goal cells and world points."""
+    if cells:
+        s, g = (int(start[0]), int(start[1])), (int(goal[0]), int(goal[1]))
+        sm, gm = (spec.cell_to_world(*s), spec.cell_to_world(*g))
+        return s, g, (float(sm[0]), float(sm[1])), (float(gm[0]), float(gm[1]))
+    return cell_of(spec, start, "start"), cell_of(spec, goal, "goal"), start, goal
