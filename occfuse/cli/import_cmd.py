@@ -10,7 +10,7 @@ from occfuse.cli.progress import progress
 
 @click.group("import")
 def import_group() -> None:
-    """Convert logs of other formats to ROS 2 MCAP (the topics of ARCHITECTURE.md)."""
+    """Convert logs of other formats to ROS 2 MCAP (the topics of docs/ARCHITECTURE.md)."""
 
 
 @import_group.command(

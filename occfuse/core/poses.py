@@ -14,7 +14,7 @@ import numpy as np
 
 from occfuse.errors import PoseLookupError
 
-DEFAULT_MAX_GAP_NS = 200_000_000  # 0.2 s, ARCHITECTURE.md
+DEFAULT_MAX_GAP_NS = 200_000_000  # 0.2 s, docs/ARCHITECTURE.md
 
 
 def wrap_angle(a: np.ndarray | float) -> np.ndarray:

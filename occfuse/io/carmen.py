@@ -18,7 +18,7 @@ One message per line, fields separated by white space, ``#`` starts a comment. U
   (max range, m).
 - ``NEFF``, ``SYNC``, ``NMEA-*`` and other known-but-unused types are skipped silently.
 
-Output topics (ARCHITECTURE.md): ``/scan`` (front laser; ``/scan_rear`` for the rear one),
+Output topics (docs/ARCHITECTURE.md): ``/scan`` (front laser; ``/scan_rear`` for the rear one),
 ``/pose`` (the robot pose: the laser pose less the laser's offset, or ROBOTLASER1's robot pose),
 ``/odom`` (ODOM), ``/truepos`` (TRUEPOS), ``/tf_static`` (base_link -> laser mountings).
 Readings at or beyond the max range become ``inf`` (REP 117: no return). Malformed lines are

@@ -1,6 +1,6 @@
 """Grid files: ``.npz`` (lossless), ``.png`` + YAML sidecar, and ROS map_server YAML + ``.pgm``.
 
-The formats are those of ARCHITECTURE.md, section "Grids":
+The formats are those of docs/ARCHITECTURE.md, section "File formats":
 
 ``.npz``
     Keys ``occupancy`` (float32, rows × cols), ``resolution`` (float64 scalar), ``origin``

@@ -83,7 +83,7 @@ def _parse_chunk(data: bytes, wanted: set[int] | None) -> list[Any]:
     return out
 
 
-#: Default topic names per kind (ARCHITECTURE.md); preferred when present.
+#: Default topic names per kind (docs/ARCHITECTURE.md); preferred when present.
 DEFAULT_TOPICS = {
     dec.LASER: "/scan",
     dec.SONAR: "/sonar",
@@ -589,7 +589,7 @@ class LogReader:
         """The topic to read for ``kind`` (``laser``, ``sonar``, ``image``, ``pose`` ...).
 
         With ``name``, that topic, which must exist and be of the kind. Without, the default
-        name of ARCHITECTURE.md if present, else the first topic of the kind.
+        name (:data:`DEFAULT_TOPICS`) if present, else the first topic of the kind.
 
         Raises
         ------

@@ -1,6 +1,6 @@
 """Planned paths on disk: ``path.json``, ``x,y`` CSV, an overlay PNG and a potential PNG.
 
-``path.json`` (ARCHITECTURE.md, "Paths") holds ``found``, ``start`` and ``goal`` (the world
+``path.json`` (docs/ARCHITECTURE.md) holds ``found``, ``start`` and ``goal`` (the world
 point asked for, in metres, and its cell ``[row, col]``), the waypoints in world coordinates
 (cell centres) and cells, the solver and its parameters, ``iterations``, ``length_m``,
 ``min_clearance_m`` (smallest distance of a path cell's centre to an obstacle cell's centre in

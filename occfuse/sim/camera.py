@@ -748,7 +748,7 @@ def calibration_truth(spec: CameraSpec) -> dict[str, Any]:
     point. X and Y are negative because the paper's signs assume an upward v axis: the same
     equations hold with ``(v', Δv, X, Y) -> (-v', -Δv, -X, -Y)``, i.e. measuring v upwards
     gives ``X = h fy / (fx cosθ) > 0``, ``Y = h fy / cos²θ > 0`` and the floor at
-    ``v' - Δv < 0`` (as PAPER-NOTES.md §1 states). Either way the floor is where
+    ``v' - Δv < 0`` (docs/PAPER-NOTES.md, eq. 4-5). Either way the floor is where
     ``-Y / (v' - Δv) > 0``. Eq. 6-7 then give the point in ``map`` with ``α = mount.yaw`` and the
     paper's robot heading ``ωrob = yaw + omega_offset``, ``omega_offset = -π/2`` (the paper's
     heading is that of its y axis). The tests check all of this to 1e-9 m.

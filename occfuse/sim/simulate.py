@@ -2,7 +2,7 @@
 
 Every sensor stream is generated lazily in time order and merged, so memory does not grow with
 the log. Each stream draws from its own random generator spawned from the seed, so the same
-world and seed give identical messages. Topics and types are those of ARCHITECTURE.md.
+world and seed give identical messages. Topics and types are those of docs/ARCHITECTURE.md.
 """
 
 from __future__ import annotations

@@ -7,7 +7,7 @@ Conventions (those of :mod:`occfuse.sim.camera`, which the sample logs were made
   distortion centre ``(uc, vc)``: the ideal pixel is ``(uc + u', vc + v')``. ``p1 > 0`` is
   barrel distortion.
 - Eq. 4-5 with the v axis down: the floor is where ``v' - Δv > 0`` (below the horizon row
-  ``v' = Δv``) and X, Y come out *negative*. PAPER-NOTES.md §1 states ``v' - Δv < 0`` with X, Y > 0,
+  ``v' = Δv``) and X, Y come out *negative*. The paper has ``v' - Δv < 0`` with X, Y > 0,
   i.e. v measured upwards; both are the same equations with ``(v', Δv, X, Y) -> -(v', Δv, X, Y)``.
   The code never relies on the sign: a pixel is on the floor where ``-Y / (v' - Δv) > 0``
   (strictly: the horizon row itself is masked, never divided by zero).

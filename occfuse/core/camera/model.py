@@ -10,7 +10,7 @@ detected range, ``ξ' = max(ξ(r), cell)``:
 
 - free: ``p = max(p_free_min, d / (2 (r - ξ')))`` for ``d`` from the first visible cell to
   ``r - ξ'`` (the paper's rising line, floored so that one frame cannot saturate a cell);
-- occupied band (the documented replacement of the garbled middle line, PAPER-NOTES.md §3): for
+- occupied band (the replacement of the garbled middle line, docs/PAPER-NOTES.md, eq. 17): for
   ``|d - r| <= ξ'`` the log-odds ``logit(p_occ) · (1 - |d - r| / ξ') · cell / ξ'``, a triangle
   peaking at ``d = r`` whose sum over the band's cells is the evidence of one hit;
 - beyond ``r + ξ'``: no update (not seen). A beam with no border frees up to its end and marks

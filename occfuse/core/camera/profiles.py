@@ -7,7 +7,7 @@ HSV components are in ``[0, 1]``; hue is circular (0 and 1 are the same red). Fr
 - :class:`GaussianProfile` (eq. 11-12): ``dif(x) = exp(-x² / 2σ²)``; the printed product is the
   probability that the colour is the *floor's* (free), so
   ``pOcc = 1 - dif(h-hr) dif(s-sr) dif(v-vr)`` with the hue difference wrapped to
-  ``[-0.5, 0.5]`` (PAPER-NOTES.md §2).
+  ``[-0.5, 0.5]`` (docs/PAPER-NOTES.md, eq. 11-12).
 - :class:`HistogramProfile` (eq. 13): 20×20×20 counts ``f`` (free) and ``o`` (occupied);
   ``pOcc = o / (f + o)`` where ``f + o > 0``, else 1 (an unseen colour is an obstacle). The bin
   of a component ``x`` is ``min(floor(20 x), 19)`` (the printed ``ceil(20 x)`` would put 0 out

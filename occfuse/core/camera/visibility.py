@@ -2,7 +2,7 @@
 
 Along a beam, cells ``c_1, c_2, ...`` have occupancy ``P(c_k)`` from the colour profile and free
 probability ``F(c_k) = 1 - P(c_k)``. Eq. 14 (printed with ``POcc`` but about free space, see
-PAPER-NOTES.md §3) gives each cell the post-processed free probability
+docs/PAPER-NOTES.md) gives each cell the post-processed free probability
 ``Fnew(c_k) = F(c_k) · A(C_{k-1})`` where ``A`` accumulates the cells before it, either as
 
 - ``product``: ``A(C ∪ {c}) = F(c) A(C)``, ``A(∅) = 1``; or
