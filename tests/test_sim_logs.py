@@ -7,9 +7,15 @@ logged static transforms, and checks it against the world geometry it was simula
 from __future__ import annotations
 
 import math
+from dataclasses import fields, is_dataclass
+from functools import partial
 from pathlib import Path
+from typing import Any
 
+import cv2
 import numpy as np
+import yaml
+from rosbags.typesys import Stores, get_typestore
 
 from occfuse.core.poses import PoseTrack
 from occfuse.io.logs import LogReader
@@ -172,22 +178,99 @@ def test_camera_images_show_the_low_boxes() -> None:
     assert seen >= 20
 
 
+#: Tolerances for the floats a regenerated log may differ in on another machine. The
+#: simulator's floats pass through LAPACK (the plumb_bob fit's lstsq), BLAS (matrix products),
+#: numpy's SIMD transcendentals (sin, cos, exp, arctan2; SVML on AVX-512) and libm, whose last
+#: bits differ between CPUs and builds; an actual change of the simulator moves them by far more.
+FLOAT64_RTOL, FLOAT_ATOL = 1e-9, 1e-12
+FLOAT32_RTOL = 2.0**-23  # one float32 step: a float64 that moved by a bit may round the other way
+#: Decoded camera frames: OpenCV's float kernels (blur, remap, scaling) differ between its SIMD
+#: paths, moving a few pixels by a few levels (measured with OPENCV_CPU_DISABLE=AVX2,AVX,...:
+#: <= 0.23 % of the values off, <= 6 levels, mean 0.004); JPEG then spreads such a change.
+PIXEL_MEAN_DIFF, PIXEL_SHARE_OFF = 0.1, 0.01  # mean |diff|; share of values off by more than 2
+
+
+def assert_close_value(got: Any, want: Any, path: str) -> None:
+    """Assert a decoded value equals ``want``: floats to the tolerances above, the rest exactly."""
+    if is_dataclass(want) and not isinstance(want, type):
+        assert type(got).__name__ == type(want).__name__, f"{path}: {type(got).__name__}"
+        for f in fields(want):
+            assert_close_value(getattr(got, f.name), getattr(want, f.name), f"{path}.{f.name}")
+    elif isinstance(want, np.ndarray):
+        assert isinstance(got, np.ndarray) and got.dtype == want.dtype, path
+        assert got.shape == want.shape, f"{path}: shape {got.shape}, want {want.shape}"
+        if want.dtype.kind == "f":
+            rtol = FLOAT32_RTOL if want.dtype == np.float32 else FLOAT64_RTOL
+            np.testing.assert_allclose(got, want, rtol=rtol, atol=FLOAT_ATOL, err_msg=path)
+        else:
+            np.testing.assert_array_equal(got, want, err_msg=path)
+    elif isinstance(want, dict):
+        assert isinstance(got, dict) and got.keys() == want.keys(), path
+        for k in want:
+            assert_close_value(got[k], want[k], f"{path}.{k}")
+    elif isinstance(want, list | tuple):
+        assert type(got) is type(want) and len(got) == len(want), path
+        for i, (g, w) in enumerate(zip(got, want, strict=True)):
+            assert_close_value(g, w, f"{path}[{i}]")
+    elif isinstance(want, float):
+        assert isinstance(got, float), f"{path}: {got!r}, want {want!r}"
+        single = float(np.float32(want)) == want and float(np.float32(got)) == got
+        rtol = FLOAT32_RTOL if single else FLOAT64_RTOL
+        assert got == want or math.isclose(got, want, rel_tol=rtol, abs_tol=FLOAT_ATOL), (
+            f"{path}: {got!r} != {want!r}"
+        )
+    else:
+        assert type(got) is type(want) and got == want, f"{path}: {got!r} != {want!r}"
+
+
+def assert_close_pixels(got: np.ndarray, want: np.ndarray, path: str) -> None:
+    """Assert two decoded images are the same picture up to OpenCV's SIMD rounding."""
+    assert got.shape == want.shape and got.dtype == want.dtype, path
+    diff = np.abs(got.astype(np.int16) - want.astype(np.int16))
+    assert diff.mean() <= PIXEL_MEAN_DIFF, f"{path}: mean difference {diff.mean():.3f}"
+    assert (diff > 2).mean() <= PIXEL_SHARE_OFF, f"{path}: {(diff > 2).mean():.2%} values off"
+
+
+def assert_same_messages(got: Path, want: Path) -> None:
+    """Assert two logs hold the same messages: topics, types and times exactly, the decoded
+    values as :func:`assert_close_value` (JPEG frames by their pixels)."""
+    store = get_typestore(Stores.ROS2_HUMBLE)
+    fresh, shipped = list(LogReader(got).raw_messages()), list(LogReader(want).raw_messages())
+    assert len(fresh) == len(shipped), want.name
+    for i, (g, w) in enumerate(zip(fresh, shipped, strict=True)):
+        path = f"{want.name}#{i} {w.topic}"
+        assert (g.topic, g.msgtype, g.log_time, g.publish_time) == (
+            w.topic,
+            w.msgtype,
+            w.log_time,
+            w.publish_time,
+        ), path
+        if g.data == w.data:
+            continue
+        gm, wm = store.deserialize_cdr(g.data, g.msgtype), store.deserialize_cdr(w.data, w.msgtype)
+        if w.msgtype == "sensor_msgs/msg/CompressedImage":
+            assert_close_value(gm.header, wm.header, f"{path}.header")
+            assert gm.format == wm.format, path
+            decode = partial(cv2.imdecode, flags=cv2.IMREAD_UNCHANGED)
+            assert_close_pixels(decode(gm.data), decode(wm.data), path)
+        else:
+            assert len(g.data) == len(w.data), f"{path}: serialised length"
+            assert_close_value(gm, wm, path)
+
+
 def test_committed_sample_logs_are_what_the_worlds_make(tmp_path: Path) -> None:
     # messages, not file bytes: the MCAP header names the occfuse version that wrote it
     write_samples(tmp_path, previews=False)
     for log in LOGS:
-        fresh = [
-            (m.topic, m.log_time, m.data)
-            for m in LogReader(tmp_path / f"{log}.mcap").raw_messages()
-        ]
-        shipped = [
-            (m.topic, m.log_time, m.data) for m in LogReader(SAMPLES / f"{log}.mcap").raw_messages()
-        ]
-        assert fresh == shipped, log
-        for suffix in (".pattern.npz", ".pattern.pgm", ".pattern.yaml", ".truth.yaml"):
+        assert_same_messages(tmp_path / f"{log}.mcap", SAMPLES / f"{log}.mcap")
+        for suffix in (".pattern.npz", ".pattern.pgm", ".pattern.yaml"):  # exact rasterising
             assert (tmp_path / f"{log}{suffix}").read_bytes() == (
                 SAMPLES / f"{log}{suffix}"
             ).read_bytes(), log + suffix
-    assert (tmp_path / "calib_pattern.png").read_bytes() == (
-        SAMPLES / "calib_pattern.png"
-    ).read_bytes()
+    for truth in [f"{log}.truth.yaml" for log in LOGS] + ["calib_pattern.truth.yaml"]:
+        got, want = (yaml.safe_load((d / truth).read_text()) for d in (tmp_path, SAMPLES))
+        assert_close_value(got, want, truth)  # its plumb_bob is a least-squares fit
+    got, want = (
+        cv2.imread(str(d / "calib_pattern.png"), cv2.IMREAD_UNCHANGED) for d in (tmp_path, SAMPLES)
+    )
+    assert_close_pixels(got, want, "calib_pattern.png")
