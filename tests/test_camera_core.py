@@ -34,7 +34,8 @@ from occfuse.core.camera.profiles import (
 )
 from occfuse.core.camera.visibility import VisibilityParams, beam_ranges, first_run, post_process
 from occfuse.core.mapping import logit
-from occfuse.sim.camera import CameraModel, calibration_truth
+from occfuse.sim.camera.model import CameraModel
+from occfuse.sim.camera.pattern import calibration_truth
 from occfuse.sim.world import CameraSpec, Distortion, Mount
 
 PKG = Path(__file__).resolve().parents[1] / "occfuse"

@@ -13,14 +13,10 @@ import numpy as np
 import pytest
 import yaml
 
-import occfuse.sim.camera as camera_module
-from occfuse.sim.camera import (
-    CEILING_BGR,
-    CameraModel,
-    calibration_truth,
-    make_floor_texture,
-    render_calibration_pattern,
-)
+import occfuse.sim.camera.render as camera_module
+from occfuse.sim.camera.model import CameraModel
+from occfuse.sim.camera.pattern import calibration_truth, render_calibration_pattern
+from occfuse.sim.camera.render import CEILING_BGR, make_floor_texture
 from occfuse.sim.world import (
     CameraSpec,
     Colour,

@@ -19,7 +19,7 @@ from rosbags.typesys import Stores, get_typestore
 
 from occfuse.core.poses import PoseTrack
 from occfuse.io.logs import LogReader
-from occfuse.sim.camera import CameraModel
+from occfuse.sim.camera.model import CameraModel
 from occfuse.sim.rangers import ray_face_distances
 from occfuse.sim.samples import LOGS, ROOT, write_samples
 from occfuse.sim.world import faces, load_world

@@ -36,7 +36,7 @@ def calibration_pattern(
     """
     import cv2
 
-    from occfuse.sim.camera import calibration_truth, render_calibration_pattern
+    from occfuse.sim.camera.pattern import calibration_truth, render_calibration_pattern
 
     spec = parse_section(CameraSpec, load_yaml(camera_path), "camera", camera_path)
     png = Path(out)

@@ -266,7 +266,8 @@ class _Streams:
         spec = self.world.sensors.camera
         if spec is None:
             return
-        from occfuse.sim.camera import CameraModel, make_floor_texture
+        from occfuse.sim.camera.model import CameraModel
+        from occfuse.sim.camera.render import make_floor_texture
 
         model = CameraModel(spec)
         rng, faults = self.rng["camera"], self.world.faults
@@ -411,7 +412,7 @@ def _write_truth(world: World, seed: int, traj: Trajectory, path: Path, overwrit
         ],
     }
     if world.sensors.camera is not None:
-        from occfuse.sim.camera import calibration_truth
+        from occfuse.sim.camera.pattern import calibration_truth
 
         doc["camera"] = calibration_truth(world.sensors.camera)
     with atomic_path(path, overwrite) as tmp:
