@@ -43,7 +43,7 @@ from occfuse.types import Image, PoseStamped
 
 @pytest.fixture(autouse=True)
 def _quiet_salvage_warnings(caplog: pytest.LogCaptureFixture) -> None:
-    caplog.set_level(logging.ERROR, logger="occfuse.io.logs")
+    caplog.set_level(logging.ERROR, logger="occfuse.io.mcap_container")
 
 
 class ChunkInfo(NamedTuple):
@@ -614,7 +614,7 @@ def test_chunk_parsing_gives_the_records_of_the_mcap_library() -> None:
     from mcap.records import Chunk, Message
     from mcap.stream_reader import breakup_chunk, get_chunk_data_stream
 
-    from occfuse.io.logs import _parse_chunk
+    from occfuse.io.mcap_container import _parse_chunk
 
     path = Path(__file__).resolve().parents[1] / "sample_logs" / "doorway.mcap"
     with path.open("rb") as f:
