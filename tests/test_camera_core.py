@@ -39,7 +39,8 @@ from occfuse.core.sensors.camera.visibility import (
     first_run,
     post_process,
 )
-from occfuse.sim.camera import CameraModel, calibration_truth
+from occfuse.sim.camera.model import CameraModel
+from occfuse.sim.camera.pattern import calibration_truth
 from occfuse.sim.world import CameraSpec, Distortion, Mount
 
 PKG = Path(__file__).resolve().parents[1] / "occfuse"

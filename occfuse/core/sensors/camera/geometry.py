@@ -233,7 +233,7 @@ def floor_from_pinhole(
 ) -> FloorParams:
     """Eq. 4-7's parameters of a pinhole camera at ``height`` m, pitched down ``pitch`` rad.
 
-    The derivation of :func:`occfuse.sim.camera.calibration_truth` (no roll; v axis down):
+    The derivation of :func:`occfuse.sim.camera.pattern.calibration_truth` (no roll; v axis down):
     ``Δu = cx - uc``, ``Δv = cy - vc - fy tanθ``, ``X = -h fy / (fx cosθ)``, ``Y = -h fy / cos²θ``,
     ``xcam = -my cosα + mx sinα``, ``ycam = mx cosα + my sinα - h tanθ``.
     """
