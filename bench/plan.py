@@ -31,7 +31,7 @@ import time
 
 import numpy as np
 
-from occfuse.core.planning import PlanParams, plan
+from occfuse.core.planning.planner import PlanParams, plan
 
 RES = 0.05
 

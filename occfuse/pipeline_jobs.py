@@ -21,7 +21,7 @@ from occfuse.build import BuildConfig, build_grid
 from occfuse.config import parse_section, to_dict
 from occfuse.core.evaluation import clearance_map, grid_quality, path_safety
 from occfuse.core.grid import Grid, resample_nearest
-from occfuse.core.planning import PlanParams, cell_of, plan
+from occfuse.core.planning.planner import PlanParams, cell_of, plan
 from occfuse.errors import ConfigError, UsageError
 from occfuse.fusion_methods import (
     FusionSection,

@@ -11,7 +11,7 @@ from click.testing import CliRunner
 
 from occfuse.cli.main import cli
 from occfuse.core.grid import Grid, GridSpec
-from occfuse.core.planning import PlanParams, plan
+from occfuse.core.planning.planner import PlanParams, plan
 from occfuse.io.grids import save_grid
 from occfuse.io.paths import path_document, write_path_json
 

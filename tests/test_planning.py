@@ -21,17 +21,11 @@ from scipy import ndimage
 from scipy.sparse.linalg import spsolve
 
 from occfuse.core import planning
-from occfuse.core.planning import (
-    SOLVERS,
-    PlanParams,
-    ascend,
-    components,
-    plan,
-    prepare,
-    soften,
-    solve_exact,
-    solve_paper_gs,
-)
+from occfuse.core.planning.ascent import ascend
+from occfuse.core.planning.harmonic import solve_exact
+from occfuse.core.planning.obstacles import components, prepare, soften
+from occfuse.core.planning.planner import Plan, PlanParams, plan
+from occfuse.core.planning.solvers import SOLVERS, solve_paper_gs
 from occfuse.errors import UsageError
 from occfuse.io.grids import load_grid
 
@@ -152,7 +146,7 @@ def log_residual(log_u: np.ndarray, factor: np.ndarray, goal: tuple[int, int]) -
     return float(np.abs(total[cells] * factor[cells] / 4.0 - 1.0).max())
 
 
-def assert_valid_path(result: planning.Plan) -> None:
+def assert_valid_path(result: Plan) -> None:
     """Start to goal, 8-neighbour steps without corner cutting, never in a grown obstacle."""
     path, blocked = result.path, result.grid.blocked
     assert tuple(path[0]) == result.start and tuple(path[-1]) == result.goal
@@ -169,9 +163,12 @@ def assert_valid_path(result: planning.Plan) -> None:
 
 
 def test_planning_imports_only_numpy_scipy_and_the_core() -> None:
-    tree = ast.parse(Path(inspect.getfile(planning)).read_text())
-    names = {a.name for n in ast.walk(tree) if isinstance(n, ast.Import) for a in n.names}
-    names |= {n.module for n in ast.walk(tree) if isinstance(n, ast.ImportFrom) and n.module}
+    names: set[str] = set()
+    for path in Path(inspect.getfile(planning)).parent.glob("*.py"):
+        tree = ast.parse(path.read_text())
+        names |= {a.name for n in ast.walk(tree) if isinstance(n, ast.Import) for a in n.names}
+        names |= {n.module for n in ast.walk(tree) if isinstance(n, ast.ImportFrom) and n.module}
+    names -= {name for name in names if name.startswith("occfuse.core.planning")}
     allowed = {
         "__future__",
         "math",
@@ -192,8 +189,15 @@ def test_planning_imports_only_numpy_scipy_and_the_core() -> None:
     assert names <= allowed, names - allowed
 
 
+def test_the_package_itself_imports_nothing() -> None:
+    """``occfuse.core.planning`` holds the CLI's constants: importing it must stay cheap."""
+    tree = ast.parse(Path(inspect.getfile(planning)).read_text())
+    assert not [n for n in ast.walk(tree) if isinstance(n, (ast.Import, ast.ImportFrom))]
+
+
 def test_solver_table_has_one_signature() -> None:
     assert list(SOLVERS) == ["exact", "fast", "paper-gs"]
+    assert tuple(SOLVERS) == planning.SOLVERS  # the light names of the --solver choices
     for fn in SOLVERS.values():
         assert list(inspect.signature(fn).parameters)[:4] == ["free", "factor", "goal", "start"]
 

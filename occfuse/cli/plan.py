@@ -8,7 +8,7 @@ import math
 import click
 
 from occfuse.cli.options import FiniteFloatRange, overwrite_opt
-from occfuse.core.planning import FREE, OCCUPIED, SOLVERS, PlanParams
+from occfuse.core.planning import FREE, OCCUPIED, SOLVERS
 
 log = logging.getLogger(__name__)
 
@@ -141,6 +141,7 @@ def plan(
     overwrite: bool,
 ) -> None:
     """Plan a path on GRID from --start to --goal and write it to PATH.json."""
+    from occfuse.core.planning.planner import PlanParams
     from occfuse.io.paths import plan_to_files
 
     params = PlanParams(

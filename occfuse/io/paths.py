@@ -30,7 +30,7 @@ from numpy.typing import NDArray
 
 from occfuse import __version__
 from occfuse.core.grid import Grid, GridSpec
-from occfuse.core.planning import Plan, PlanningGrid, PlanParams, cell_of, plan
+from occfuse.core.planning.planner import Plan, PlanningGrid, PlanParams, cell_of, plan
 from occfuse.errors import NoPathError, OccfuseError
 from occfuse.io.atomic import check_outputs, write_bytes_atomic, write_text_atomic
 from occfuse.io.grids import load_grid

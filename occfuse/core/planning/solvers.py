@@ -1,0 +1,129 @@
+"""The solver table: ``exact``, ``fast`` (coarse-to-fine tube) and ``paper-gs`` (Gauss-Seidel).
+
+Every solver has the signature :data:`Solver`; :data:`SOLVERS` maps the names of
+:data:`occfuse.core.planning.SOLVERS` (the ``--solver`` choices) to them.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy import ndimage
+
+from occfuse.core.planning.ascent import ascend
+from occfuse.core.planning.harmonic import Field, solve_exact
+from occfuse.core.planning.obstacles import Cell, components
+
+_COARSE_SIDE = 256  # fast: blocks a side of the coarse grid, at most
+_TUBE = 6  # fast: half-width of the tube around the coarse path, in blocks
+
+
+Solver = Callable[[NDArray[np.bool_], NDArray[np.float64], Cell, Cell], Field]
+"""``solver(free, factor, goal, start) -> Field``; see :func:`solve_exact`."""
+
+
+def solve_fast(
+    free: NDArray[np.bool_], factor: NDArray[np.float64], goal: Cell, start: Cell
+) -> Field:
+    """``exact`` on a tube of cells around the path planned on a coarser grid.
+
+    The coarse grid has blocks of ``k x k`` cells (at most ``_COARSE_SIDE`` blocks a side), a
+    block free when any of its cells is free (so that no connection is lost) with the largest
+    ``1 - M'`` of its cells. The coarse path, widened by ``_TUBE`` blocks (more, until start
+    and goal are connected in it), is the domain of the fine exact solve; U = 0 outside it.
+    """
+    k = math.ceil(max(free.shape) / _COARSE_SIDE)
+    labels = components(free)
+    if k == 1 or labels[goal] != labels[start] or goal == start:
+        return solve_exact(free, factor, goal)
+    mine = labels == labels[goal]
+    cfree, cfactor = _coarsen(mine, factor, k)
+    cgoal, cstart = (goal[0] // k, goal[1] // k), (start[0] // k, start[1] // k)
+    coarse = solve_exact(cfree, cfactor, cgoal)
+    cpath, _ = ascend(coarse.log_u, cfree, cstart, cgoal)
+    on_path = np.zeros(cfree.shape, bool)
+    on_path[cpath[:, 0], cpath[:, 1]] = True
+    near = ndimage.distance_transform_edt(~on_path)
+    width = _TUBE
+    while width < max(cfree.shape):
+        tube = np.repeat(np.repeat(near <= width, k, axis=0), k, axis=1)
+        domain = tube[: free.shape[0], : free.shape[1]] & mine
+        lab = components(domain)
+        if lab[start] == lab[goal]:
+            fine = solve_exact(free, factor, goal, domain=domain)
+            return Field(fine.log_u, coarse.iterations + fine.iterations)
+        width *= 2
+    return solve_exact(free, factor, goal)
+
+
+def _coarsen(
+    free: NDArray[np.bool_], factor: NDArray[np.float64], k: int
+) -> tuple[NDArray[np.bool_], NDArray[np.float64]]:
+    """Blocks of ``k x k`` cells: free if any cell is, with the largest factor of their cells."""
+    rows, cols = free.shape
+    shape = (-(-rows // k), k, -(-cols // k), k)
+    f = np.zeros((shape[0] * k, shape[2] * k), bool)
+    f[:rows, :cols] = free
+    fa = np.zeros(f.shape)
+    fa[:rows, :cols] = np.where(free, factor, 0.0)
+    return np.asarray(f.reshape(shape).any(axis=(1, 3))), fa.reshape(shape).max(axis=(1, 3))
+
+
+def solve_paper_gs(
+    free: NDArray[np.bool_], factor: NDArray[np.float64], goal: Cell, start: Cell
+) -> Field:
+    """The paper's Gauss-Seidel (eq. 25/27) from U = 0, iterations = the grid's longer side.
+
+    Red-black order: every cell of one colour depends only on cells of the other, so a
+    half-sweep is four strided array updates. The paper's iteration count is kept on purpose;
+    the field it gives is not converged on long corridors, and underflows on longer ones.
+    """
+    rows, cols = free.shape
+    iterations = max(rows, cols)
+    u = np.zeros((rows + 2, cols + 2))
+    coef = np.zeros_like(u)
+    coef[1:-1, 1:-1] = np.where(free, factor, 0.0) / 4.0
+    gr, gc = goal[0] + 1, goal[1] + 1
+    coef[gr, gc] = 0.0
+    u[gr, gc] = 1.0
+    parts = [(a, b) for a in (1, 2) for b in (1, 2)]
+    red = [(a, b) for a, b in parts if (a + b) % 2 == 0]
+    black = [(a, b) for a, b in parts if (a + b) % 2 == 1]
+    for _ in range(iterations):
+        for colour in (red, black):
+            for a, b in colour:
+                _gs_update(u, coef, a, b)
+            u[gr, gc] = 1.0
+    u[gr, gc] = 1.0
+    with np.errstate(divide="ignore"):
+        log_u = np.log(u[1:-1, 1:-1])
+    notes: tuple[str, ...] = ()
+    if not np.isfinite(log_u[start]) and components(free)[start] == components(free)[goal]:
+        notes = (
+            f"paper-gs: U(start) = 0 after {iterations} Gauss-Seidel iterations, so the "
+            "paper's rule reports no path where one exists; the path was completed by "
+            "search (use --solver exact)",
+        )
+    return Field(log_u, iterations, notes)
+
+
+def _gs_update(u: NDArray[np.float64], coef: NDArray[np.float64], a: int, b: int) -> None:
+    """Update the padded cells (a + 2i, b + 2j) of the interior from their four neighbours."""
+    rows, cols = u.shape
+    ra, cb = slice(a, rows - 1, 2), slice(b, cols - 1, 2)
+    acc = u[a - 1 : rows - 2 : 2, cb] + u[a + 1 : rows : 2, cb]
+    acc += u[ra, b - 1 : cols - 2 : 2]
+    acc += u[ra, b + 1 : cols : 2]
+    acc *= coef[ra, cb]
+    u[ra, cb] = acc
+
+
+SOLVERS: dict[str, Solver] = {
+    "exact": solve_exact,
+    "fast": solve_fast,
+    "paper-gs": solve_paper_gs,
+}
+"""Potential solvers by name; the keys are the CLI's ``--solver`` choices."""
