@@ -102,7 +102,7 @@ def test_unknown_option_is_usage_error() -> None:
 
 
 def test_internal_error_is_one_line_without_traceback(monkeypatch: pytest.MonkeyPatch) -> None:
-    import occfuse.cli.info as info_mod
+    import occfuse.io.loginfo as info_mod  # (imported by the info command when it runs)
 
     def boom(*a: object, **k: object) -> None:
         raise RuntimeError("kaboom")
@@ -116,7 +116,7 @@ def test_internal_error_is_one_line_without_traceback(monkeypatch: pytest.Monkey
 
 
 def test_interrupt_exits_130(monkeypatch: pytest.MonkeyPatch) -> None:
-    import occfuse.cli.info as info_mod
+    import occfuse.io.loginfo as info_mod  # (imported by the info command when it runs)
 
     def interrupted(*a: object, **k: object) -> None:
         raise KeyboardInterrupt

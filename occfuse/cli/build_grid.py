@@ -12,7 +12,6 @@ from occfuse.cli.options import (
     salvage_opt,
 )
 from occfuse.cli.progress import progress
-from occfuse.io import jsonout
 
 
 @click.command(
@@ -116,6 +115,7 @@ def build_grid(
     overwrite: bool,
 ) -> None:
     """Build an occupancy grid from the laser, sonar and/or camera of LOG."""
+    from occfuse.io import jsonout
     from occfuse.stages import build_grid_to_files
 
     with progress("building grid", total=1.0) as update:

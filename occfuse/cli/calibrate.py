@@ -7,7 +7,6 @@ from typing import Any
 import click
 
 from occfuse.cli.options import log_arg, overwrite_opt
-from occfuse.io import jsonout
 
 _camera_opt = click.option(
     "--camera",
@@ -22,6 +21,8 @@ _json_opt = click.option("--json", "as_json", is_flag=True, help="Print the repo
 
 
 def _report(name: str, data: dict[str, Any], output: str, as_json: bool) -> None:
+    from occfuse.io import jsonout
+
     if as_json:
         click.echo(jsonout.dumps({"output": output, name: data}, indent=2))
         return

@@ -8,7 +8,6 @@ from typing import Any
 import click
 
 from occfuse.cli.options import FiniteFloatRange
-from occfuse.io import jsonout
 
 
 @click.command(
@@ -72,6 +71,7 @@ def evaluate(
     as_json: bool,
 ) -> None:
     """Score PATH.json (from occfuse plan) against a pattern grid."""
+    from occfuse.io import jsonout
     from occfuse.stages import evaluate_files
 
     result = evaluate_files(path_file, pattern, grid_file, robot_radius, cell_size, tolerance)

@@ -6,18 +6,41 @@ from typing import Any
 
 import click
 
-from occfuse.cli.options import FiniteFloatRange, grid_output_opts, overwrite_opt, salvage_opt
+from occfuse.cli.options import (
+    FiniteFloatRange,
+    LateHelpCommand,
+    LazyChoice,
+    grid_output_opts,
+    overwrite_opt,
+    salvage_opt,
+)
 from occfuse.cli.progress import progress
-from occfuse.core.fusion import DEFAULT_ACC, DEFAULT_EVIDENCE_THRESHOLD, DEFAULT_THRESHOLD
-from occfuse.fusion_methods import METHODS
-from occfuse.io import jsonout
 
-_METHODS_HELP = "\n".join(f"  {name:22s} {m.summary}" for name, m in METHODS.items())
+
+def _method_names() -> list[str]:
+    from occfuse.fusion_methods import METHODS
+
+    return list(METHODS)
+
+
+def _help_fields() -> dict[str, object]:
+    """The method table and the rules' defaults for the help (they load numpy: not at start-up)."""
+    from occfuse.core.fusion import DEFAULT_ACC, DEFAULT_EVIDENCE_THRESHOLD, DEFAULT_THRESHOLD
+    from occfuse.fusion_methods import METHODS
+
+    return {
+        "methods": "\n".join(f"  {name:22s} {m.summary}" for name, m in METHODS.items()),
+        "threshold": DEFAULT_THRESHOLD,
+        "acc": DEFAULT_ACC,
+        "evidence_threshold": DEFAULT_EVIDENCE_THRESHOLD,
+    }
 
 
 @click.command(
     "fuse",
-    epilog=f"""\b
+    cls=LateHelpCommand,
+    help_fields=_help_fields,
+    epilog="""\b
 Examples:
   occfuse fuse sonar.npz laser.npz --method two-grid -o fused.npz --png fused.png
   occfuse fuse sonar_f.npz laser.npz --method two-grid-filtered-acc --acc 2 -o fused.npz
@@ -29,7 +52,7 @@ Examples:
 
 \b
 Methods:
-{_METHODS_HELP}
+{methods}
 
 \b
 Order: GRID1 is the LEAST accurate sensor (the sonar), the last grid the most
@@ -54,7 +77,7 @@ build-grid sections; options given here override it.
 )
 @click.option(
     "--method",
-    type=click.Choice(list(METHODS)),
+    type=LazyChoice(_method_names),
     metavar="METHOD",
     help="The fusion method (see below); or fusion.method in the config.",
 )
@@ -72,19 +95,19 @@ build-grid sections; options given here override it.
 @click.option(
     "--threshold",
     type=FiniteFloatRange(0.5, 1.0, min_open=True),
-    help=f"T_Occ of eq. 18-21 [default: {DEFAULT_THRESHOLD}].",
+    help="T_Occ of eq. 18-21 [default: {threshold}].",
 )
 @click.option(
     "--acc",
     type=click.IntRange(min=0),
-    help=f"Extra inaccuracy of the less accurate sensor, in cells (eq. 20; also the "
-    f"neighbourhood of occfuse-evidence) [default: {DEFAULT_ACC}].",
+    help="Extra inaccuracy of the less accurate sensor, in cells (eq. 20; also the "
+    "neighbourhood of occfuse-evidence) [default: {acc}].",
 )
 @click.option(
     "--evidence-threshold",
     type=FiniteFloatRange(0.5, 1.0, min_open=True),
     help="occfuse-evidence: how sure the sonar must be of an obstacle no precise "
-    f"sensor sees [default: {DEFAULT_EVIDENCE_THRESHOLD}].",
+    "sensor sees [default: {evidence_threshold}].",
 )
 @click.option(
     "-c",
@@ -128,6 +151,7 @@ def fuse(
 ) -> None:
     """Fuse occupancy grids (GRID1 the least accurate), or build and fuse those of a LOG."""
     from occfuse.fusion_methods import fuse_to_files
+    from occfuse.io import jsonout
 
     with progress("fusing", total=1.0) as update:
         result = fuse_to_files(

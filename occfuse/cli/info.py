@@ -4,14 +4,15 @@ from __future__ import annotations
 
 import math
 import sys
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import click
 
 from occfuse.cli.options import json_opt, log_arg, salvage_opt
 from occfuse.cli.progress import progress
-from occfuse.io import jsonout
-from occfuse.io.loginfo import LogInfo, log_info
+
+if TYPE_CHECKING:
+    from occfuse.io.loginfo import LogInfo
 
 
 @click.command(
@@ -31,6 +32,9 @@ def info(log: str, as_json: bool, salvage: bool) -> None:
     LOG is an .mcap file or a rosbag2 folder. This is the first thing to run on your own log:
     it shows the topic names that the other commands' --topic options take.
     """
+    from occfuse.io import jsonout
+    from occfuse.io.loginfo import log_info
+
     with progress("scanning log") as update:
         summary = log_info(log, salvage=salvage, progress=update)
     if as_json:

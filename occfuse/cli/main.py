@@ -17,7 +17,6 @@ from typing import Any
 
 import click
 
-from occfuse import __version__
 from occfuse.errors import EXIT_DATA, EXIT_INTERRUPTED, EXIT_NO_PATH, OccfuseError
 from occfuse.io.atomic import output_group
 
@@ -133,8 +132,25 @@ class _LowerFormatter(logging.Formatter):
         return super().format(record)
 
 
+def _show_version(ctx: click.Context, param: click.Parameter, value: bool) -> None:
+    """``--version`` as click's version option prints it, looked up only when asked for."""
+    if not value or ctx.resilient_parsing:
+        return
+    from occfuse import __version__  # (importlib.metadata is slow to import)
+
+    click.echo(f"occfuse, version {__version__}", color=ctx.color)
+    ctx.exit()
+
+
 @click.group(cls=_Group, epilog=EPILOG, context_settings={"help_option_names": ["-h", "--help"]})
-@click.version_option(__version__, prog_name="occfuse")
+@click.option(
+    "--version",
+    is_flag=True,
+    expose_value=False,
+    is_eager=True,
+    callback=_show_version,
+    help="Show the version and exit.",
+)
 @click.option("-v", "--verbose", count=True, help="More messages (-vv for debug); tracebacks.")
 @click.option("-q", "--quiet", count=True, help="Fewer messages (-qq: errors only).")
 @click.pass_context

@@ -1,0 +1,104 @@
+"""Start-up stays light: ``--version`` and every ``--help`` load no numerical or log library.
+
+Each command line runs in a fresh interpreter (``occfuse.cli.entry.main``, as the console script
+does), which then reports the heavy libraries in ``sys.modules``. This checks what is imported,
+not how long it takes; ``bench/startup.py`` measures the time.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import click
+import pytest
+from click.testing import CliRunner
+
+from occfuse.cli.main import cli
+
+ROOT = Path(__file__).resolve().parents[1]
+HEAVY = ("numpy", "scipy", "cv2", "mcap", "rosbags")
+
+PROBE = f"""\
+import json, sys
+sys.argv = ["occfuse", *sys.argv[1:]]
+from occfuse.cli.entry import main
+try:
+    main()
+except SystemExit:
+    pass
+sys.stdout.flush()
+print(json.dumps([m for m in {HEAVY!r} if m in sys.modules]), file=sys.stderr)
+"""
+
+
+def help_lines() -> list[list[str]]:
+    """``--version``, ``--help`` and ``CMD [SUB] --help`` for every command of the group."""
+    lines: list[list[str]] = [["--version"], ["--help"]]
+
+    def walk(group: click.Group, prefix: list[str]) -> None:
+        for name in sorted(group.commands):
+            lines.append([*prefix, name, "--help"])
+            sub = group.commands[name]
+            if isinstance(sub, click.Group):
+                walk(sub, [*prefix, name])
+
+    walk(cli, [])
+    return lines
+
+
+HEAVY_HELP = {
+    ("fuse", "--help"): "its epilog lists the method table of occfuse.fusion_methods, and "
+    "that module imports numpy (light once the table's names and summaries are)",
+}
+
+
+def params() -> list[object]:
+    out: list[object] = []
+    for line in help_lines():
+        reason = HEAVY_HELP.get(tuple(line))
+        marks = [pytest.mark.xfail(reason=reason, strict=True)] if reason else []
+        out.append(pytest.param(line, id=" ".join(line), marks=marks))
+    return out
+
+
+def loaded_heavy(args: list[str]) -> list[str]:
+    env = {
+        **os.environ,
+        "PYTHONPATH": os.pathsep.join(filter(None, [str(ROOT), os.environ.get("PYTHONPATH")])),
+    }
+    done = subprocess.run(
+        [sys.executable, "-c", PROBE, *args],
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=120,
+        check=False,
+    )
+    assert done.stdout.strip(), done.stderr  # it printed its help or version
+    loaded: list[str] = json.loads(done.stderr.strip().splitlines()[-1])
+    return loaded
+
+
+def test_every_command_is_listed() -> None:
+    lines = {" ".join(line) for line in help_lines()}
+    assert {"fuse --help", "calibrate distortion --help", "import carmen --help"} <= lines
+
+
+@pytest.mark.parametrize("args", params())
+def test_help_and_version_load_no_heavy_library(args: list[str]) -> None:
+    assert loaded_heavy(args) == []
+
+
+def test_the_late_method_choices_are_the_method_table() -> None:
+    """``--method`` is checked against the table, which is imported only when needed."""
+    from occfuse.fusion_methods import METHODS
+
+    result = CliRunner().invoke(cli, ["fuse", "a.npz", "b.npz", "--method", "nope", "-o", "f.npz"])
+    assert result.exit_code == 2
+    assert all(f"'{name}'" in result.stderr for name in METHODS), result.stderr
+    help_text = CliRunner().invoke(cli, ["fuse", "--help"]).output
+    assert all(name in help_text for name in METHODS) and "{" not in help_text
