@@ -16,6 +16,7 @@ import signal
 import subprocess
 import sys
 import time
+import weakref
 from collections.abc import Callable
 from pathlib import Path
 
@@ -330,10 +331,11 @@ def mapped(pid: int, library: str) -> Callable[[], bool]:
 @pytest.mark.parametrize("how", ["console script", "python -m occfuse"])
 @pytest.mark.parametrize("delay", [0.0, 0.05, 0.1])
 def test_interrupted_while_starting_up(tmp_path: Path, delay: float, how: str) -> None:
-    """Ctrl-C while the command line is still importing: the same one line, exit 130.
+    """Ctrl-C while the command is still importing its libraries: the same one line, exit 130.
 
-    The interrupt comes ``delay`` after numpy is loaded, which happens inside occfuse's import of
-    its commands (past the interpreter's own start-up, which no program can guard).
+    The interrupt comes ``delay`` after numpy is loaded, which happens inside the command
+    function, within the error boundary (past the interpreter's own start-up and the light
+    registration of the commands, see tests/test_startup.py).
     """
     if how == "console script":
         if not SCRIPT.is_file():
@@ -369,6 +371,8 @@ def test_an_interrupt_while_loading_the_commands_is_one_line(
 
     from occfuse.cli import entry
 
+    monkeypatch.setattr(sys, "unraisablehook", sys.unraisablehook)  # restored after main()
+
     real_import = builtins.__import__
 
     def interrupted(name: str, *args: object, **kwargs: object) -> object:
@@ -388,34 +392,67 @@ def test_an_interrupt_while_loading_the_commands_is_one_line(
 
 
 @posix_only
-def test_ctrl_c_while_loading_waits_for_the_imports_then_exits_130(
+def test_ctrl_c_while_loading_the_commands_is_one_line(
     monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
 ) -> None:
-    """The signal during the imports only sets a flag (no KeyboardInterrupt inside importlib),
-    and the imports finish before the one-line exit."""
+    """A real SIGINT while ``occfuse.cli.main`` is imported: the one line and exit 130."""
     import builtins
 
     from occfuse.cli import entry
 
     real_import = builtins.__import__
-    finished = []
 
     def signalled(name: str, *args: object, **kwargs: object) -> object:
         if name == "occfuse.cli.main":
             os.kill(os.getpid(), signal.SIGINT)
-            module = real_import(name, *args, **kwargs)  # type: ignore[arg-type]
-            finished.append(name)
-            return module
         return real_import(name, *args, **kwargs)  # type: ignore[arg-type]
 
     def leave(code: int) -> None:
         raise SystemExit(code)
 
+    monkeypatch.setattr(sys, "unraisablehook", sys.unraisablehook)
     monkeypatch.setattr(entry.os, "_exit", leave)
     monkeypatch.setattr(builtins, "__import__", signalled)
     assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
     with pytest.raises(SystemExit) as exit_:
         entry.main()
-    assert exit_.value.code == EXIT_INTERRUPTED and finished == ["occfuse.cli.main"]
+    assert exit_.value.code == EXIT_INTERRUPTED
     assert capsys.readouterr().err == "error: interrupted; no output was written\n"
-    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler  # restored
+
+
+def _collected(callback: Callable[[object], None]) -> None:
+    """Make an object with a weakref ``callback`` and drop it (Python runs the callback)."""
+
+    class Lock:
+        pass
+
+    lock = Lock()
+    ref = weakref.ref(lock, callback)
+    del lock
+    assert ref() is None
+
+
+def test_an_interrupt_swallowed_by_a_callback_is_raised_again(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """A KeyboardInterrupt in a weakref callback (as in importlib's module-lock cleanup) is
+    ignored by Python; the console script's hook raises it again in the main thread."""
+    from occfuse.cli import entry
+
+    others: list[type[BaseException] | None] = []
+    monkeypatch.setattr(sys, "unraisablehook", lambda u: others.append(u.exc_type))
+    entry.raise_swallowed_interrupts()
+
+    def interrupted(ref: object) -> None:
+        raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        _collected(interrupted)
+        for _ in range(500):  # the interrupt is raised again meanwhile (after 10 ms)
+            time.sleep(0.01)
+
+    def failing(ref: object) -> None:
+        raise ValueError("not an interrupt")
+
+    _collected(failing)
+    assert others == [ValueError]  # other unraisable errors go to the hook installed before
