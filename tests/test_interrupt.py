@@ -20,6 +20,7 @@ import weakref
 from collections.abc import Callable
 from pathlib import Path
 
+import click
 import numpy as np
 import pytest
 from click.testing import CliRunner
@@ -456,3 +457,73 @@ def test_an_interrupt_swallowed_by_a_callback_is_raised_again(
 
     _collected(failing)
     assert others == [ValueError]  # other unraisable errors go to the hook installed before
+
+
+def test_an_interrupt_while_parsing_the_options_is_one_line(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """Not click's "Aborted!" and exit 1."""
+
+    def interrupted(*args: object, **kwargs: object) -> None:
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(click.Command, "parse_args", interrupted)
+    result = CliRunner().invoke(cli, ["info", str(SAMPLES / "normal.mcap")])
+    assert result.exit_code == EXIT_INTERRUPTED
+    assert result.stderr == "error: interrupted; no output was written\n"
+
+
+ESCAPED = """\
+import ctypes, sys
+import occfuse.io.loginfo as loginfo
+
+def log_info(*args, **kwargs):
+    # a KeyboardInterrupt escapes code run by PyRun_String (as during numpy's import), then
+    # reaches the command
+    ctypes.pythonapi.PyRun_SimpleStringFlags(b"raise KeyboardInterrupt", None)
+    raise KeyboardInterrupt
+
+loginfo.log_info = log_info
+sys.argv = ["occfuse", "info", sys.argv[1]]
+from occfuse.cli.entry import main
+main()
+"""
+
+
+@posix_only
+def test_an_interrupt_inside_an_import_still_exits_130(tmp_path: Path) -> None:
+    """Under ``python -m``, CPython would end the process by SIGINT (-2) after such an
+    interrupt, whatever the exit code."""
+    (tmp_path / "mod").mkdir()
+    (tmp_path / "mod" / "escaped_interrupt.py").write_text(ESCAPED)
+    out = tmp_path / "out"
+    out.mkdir()
+    path = [str(ROOT), str(tmp_path / "mod"), os.environ.get("PYTHONPATH")]
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join(filter(None, path))}
+    done = subprocess.run(
+        [sys.executable, "-m", "escaped_interrupt", str(SAMPLES / "normal.mcap")],
+        cwd=out,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=120,
+        check=False,
+    )
+    assert done.returncode == EXIT_INTERRUPTED, done.stderr
+    assert done.stderr.splitlines()[-1] == "error: interrupted; no output was written"
+    assert list(out.iterdir()) == []
+
+
+def test_an_error_caused_by_an_interrupt_is_an_interrupt(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Ctrl-C inside a class definition being imported surfaces as a RuntimeError from it."""
+
+    def interrupted(*args: object, **kwargs: object) -> None:
+        try:
+            raise KeyboardInterrupt
+        except KeyboardInterrupt as err:
+            raise RuntimeError("Error calling __set_name__ on 'Field' instance") from err
+
+    monkeypatch.setattr("occfuse.io.loginfo.log_info", interrupted)
+    result = CliRunner().invoke(cli, ["info", str(SAMPLES / "normal.mcap")])
+    assert result.exit_code == EXIT_INTERRUPTED
+    assert result.stderr == "error: interrupted; no output was written\n"

@@ -10,7 +10,8 @@ left for this module:
   and ``os._exit(130)``. Nothing is open or written yet, and no SystemExit is raised, which
   ``python -m`` could still turn into death by SIGINT when the interrupt landed in an
   extension's initialisation.
-* Ctrl-C while parsing the options, outside any command: the one line and exit 130.
+* Ctrl-C between the two, outside any command: the one line and exit 130 (while the options
+  are parsed, the group in :mod:`occfuse.cli.main` does the same).
 * A KeyboardInterrupt raised inside a callback that Python runs on its own (a weakref callback
   such as the one importlib uses to clean up its module locks, or a ``__del__``) cannot
   propagate: Python prints "Exception ignored in ..." and the command runs on (seen once in
@@ -26,13 +27,12 @@ from __future__ import annotations
 import _thread
 import os
 import sys
-import threading
-from typing import Any, NoReturn
 
 _INTERRUPTED = "error: interrupted; no output was written\n"
 
 
-def _leave() -> NoReturn:
+def _leave() -> None:
+    """The one line and exit code 130, at once (never returns)."""
     sys.stderr.write(_INTERRUPTED)
     sys.stderr.flush()
     os._exit(130)  # nothing to clean up yet, and no SystemExit for python -m to reinterpret
@@ -45,8 +45,10 @@ def raise_swallowed_interrupts() -> None:
     """
     previous = sys.unraisablehook
 
-    def hook(unraisable: Any) -> None:
+    def hook(unraisable: sys.UnraisableHookArgs) -> None:
         if unraisable.exc_type is not None and issubclass(unraisable.exc_type, KeyboardInterrupt):
+            import threading
+
             again = threading.Timer(0.01, _thread.interrupt_main)  # once the hook has returned
             again.daemon = True
             again.start()
@@ -65,6 +67,6 @@ def main() -> None:
         _leave()
     try:
         cli(prog_name="occfuse")
-    except KeyboardInterrupt:  # outside a command (while parsing the options, or after)
+    except KeyboardInterrupt:  # outside the group (just before or after it runs)
         sys.stderr.write(_INTERRUPTED)
         raise SystemExit(130) from None

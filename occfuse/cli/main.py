@@ -38,6 +38,20 @@ _RESUMABLE = {"run"}  # commands whose finished outputs are kept when they fail 
 class _Group(click.Group):
     """A click group whose ``invoke`` is the error boundary of every command."""
 
+    def make_context(
+        self,
+        info_name: str | None,
+        args: list[str],
+        parent: click.Context | None = None,
+        **extra: Any,
+    ) -> click.Context:
+        """Parse the group's options; Ctrl-C meanwhile is the one line and 130 (not "Aborted!")."""
+        try:
+            return super().make_context(info_name, args, parent, **extra)
+        except KeyboardInterrupt:
+            click.echo("error: interrupted; no output was written", err=True)
+            raise click.exceptions.Exit(EXIT_INTERRUPTED) from None
+
     def resolve_command(
         self, ctx: click.Context, args: list[str]
     ) -> tuple[str | None, click.Command | None, list[str]]:
@@ -78,13 +92,14 @@ def _report(ctx: click.Context, err: BaseException) -> None:
         click.echo(f"error: {err}", err=True)
         _traceback_if_verbose(ctx)
         ctx.exit(err.exit_code)
-    if isinstance(err, KeyboardInterrupt):
+    if _interrupted(err):
         kept = ctx.meta.get("occfuse.command") in _RESUMABLE
         click.echo(
             "error: interrupted; "
             + ("finished jobs are kept, rerun to resume" if kept else "no output was written"),
             err=True,
         )
+        _forget_the_interrupt()
         ctx.exit(EXIT_INTERRUPTED)
     if isinstance(err, MemoryError):  # a grid or log too large for this machine: not a bug
         click.echo(
@@ -104,6 +119,41 @@ def _report(ctx: click.Context, err: BaseException) -> None:
         )
         _traceback_if_verbose(ctx)
         ctx.exit(EXIT_DATA)
+
+
+def _interrupted(err: BaseException) -> bool:
+    """A KeyboardInterrupt, or an error raised because of one.
+
+    An interrupt landing in an import can surface as another error with the interrupt as its
+    cause: a RuntimeError from ``__set_name__`` while a class is created, a SystemError from an
+    extension module.
+    """
+    if isinstance(err, (click.exceptions.Exit, click.ClickException, click.Abort)):
+        return False
+    seen: set[int] = set()
+    cause: BaseException | None = err
+    while cause is not None and id(cause) not in seen:
+        if isinstance(cause, KeyboardInterrupt):
+            return True
+        seen.add(id(cause))
+        cause = cause.__cause__ or cause.__context__
+    return False
+
+
+def _forget_the_interrupt() -> None:
+    """Let the exit code 130 stand once an interrupt is handled.
+
+    CPython remembers a KeyboardInterrupt that escaped code it ran by ``PyRun_String``, as
+    happens during numpy's import (below scipy's), and under ``python -m`` then ends the process
+    by SIGINT at exit, whatever the exit code. A Ctrl-C during a command's imports does that;
+    running code the same way again clears the mark.
+    """
+    try:
+        import ctypes
+
+        ctypes.pythonapi.PyRun_SimpleStringFlags(b"", None)
+    except (ImportError, AttributeError, OSError):  # pragma: no cover - not CPython
+        pass
 
 
 def _one_line(err: BaseException) -> str:
