@@ -16,9 +16,11 @@ import signal
 import subprocess
 import sys
 import time
+import weakref
 from collections.abc import Callable
 from pathlib import Path
 
+import click
 import numpy as np
 import pytest
 from click.testing import CliRunner
@@ -330,10 +332,11 @@ def mapped(pid: int, library: str) -> Callable[[], bool]:
 @pytest.mark.parametrize("how", ["console script", "python -m occfuse"])
 @pytest.mark.parametrize("delay", [0.0, 0.05, 0.1])
 def test_interrupted_while_starting_up(tmp_path: Path, delay: float, how: str) -> None:
-    """Ctrl-C while the command line is still importing: the same one line, exit 130.
+    """Ctrl-C while the command is still importing its libraries: the same one line, exit 130.
 
-    The interrupt comes ``delay`` after numpy is loaded, which happens inside occfuse's import of
-    its commands (past the interpreter's own start-up, which no program can guard).
+    The interrupt comes ``delay`` after numpy is loaded, which happens inside the command
+    function, within the error boundary (past the interpreter's own start-up and the light
+    registration of the commands, see tests/test_startup.py).
     """
     if how == "console script":
         if not SCRIPT.is_file():
@@ -369,6 +372,8 @@ def test_an_interrupt_while_loading_the_commands_is_one_line(
 
     from occfuse.cli import entry
 
+    monkeypatch.setattr(sys, "unraisablehook", sys.unraisablehook)  # restored after main()
+
     real_import = builtins.__import__
 
     def interrupted(name: str, *args: object, **kwargs: object) -> object:
@@ -388,34 +393,137 @@ def test_an_interrupt_while_loading_the_commands_is_one_line(
 
 
 @posix_only
-def test_ctrl_c_while_loading_waits_for_the_imports_then_exits_130(
+def test_ctrl_c_while_loading_the_commands_is_one_line(
     monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
 ) -> None:
-    """The signal during the imports only sets a flag (no KeyboardInterrupt inside importlib),
-    and the imports finish before the one-line exit."""
+    """A real SIGINT while ``occfuse.cli.main`` is imported: the one line and exit 130."""
     import builtins
 
     from occfuse.cli import entry
 
     real_import = builtins.__import__
-    finished = []
 
     def signalled(name: str, *args: object, **kwargs: object) -> object:
         if name == "occfuse.cli.main":
             os.kill(os.getpid(), signal.SIGINT)
-            module = real_import(name, *args, **kwargs)  # type: ignore[arg-type]
-            finished.append(name)
-            return module
         return real_import(name, *args, **kwargs)  # type: ignore[arg-type]
 
     def leave(code: int) -> None:
         raise SystemExit(code)
 
+    monkeypatch.setattr(sys, "unraisablehook", sys.unraisablehook)
     monkeypatch.setattr(entry.os, "_exit", leave)
     monkeypatch.setattr(builtins, "__import__", signalled)
     assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
     with pytest.raises(SystemExit) as exit_:
         entry.main()
-    assert exit_.value.code == EXIT_INTERRUPTED and finished == ["occfuse.cli.main"]
+    assert exit_.value.code == EXIT_INTERRUPTED
     assert capsys.readouterr().err == "error: interrupted; no output was written\n"
-    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler  # restored
+
+
+def _collected(callback: Callable[[object], None]) -> None:
+    """Make an object with a weakref ``callback`` and drop it (Python runs the callback)."""
+
+    class Lock:
+        pass
+
+    lock = Lock()
+    ref = weakref.ref(lock, callback)
+    del lock
+    assert ref() is None
+
+
+def test_an_interrupt_swallowed_by_a_callback_is_raised_again(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """A KeyboardInterrupt in a weakref callback (as in importlib's module-lock cleanup) is
+    ignored by Python; the console script's hook raises it again in the main thread."""
+    from occfuse.cli import entry
+
+    others: list[type[BaseException] | None] = []
+    monkeypatch.setattr(sys, "unraisablehook", lambda u: others.append(u.exc_type))
+    entry.raise_swallowed_interrupts()
+
+    def interrupted(ref: object) -> None:
+        raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        _collected(interrupted)
+        for _ in range(500):  # the interrupt is raised again meanwhile (after 10 ms)
+            time.sleep(0.01)
+
+    def failing(ref: object) -> None:
+        raise ValueError("not an interrupt")
+
+    _collected(failing)
+    assert others == [ValueError]  # other unraisable errors go to the hook installed before
+
+
+def test_an_interrupt_while_parsing_the_options_is_one_line(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """Not click's "Aborted!" and exit 1."""
+
+    def interrupted(*args: object, **kwargs: object) -> None:
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(click.Command, "parse_args", interrupted)
+    result = CliRunner().invoke(cli, ["info", str(SAMPLES / "normal.mcap")])
+    assert result.exit_code == EXIT_INTERRUPTED
+    assert result.stderr == "error: interrupted; no output was written\n"
+
+
+ESCAPED = """\
+import ctypes, sys
+import occfuse.stages.info as loginfo
+
+def log_info(*args, **kwargs):
+    # a KeyboardInterrupt escapes code run by PyRun_String (as during numpy's import), then
+    # reaches the command
+    ctypes.pythonapi.PyRun_SimpleStringFlags(b"raise KeyboardInterrupt", None)
+    raise KeyboardInterrupt
+
+loginfo.log_info = log_info
+sys.argv = ["occfuse", "info", sys.argv[1]]
+from occfuse.cli.entry import main
+main()
+"""
+
+
+@posix_only
+def test_an_interrupt_inside_an_import_still_exits_130(tmp_path: Path) -> None:
+    """Under ``python -m``, CPython would end the process by SIGINT (-2) after such an
+    interrupt, whatever the exit code."""
+    (tmp_path / "mod").mkdir()
+    (tmp_path / "mod" / "escaped_interrupt.py").write_text(ESCAPED)
+    out = tmp_path / "out"
+    out.mkdir()
+    path = [str(ROOT), str(tmp_path / "mod"), os.environ.get("PYTHONPATH")]
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join(filter(None, path))}
+    done = subprocess.run(
+        [sys.executable, "-m", "escaped_interrupt", str(SAMPLES / "normal.mcap")],
+        cwd=out,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=120,
+        check=False,
+    )
+    assert done.returncode == EXIT_INTERRUPTED, done.stderr
+    assert done.stderr.splitlines()[-1] == "error: interrupted; no output was written"
+    assert list(out.iterdir()) == []
+
+
+def test_an_error_caused_by_an_interrupt_is_an_interrupt(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Ctrl-C inside a class definition being imported surfaces as a RuntimeError from it."""
+
+    def interrupted(*args: object, **kwargs: object) -> None:
+        try:
+            raise KeyboardInterrupt
+        except KeyboardInterrupt as err:
+            raise RuntimeError("Error calling __set_name__ on 'Field' instance") from err
+
+    monkeypatch.setattr("occfuse.stages.info.log_info", interrupted)
+    result = CliRunner().invoke(cli, ["info", str(SAMPLES / "normal.mcap")])
+    assert result.exit_code == EXIT_INTERRUPTED
+    assert result.stderr == "error: interrupted; no output was written\n"

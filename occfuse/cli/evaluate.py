@@ -8,7 +8,6 @@ from typing import Any
 import click
 
 from occfuse.cli.options import FiniteFloatRange, overwrite_opt
-from occfuse.io import jsonout
 
 
 @click.command(
@@ -81,6 +80,7 @@ def evaluate(
     overwrite: bool,
 ) -> None:
     """Score PATH.json (from occfuse plan) against a pattern grid."""
+    from occfuse.io import jsonout
     from occfuse.stages.evaluate import EvaluateParams, evaluate_to_files
 
     params = EvaluateParams(robot_radius, cell_size, tolerance)

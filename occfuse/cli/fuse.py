@@ -10,7 +10,6 @@ from occfuse.cli.options import FiniteFloatRange, grid_output_opts, overwrite_op
 from occfuse.cli.progress import progress
 from occfuse.core.fusion.methods import METHODS
 from occfuse.core.fusion.params import DEFAULT_ACC, DEFAULT_EVIDENCE_THRESHOLD, DEFAULT_THRESHOLD
-from occfuse.io import jsonout
 
 _METHODS_HELP = "\n".join(f"  {name:22s} {m.summary}" for name, m in METHODS.items())
 
@@ -127,6 +126,7 @@ def fuse(
     overwrite: bool,
 ) -> None:
     """Fuse occupancy grids (GRID1 the least accurate), or build and fuse those of a LOG."""
+    from occfuse.io import jsonout
     from occfuse.stages.fuse import FusionOptions, fuse_to_files
     from occfuse.stages.outputs import GridOutputs
 

@@ -28,7 +28,7 @@ from numpy.typing import NDArray
 
 from occfuse import __version__
 from occfuse.core.grid import GridSpec
-from occfuse.core.planning import Plan, PlanningGrid
+from occfuse.core.planning.planner import Plan, PlanningGrid
 from occfuse.errors import OccfuseError
 from occfuse.io.atomic import write_bytes_atomic, write_text_atomic
 

@@ -22,7 +22,7 @@ from typing import Any
 from occfuse.config import parse_section, to_dict
 from occfuse.core.fusion.methods import FusionSection, Source
 from occfuse.core.grid import Grid
-from occfuse.core.planning import PlanParams
+from occfuse.core.planning.params import PlanParams
 from occfuse.errors import ConfigError, NoPathError, UsageError
 from occfuse.io.grids import load_grid, save_grid
 from occfuse.pipeline.jobs import Job, code_identity, input_hash

@@ -10,7 +10,7 @@ from typing import Any
 import numpy as np
 
 from occfuse.core.grid import Grid, GridSpec
-from occfuse.core.planning import Plan, PlanParams, cell_of, plan
+from occfuse.core.planning.planner import Plan, PlanParams, cell_of, plan
 from occfuse.errors import NoPathError
 from occfuse.io.atomic import check_outputs
 from occfuse.io.grids import load_grid
