@@ -5,7 +5,7 @@ from __future__ import annotations
 import ast
 from pathlib import Path
 
-PKG = Path(__file__).resolve().parents[1] / "occfuse"
+PKG = Path(__file__).resolve().parents[2] / "occfuse"
 FORBIDDEN = {
     "click",
     "mcap",

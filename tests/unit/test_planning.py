@@ -35,7 +35,7 @@ from occfuse.core.planning import (
 from occfuse.errors import UsageError
 from occfuse.io.grids import load_grid
 
-SAMPLES = Path(__file__).resolve().parents[1] / "sample_logs"
+SAMPLES = Path(__file__).resolve().parents[2] / "sample_logs"
 CELLS = PlanParams(robot_radius_m=0.0, safe_distance_m=0.0)  # resolution 1: lengths in cells
 SOFT = PlanParams(robot_radius_m=0.0, safe_distance_m=3.0)  # eq. 27 over 3 cells
 SOFTEST = PlanParams(robot_radius_m=0.0, safe_distance_m=200.0)  # 1 - M' down to 0.005

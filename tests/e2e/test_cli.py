@@ -11,7 +11,7 @@ from click.testing import CliRunner
 from occfuse.cli.main import cli
 from occfuse.errors import EXIT_DATA, EXIT_USAGE
 
-SAMPLES = Path(__file__).resolve().parents[1] / "sample_logs"
+SAMPLES = Path(__file__).resolve().parents[2] / "sample_logs"
 DEMO = SAMPLES / "normal.mcap"
 
 

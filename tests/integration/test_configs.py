@@ -13,7 +13,7 @@ from occfuse.config import load_yaml, parse_section
 from occfuse.pipeline import load_pipeline
 from occfuse.sim.world import CameraSpec, load_world
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 
 
 @pytest.mark.parametrize(

@@ -14,7 +14,12 @@ from pathlib import Path
 import cv2
 import numpy as np
 import pytest
-from conftest import (
+
+from occfuse.errors import DecodeError, LogFormatError
+from occfuse.io import decode as dec
+from occfuse.io.logs import LogReader
+from occfuse.types import CameraInfo, Image, LaserScan, PoseStamped, RangeReading, Transform
+from tests.support.logs import (
     CIMG_T,
     IMG_T,
     SCAN_T,
@@ -26,12 +31,7 @@ from conftest import (
     write_with_occfuse,
 )
 
-from occfuse.errors import DecodeError, LogFormatError
-from occfuse.io import decode as dec
-from occfuse.io.logs import LogReader
-from occfuse.types import CameraInfo, Image, LaserScan, PoseStamped, RangeReading, Transform
-
-#: The sample log from three independent ROS 2 writers (fixtures of conftest.py).
+#: The sample log from three independent ROS 2 writers (fixtures of tests/conftest.py).
 ROS_LOGS = ["occfuse_log", "rosbag2_mcap_bag", "mcap_ros2_log"]
 
 
@@ -220,10 +220,11 @@ def test_foxglove_logs_read_back_the_known_values(
 
 def test_protobuf_default_fields_read_as_zero_and_identity(tmp_path: Path) -> None:
     """proto3 leaves default-valued fields out; they must read as 0 and an identity rotation."""
-    from conftest import file_descriptor_set
     from foxglove_schemas_protobuf.FrameTransforms_pb2 import FrameTransforms
     from foxglove_schemas_protobuf.PoseInFrame_pb2 import PoseInFrame
     from mcap.writer import Writer
+
+    from tests.support.logs import file_descriptor_set
 
     tfs = FrameTransforms()
     tr = tfs.transforms.add()
@@ -409,8 +410,9 @@ module builtin_interfaces {
 
 def test_ros2idl_schemas_with_includes_decode(tmp_path: Path) -> None:
     """rosbag2 embeds rosidl .idl files, ``#include`` lines and all."""
-    from conftest import RANGE_T, humble_store
     from mcap.writer import Writer
+
+    from tests.support.logs import RANGE_T, humble_store
 
     reading = RangeReading(12_000_000_001, "sonar_3", 2.5, 0.125, 5.0, 0.4375, 0)
     store = humble_store()

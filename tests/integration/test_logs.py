@@ -12,7 +12,17 @@ from typing import NamedTuple
 
 import numpy as np
 import pytest
-from conftest import (
+
+from occfuse.errors import (
+    EXIT_USAGE,
+    LogFormatError,
+    OccfuseError,
+    TopicNotFoundError,
+    UsageError,
+)
+from occfuse.io.logs import LogReader
+from occfuse.types import Image, PoseStamped
+from tests.support.logs import (
     CIMG_T,
     MS,
     POSE_T,
@@ -29,16 +39,6 @@ from conftest import (
     write_with_rosbags,
     yaw_q,
 )
-
-from occfuse.errors import (
-    EXIT_USAGE,
-    LogFormatError,
-    OccfuseError,
-    TopicNotFoundError,
-    UsageError,
-)
-from occfuse.io.logs import LogReader
-from occfuse.types import Image, PoseStamped
 
 
 @pytest.fixture(autouse=True)
@@ -616,7 +616,7 @@ def test_chunk_parsing_gives_the_records_of_the_mcap_library() -> None:
 
     from occfuse.io.logs import _parse_chunk
 
-    path = Path(__file__).resolve().parents[1] / "sample_logs" / "doorway.mcap"
+    path = Path(__file__).resolve().parents[2] / "sample_logs" / "doorway.mcap"
     with path.open("rb") as f:
         summary = make_reader(f).get_summary()
         assert summary is not None and summary.chunk_indexes

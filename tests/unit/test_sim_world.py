@@ -13,7 +13,7 @@ from occfuse.sim.simulate import pattern_grid
 from occfuse.sim.trajectory import DT, drive
 from occfuse.sim.world import Robot, faces, load_world
 
-WORLDS = Path(__file__).resolve().parents[1] / "configs" / "worlds"
+WORLDS = Path(__file__).resolve().parents[2] / "configs" / "worlds"
 
 
 def test_situations_extend_the_office() -> None:

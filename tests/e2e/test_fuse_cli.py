@@ -19,7 +19,7 @@ from occfuse.core.grid import Grid, GridSpec, align_to
 from occfuse.errors import EXIT_DATA, EXIT_USAGE
 from occfuse.io.grids import load_grid, save_grid
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 SAMPLES = ROOT / "sample_logs"
 DOOR_X, DOOR_Y = (2.55, 3.45), (4.3, 4.7)  # the 1 m door of configs/worlds/office.yaml
 ROBOT_DIAMETER = 0.4  # m (EXPERIMENT.md)

@@ -37,7 +37,7 @@ from occfuse.core.mapping import logit
 from occfuse.sim.camera import CameraModel, calibration_truth
 from occfuse.sim.world import CameraSpec, Distortion, Mount
 
-PKG = Path(__file__).resolve().parents[1] / "occfuse"
+PKG = Path(__file__).resolve().parents[2] / "occfuse"
 SPEC = CameraSpec(mount=Mount(0.1, 0.05, 0.75, 0.1), distortion=Distortion(p1=8e-7))
 
 

@@ -32,7 +32,6 @@ import numpy as np
 import pytest
 import yaml
 from click.testing import CliRunner
-from conftest import MS, T0, jpeg_bytes, ros_message, rosbags_mk, sample_items, textured_image
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from mcap.reader import make_reader
@@ -47,8 +46,17 @@ from occfuse.io.logs import LogReader
 from occfuse.pipeline import load_pipeline
 from occfuse.sim.world import load_world
 from occfuse.types import CameraInfo, Image, LaserScan, PoseStamped, RangeReading, Transform
+from tests.support.logs import (
+    MS,
+    T0,
+    jpeg_bytes,
+    ros_message,
+    rosbags_mk,
+    sample_items,
+    textured_image,
+)
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 
 #: Settings of every fuzz test: few examples, a deadline that only a hang or a blow-up misses.
 FUZZ = {

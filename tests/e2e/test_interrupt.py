@@ -27,7 +27,7 @@ from occfuse.cli.main import cli
 from occfuse.errors import EXIT_DATA, EXIT_INTERRUPTED, GridError
 from occfuse.io.grids import load_grid
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 SAMPLES = ROOT / "sample_logs"
 INTEL = SAMPLES / "real" / "intel-corrected.mcap"
 

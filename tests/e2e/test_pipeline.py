@@ -17,7 +17,7 @@ from occfuse.errors import ConfigError
 from occfuse.pipeline import load_pipeline
 from occfuse.runner import run_pipeline
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 SAMPLES = ROOT / "sample_logs"
 
 SMALL = f"""

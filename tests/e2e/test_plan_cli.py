@@ -18,7 +18,7 @@ from occfuse.errors import EXIT_NO_PATH, EXIT_USAGE
 from occfuse.io.grids import load_grid, save_grid
 from occfuse.io.paths import PathFormatError, read_path_csv, read_path_json
 
-SAMPLES = Path(__file__).resolve().parents[1] / "sample_logs"
+SAMPLES = Path(__file__).resolve().parents[2] / "sample_logs"
 DOORWAY = SAMPLES / "doorway.pattern.npz"
 
 

@@ -29,7 +29,7 @@ from occfuse.core.grid import Grid, GridSpec
 from occfuse.errors import GridError, OccfuseError
 from occfuse.io.grids import load_grid, save_grid
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 
 
 def occupancy() -> np.ndarray:

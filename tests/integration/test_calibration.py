@@ -15,7 +15,7 @@ from occfuse.core import calibration as cal
 from occfuse.core.camera.geometry import PaperDistortion, monotone_radius
 from occfuse.io.camera_files import load_camera, load_profile
 
-SAMPLES = Path(__file__).resolve().parents[1] / "sample_logs"
+SAMPLES = Path(__file__).resolve().parents[2] / "sample_logs"
 
 
 @pytest.fixture(scope="module")

@@ -18,7 +18,7 @@ from occfuse.io.grids import load_npz
 from occfuse.io.logs import LogReader
 from occfuse.types import Image
 
-SAMPLES = Path(__file__).resolve().parents[1] / "sample_logs"
+SAMPLES = Path(__file__).resolve().parents[2] / "sample_logs"
 
 
 def _config(name: str) -> BuildConfig:
@@ -61,7 +61,7 @@ def test_low_boxes_are_in_the_camera_grid(low: tuple[Grid, Path]) -> None:
     assert _f1("low_obstacles", grid) >= 0.75
     world = yaml.safe_load(
         (
-            Path(__file__).resolve().parents[1] / "configs" / "worlds" / "low_obstacles.yaml"
+            Path(__file__).resolve().parents[2] / "configs" / "worlds" / "low_obstacles.yaml"
         ).read_text()
     )
     boxes = [o for o in world.get("obstacles", []) if o.get("height", 1) < 0.3]

@@ -18,7 +18,7 @@ from occfuse.io.grids import load_grid
 from occfuse.io.log_writer import LogWriter, yaw_quaternion
 from occfuse.types import LaserScan, PoseStamped, RangeReading, Transform
 
-SAMPLES = Path(__file__).resolve().parents[1] / "sample_logs"
+SAMPLES = Path(__file__).resolve().parents[2] / "sample_logs"
 BOXES = [(1.5, 1.8, 2.0, 2.2), (3.8, 1.4, 4.2, 1.8)]
 
 

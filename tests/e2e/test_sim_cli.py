@@ -13,7 +13,7 @@ from occfuse.cli.main import cli
 from occfuse.io.grids import load_grid
 from occfuse.io.logs import LogReader
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 OFFICE = ROOT / "configs" / "worlds" / "office.yaml"
 
 

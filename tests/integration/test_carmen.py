@@ -20,7 +20,7 @@ from occfuse.io.log_writer import LogWriter
 from occfuse.io.logs import LogReader
 from occfuse.types import PoseStamped
 
-REAL = Path(__file__).resolve().parents[1] / "sample_logs" / "real" / "intel-corrected.mcap"
+REAL = Path(__file__).resolve().parents[2] / "sample_logs" / "real" / "intel-corrected.mcap"
 
 
 def flaser(n: int, r: float, x: float, y: float, th: float, t: float) -> str:

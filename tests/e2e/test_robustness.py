@@ -21,7 +21,7 @@ from occfuse.runner import run_pipeline
 from occfuse.sim.fault_samples import FAULT_LOGS, write_fault_logs
 from occfuse.sim.world import load_world
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 FAULTS = ROOT / "configs" / "worlds" / "faults"
 CONFIG = ROOT / "configs" / "robustness.yaml"
 SITUATIONS = {

@@ -11,7 +11,7 @@ from occfuse.camera_stage import exposure_fault
 from occfuse.cli.main import cli
 from occfuse.io.grids import load_grid
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 
 
 def test_exposure_fault_on_hand_made_frames() -> None:

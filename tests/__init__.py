@@ -1,0 +1,1 @@
+"""occfuse's tests: ``unit``, ``integration``, ``e2e`` and ``fuzz``, helpers in ``support``."""

@@ -1,0 +1,1 @@
+"""The ``occfuse`` command line as a user runs it: commands, pipelines, interrupts."""

@@ -1,0 +1,1 @@
+"""Property and fuzz tests (hypothesis): damaged logs, odd configs, random command lines."""

@@ -1,0 +1,1 @@
+"""File formats, stages and several modules together, on files in ``tmp_path``."""

@@ -1,0 +1,1 @@
+"""Pure functions and core models, fast."""
