@@ -22,7 +22,7 @@ from occfuse.stages.build_config import BuildConfig, GridSection
 from occfuse.stages.build_grid import build_grid
 from occfuse.stages.fault_samples import FAULT_LOGS, write_fault_logs
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 FAULTS = ROOT / "configs" / "worlds" / "faults"
 CONFIG = ROOT / "configs" / "robustness.yaml"
 SITUATIONS = {

@@ -18,7 +18,7 @@ from occfuse.pipeline import jobs as pipeline
 from occfuse.pipeline.config import load_pipeline
 from occfuse.pipeline.run import run_pipeline
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 SAMPLES = ROOT / "sample_logs"
 
 SMALL = f"""

@@ -21,7 +21,7 @@ from occfuse.stages.build_grid import build_grid
 from occfuse.stages.import_carmen import import_carmen_to_files as import_carmen
 from occfuse.types import PoseStamped
 
-REAL = Path(__file__).resolve().parents[1] / "sample_logs" / "real" / "intel-corrected.mcap"
+REAL = Path(__file__).resolve().parents[2] / "sample_logs" / "real" / "intel-corrected.mcap"
 
 
 def flaser(n: int, r: float, x: float, y: float, th: float, t: float) -> str:

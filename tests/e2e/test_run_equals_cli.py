@@ -13,7 +13,7 @@ from click.testing import CliRunner
 
 from occfuse.cli.main import cli
 
-SAMPLES = Path(__file__).resolve().parents[1] / "sample_logs"
+SAMPLES = Path(__file__).resolve().parents[2] / "sample_logs"
 LOG = SAMPLES / "doorway.mcap"
 PATTERN = SAMPLES / "doorway.pattern.npz"
 START, GOAL = "3.0,3.0", "3.0,7.2"

@@ -19,7 +19,7 @@ from occfuse.stages.build_config import BuildConfig
 from occfuse.stages.build_grid import build_grid
 from occfuse.types import LaserScan, PoseStamped, RangeReading, Transform
 
-SAMPLES = Path(__file__).resolve().parents[1] / "sample_logs"
+SAMPLES = Path(__file__).resolve().parents[2] / "sample_logs"
 BOXES = [(1.5, 1.8, 2.0, 2.2), (3.8, 1.4, 4.2, 1.8)]
 
 

@@ -19,7 +19,7 @@ from click.testing import CliRunner
 
 from occfuse.cli.main import cli
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 HEAVY = ("numpy", "scipy", "cv2", "mcap", "rosbags")
 
 PROBE = f"""\

@@ -13,7 +13,7 @@ from occfuse.pipeline.config import load_pipeline
 from occfuse.sim.world import CameraSpec, load_world
 from occfuse.stages.build_config import BuildConfig
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 
 
 @pytest.mark.parametrize(

@@ -11,7 +11,7 @@ from __future__ import annotations
 import ast
 from pathlib import Path
 
-PKG = Path(__file__).resolve().parents[1] / "occfuse"
+PKG = Path(__file__).resolve().parents[2] / "occfuse"
 
 ALLOWED: dict[str, set[str]] = {
     "entry": {"cli"},

@@ -20,7 +20,7 @@ from occfuse.stages.build_config import BuildConfig, GridSection
 from occfuse.stages.build_grid import CameraInputs, build_grid
 from occfuse.types import Image
 
-SAMPLES = Path(__file__).resolve().parents[1] / "sample_logs"
+SAMPLES = Path(__file__).resolve().parents[2] / "sample_logs"
 
 
 def _config(name: str) -> BuildConfig:
@@ -69,7 +69,7 @@ def test_low_boxes_are_in_the_camera_grid(low: tuple[Grid, Path]) -> None:
     assert _f1("low_obstacles", grid) >= 0.75
     world = yaml.safe_load(
         (
-            Path(__file__).resolve().parents[1] / "configs" / "worlds" / "low_obstacles.yaml"
+            Path(__file__).resolve().parents[2] / "configs" / "worlds" / "low_obstacles.yaml"
         ).read_text()
     )
     boxes = [o for o in world.get("obstacles", []) if o.get("height", 1) < 0.3]

@@ -16,7 +16,7 @@ from occfuse.io.camera_files import load_camera, load_profile
 from occfuse.stages import calibrate as cs
 from occfuse.stages.camera import camera_geometry
 
-SAMPLES = Path(__file__).resolve().parents[1] / "sample_logs"
+SAMPLES = Path(__file__).resolve().parents[2] / "sample_logs"
 
 
 @pytest.fixture(scope="module")
