@@ -9,6 +9,7 @@ from occfuse.cli.options import (
     grid_output_opts,
     log_arg,
     overwrite_opt,
+    pose_opts,
     salvage_opt,
 )
 from occfuse.cli.progress import progress
@@ -93,6 +94,7 @@ visibility, model); see README.md.
     type=FiniteFloatRange(min=0, min_open=True),
     help="Cell size in metres (overrides the config).",
 )
+@pose_opts
 @click.option("--json", "as_json", is_flag=True, help="Print the per-sensor health as JSON.")
 @salvage_opt
 @overwrite_opt
@@ -110,6 +112,9 @@ def build_grid(
     mcap_out: str | None,
     filter_sonar: bool,
     resolution: float | None,
+    pose_source: str | None,
+    fixed_frame: str | None,
+    base_frame: str | None,
     as_json: bool,
     salvage: bool,
     overwrite: bool,
@@ -135,6 +140,11 @@ def build_grid(
             progress=update,
             camera=cam,
             debug_dir=debug_dir,
+            pose_options={
+                "source": pose_source,
+                "fixed_frame": fixed_frame,
+                "base_frame": base_frame,
+            },
         )
     health = {k: v.as_dict() for k, v in result.health.items()}
     if as_json:

@@ -6,7 +6,13 @@ from typing import Any
 
 import click
 
-from occfuse.cli.options import FiniteFloatRange, grid_output_opts, overwrite_opt, salvage_opt
+from occfuse.cli.options import (
+    FiniteFloatRange,
+    grid_output_opts,
+    overwrite_opt,
+    pose_opts,
+    salvage_opt,
+)
 from occfuse.cli.progress import progress
 from occfuse.core.fusion.methods import METHODS
 from occfuse.core.fusion.params import DEFAULT_ACC, DEFAULT_EVIDENCE_THRESHOLD, DEFAULT_THRESHOLD
@@ -103,6 +109,7 @@ build-grid sections; options given here override it.
 @click.option(
     "--layers", is_flag=True, help="Keep every source grid in the .npz (keys layers, layer_names)."
 )
+@pose_opts
 @click.option("--json", "as_json", is_flag=True, help="Print the provenance as JSON.")
 @salvage_opt
 @overwrite_opt
@@ -121,6 +128,9 @@ def fuse(
     map_yaml: str | None,
     mcap_out: str | None,
     layers: bool,
+    pose_source: str | None,
+    fixed_frame: str | None,
+    base_frame: str | None,
     as_json: bool,
     salvage: bool,
     overwrite: bool,
@@ -142,6 +152,11 @@ def fuse(
             progress=update,
             camera=camera,
             profile=profile,
+            pose_options={
+                "source": pose_source,
+                "fixed_frame": fixed_frame,
+                "base_frame": base_frame,
+            },
         )
     meta = result.grid.meta
     if as_json:

@@ -54,3 +54,34 @@ class FiniteFloatRange(click.FloatRange):
         if not math.isfinite(number):
             self.fail(f"{value!r} is not a finite number.", param, ctx)
         return number
+
+
+POSE_SOURCES = ("auto", "topic", "tf", "odom", "static")
+
+
+def pose_opts(f: F) -> F:
+    """``--pose-source``, ``--fixed-frame``, ``--base-frame``: where the robot's poses come from."""
+    for opt in reversed(
+        [
+            click.option(
+                "--pose-source",
+                type=click.Choice(POSE_SOURCES),
+                help="Poses from a pose topic, the TF tree (--fixed-frame -> --base-frame), an "
+                "odometry topic, or static (a stationary sensor at poses.static in the config). "
+                "Default auto: a pose topic, else TF from map, else TF from odom, else odometry.",
+            ),
+            click.option(
+                "--fixed-frame",
+                metavar="FRAME",
+                help="With TF poses: the world frame (default map, else odom).",
+            ),
+            click.option(
+                "--base-frame",
+                metavar="FRAME",
+                help="The robot frame poses are of and sensor mounts are looked up from "
+                "(default base_link, or base_footprint when only it exists).",
+            ),
+        ]
+    ):
+        f = opt(f)
+    return f

@@ -127,3 +127,39 @@ class PoseTrack:
                 hint="check the pose topic, or raise the allowed pose gap",
             )
         return poses[0]
+
+
+@dataclass(frozen=True, eq=False)
+class ConstantTrack:
+    """One pose at every time: a stationary sensor (``--pose-source static``).
+
+    Has :class:`PoseTrack`'s lookup interface; every stamp has the pose.
+    """
+
+    x: float
+    y: float
+    yaw: float
+
+    @property
+    def stamps_ns(self) -> np.ndarray:
+        return np.zeros(1, np.int64)
+
+    @property
+    def xy(self) -> np.ndarray:
+        return np.array([[self.x, self.y]])
+
+    def __len__(self) -> int:
+        return 1
+
+    def lookup(
+        self, stamps_ns: np.ndarray, max_gap_ns: int = DEFAULT_MAX_GAP_NS
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """The pose for every stamp (all valid)."""
+        q = np.atleast_1d(np.asarray(stamps_ns, dtype=np.int64))
+        return np.tile([self.x, self.y, self.yaw], (q.shape[0], 1)), np.ones(q.shape[0], bool)
+
+    def pose_at(
+        self, stamp_ns: int, max_gap_ns: int = DEFAULT_MAX_GAP_NS
+    ) -> tuple[float, float, float] | None:
+        """The pose."""
+        return (self.x, self.y, self.yaw)

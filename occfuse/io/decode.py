@@ -26,6 +26,7 @@ log = logging.getLogger(__name__)
 # Kinds of message and the type names that carry them.
 
 LASER, SONAR, IMAGE, CAMERA_INFO, POSE, TF = "laser", "sonar", "image", "camera_info", "pose", "tf"
+ODOM = "odom"  # nav_msgs/Odometry: poses too, but only plain odometry (it drifts)
 
 KIND_OF_TYPE: dict[str, str] = {
     "sensor_msgs/msg/LaserScan": LASER,
@@ -39,7 +40,7 @@ KIND_OF_TYPE: dict[str, str] = {
     "foxglove.CameraCalibration": CAMERA_INFO,
     "geometry_msgs/msg/PoseStamped": POSE,
     "geometry_msgs/msg/PoseWithCovarianceStamped": POSE,
-    "nav_msgs/msg/Odometry": POSE,
+    "nav_msgs/msg/Odometry": ODOM,
     "foxglove.PoseInFrame": POSE,
     "tf2_msgs/msg/TFMessage": TF,
     "foxglove.FrameTransform": TF,

@@ -35,6 +35,7 @@ DEFAULT_TOPICS = {
     dec.IMAGE: "/camera/image/compressed",
     dec.CAMERA_INFO: "/camera/camera_info",
     dec.POSE: "/pose",
+    dec.ODOM: "/odom",
     dec.TF: "/tf_static",
 }
 

@@ -5,8 +5,10 @@ A config file (YAML) overrides only what it names; :func:`load_build_config` rea
 
 from __future__ import annotations
 
+import dataclasses
 import os
 from dataclasses import dataclass, field
+from typing import Any, Literal
 
 from occfuse.config import load_yaml, parse_section
 from occfuse.core.sensors.camera.model import CameraRangeModel
@@ -42,20 +44,33 @@ class GridSection:
 
 
 @dataclass(frozen=True)
-class PoseSection:
-    """The pose topic (default: ``/pose`` if present, else the first pose topic)."""
-
-    topic: str | None = None
-    max_gap: float = 0.2  # s: readings farther than this from every pose are skipped
-
-
-@dataclass(frozen=True)
 class MountSection:
     """A sensor mounting on ``base_link`` (x, y in m, yaw in rad)."""
 
     x: float = 0.0
     y: float = 0.0
     yaw: float = 0.0
+
+
+@dataclass(frozen=True)
+class PoseSection:
+    """Where the robot's poses come from.
+
+    ``source``: ``topic`` (a PoseStamped-like topic: ``topic``, default ``/pose`` if present,
+    else the first), ``tf`` (the TF chain ``fixed_frame`` -> ``base_frame``), ``odom`` (a
+    nav_msgs/Odometry topic: plain odometry, it drifts), ``static`` (a stationary sensor at
+    ``static``, x/y/yaw in the map), or ``auto``: a pose topic if there is one, else TF from
+    ``map``, else TF from ``odom``, else an odometry topic (the last two with a warning).
+    ``base_frame`` (default ``base_link``, or ``base_footprint`` when the log has only that) is
+    the frame sensor mounts are looked up from, through the TF tree.
+    """
+
+    source: Literal["auto", "topic", "tf", "odom", "static"] = "auto"
+    topic: str | None = None
+    fixed_frame: str | None = None
+    base_frame: str | None = None
+    static: MountSection | None = None
+    max_gap: float = 0.2  # s: readings farther than this from every pose are skipped
 
 
 @dataclass(frozen=True)
@@ -119,3 +134,20 @@ def load_build_config(path: str | os.PathLike[str] | None) -> BuildConfig:
     if path is None:
         return BuildConfig()
     return parse_section(BuildConfig, load_yaml(path), "", str(path))
+
+
+def with_poses(
+    config: BuildConfig,
+    source: str | None = None,
+    fixed_frame: str | None = None,
+    base_frame: str | None = None,
+) -> BuildConfig:
+    """``config`` with the command line's pose options that were given (not None)."""
+    given: dict[str, Any] = {
+        k: v
+        for k, v in (("source", source), ("fixed_frame", fixed_frame), ("base_frame", base_frame))
+        if v is not None
+    }
+    if not given:
+        return config
+    return dataclasses.replace(config, poses=dataclasses.replace(config.poses, **given))

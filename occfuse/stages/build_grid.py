@@ -17,7 +17,6 @@ import dataclasses
 import logging
 import math
 import os
-from array import array
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -27,15 +26,14 @@ import numpy as np
 
 from occfuse import __version__
 from occfuse.config import to_dict
-from occfuse.core.frames import compose, compose_one, is_finite, mount_2d, static_transforms
+from occfuse.core.frames import compose, compose_one
 from occfuse.core.fusion.methods import Source
 from occfuse.core.grid import Grid, GridSpec
 from occfuse.core.mapping import LogOddsMap
-from occfuse.core.poses import PoseTrack
 from occfuse.core.sensors.laser import ReadingStats, integrate_scan, is_blind
 from occfuse.core.sensors.sonar import classify_ranges, integrate_readings, sane_geometry
 from occfuse.core.sensors.sonar_filter import DECISIONS, FREE_ONLY, REMOVE, classify_reading
-from occfuse.errors import LogFormatError, UsageError
+from occfuse.errors import UsageError
 from occfuse.io.hashing import file_sha256
 from occfuse.io.logs import LogReader
 from occfuse.stages.build_config import (
@@ -43,11 +41,12 @@ from occfuse.stages.build_config import (
     SENSORS,
     BuildConfig,
     GridSection,
-    MountSection,
     load_build_config,
+    with_poses,
 )
 from occfuse.stages.outputs import GridOutputs
-from occfuse.types import Image, LaserScan, PoseStamped, RangeReading, Transform
+from occfuse.stages.poses import Mounts, Track, load_poses
+from occfuse.types import Image, LaserScan, RangeReading
 
 log = logging.getLogger(__name__)
 
@@ -128,114 +127,7 @@ class SensorHealth:
         return d
 
 
-def read_poses(
-    reader: LogReader, topic: str, static: dict[str, Transform] | None = None
-) -> PoseTrack:
-    """The pose track of ``topic`` (PoseStamped-like messages), sorted by stamp.
-
-    A pose with a NaN or infinite position or orientation (a localiser that lost track, a
-    corrupt message) is skipped, with a warning that counts them: the readings around it take
-    the neighbouring poses, or are refused by the pose-gap rule. With ``static``, the log's
-    static transforms are collected into it by child frame in the same pass over the log.
-    """
-    # typed arrays, not lists of Python floats: 32 B a pose, not ~250 (an hour at 20 Hz is 72k)
-    stamps, xs, ys, yaws = array("q"), array("d"), array("d"), array("d")
-    corrupt = 0
-    tf_topics: set[str] = set()
-    if static is not None:
-        tf_topics = {t for t, info in reader.topics().items() if info.kind == "tf"} - {topic}
-    for name, msg in reader.read([topic, *sorted(tf_topics)]):
-        if name in tf_topics:
-            static.update(static_transforms([msg]))  # type: ignore[union-attr]
-            continue
-        if not isinstance(msg, PoseStamped):
-            continue
-        p = msg.to_2d()
-        if not all(math.isfinite(v) for v in (p.x, p.y, p.yaw, *msg.orientation)):
-            corrupt += 1
-            continue
-        stamps.append(msg.stamp_ns)
-        xs.append(p.x)
-        ys.append(p.y)
-        yaws.append(p.yaw)
-    if corrupt:
-        log.warning(
-            "%s: %d pose(s) on %s with NaN or infinite values skipped", reader.path, corrupt, topic
-        )
-    if not stamps:
-        what = "has no messages" if not corrupt else "has no finite pose"
-        raise LogFormatError(
-            f"pose topic {topic} {what}",
-            reader.path,
-            "choose another pose topic with poses.topic in the config",
-        )
-    try:
-        return PoseTrack.from_arrays(
-            np.frombuffer(stamps, np.int64),
-            np.frombuffer(xs),
-            np.frombuffer(ys),
-            np.frombuffer(yaws),
-        )
-    except Exception as err:
-        raise LogFormatError(f"poses on {topic}: {err}", reader.path) from err
-
-
-class _Mounts:
-    """Sensor frame -> (x, y, yaw) on base_link, from the config or ``/tf_static``."""
-
-    def __init__(
-        self, static: dict[str, Transform], config: dict[str, MountSection], path: Path
-    ) -> None:
-        self.static, self.config, self.path = static, config, path
-        self.cache: dict[str, tuple[float, float, float]] = {}
-
-    def get(self, frame: str, sensor: str) -> tuple[float, float, float]:
-        hit = self.cache.get(frame)
-        if hit is not None:
-            return hit
-        tf = self.static.get(frame)
-        conf = self.config.get(frame) or self.config.get("*")
-        key = f"{sensor}.mount" if sensor == "laser" else f"{sensor}.mounts.{frame}"
-        if tf is not None and not is_finite(tf):
-            if conf is None:
-                raise LogFormatError(
-                    f"the static transform {tf.parent} -> {frame} has NaN or infinite values",
-                    self.path,
-                    f"give {key} (x, y, yaw) in the config",
-                )
-            tf = None  # the config's mount stands; nothing to compare it with
-        if conf is not None:
-            mount = (conf.x, conf.y, conf.yaw)
-            if tf is not None:
-                p = tf.to_2d()
-                if max(abs(p.x - conf.x), abs(p.y - conf.y), abs(p.yaw - conf.yaw)) > 1e-3:
-                    log.warning(
-                        "%s: the config's mount of %s (%s) differs from /tf_static "
-                        "(%.3f, %.3f, %.3f); using the config",
-                        self.path,
-                        frame,
-                        mount,
-                        p.x,
-                        p.y,
-                        p.yaw,
-                    )
-        elif tf is not None:
-            if tf.parent not in ("base_link", "base_footprint"):
-                log.warning(
-                    "%s: %s is mounted on %s, taken as base_link", self.path, frame, tf.parent
-                )
-            mount = mount_2d(tf)
-        else:
-            raise LogFormatError(
-                f"no static transform base_link -> {frame} for the {sensor}",
-                self.path,
-                f"give {key} (x, y, yaw) in the config",
-            )
-        self.cache[frame] = mount
-        return mount
-
-
-def grid_spec_for(track: PoseTrack, conf: GridSection) -> GridSpec:
+def grid_spec_for(track: Track, conf: GridSection) -> GridSpec:
     """The grid's spec: the config's, or the trajectory plus ``extent_range``, cell-aligned."""
     res = conf.resolution
     if conf.origin is not None and conf.size is not None:
@@ -246,7 +138,8 @@ def grid_spec_for(track: PoseTrack, conf: GridSection) -> GridSpec:
         return GridSpec(conf.origin, res, shape)
     lo = track.xy.min(axis=0) - conf.extent_range
     hi = track.xy.max(axis=0) + conf.extent_range
-    origin = np.round(np.floor(lo / res) * res, 9)  # 9 decimals: no 0.150000000000002
+    # (a tolerance on both ends: poses a rounding error off a cell edge give the same grid)
+    origin = np.round(np.floor(lo / res + 1e-9) * res, 9)  # 9 decimals: no 0.150000000000002
     shape = np.ceil((hi - origin) / res - 1e-9).astype(int)
     if int(shape[0]) * int(shape[1]) > 400_000_000:
         raise UsageError(
@@ -360,14 +253,16 @@ def build_grid_to_files(
     progress: Callable[[float], None] | None = None,
     camera: CameraInputs | None = None,
     debug_dir: PathLike | None = None,
+    pose_options: dict[str, str | None] | None = None,
 ) -> BuildResult:
     """``occfuse build-grid``: build the grid of ``sensors`` from ``log_path`` and write it.
 
     Every output is checked before any work; with ``debug_dir`` (and a camera) the paper's
-    Figs. 3-7 of frame ``camera.debug_frame`` are written there too.
+    Figs. 3-7 of frame ``camera.debug_frame`` are written there too. ``pose_options``
+    (``source``, ``fixed_frame``, ``base_frame``) override the config's ``poses`` section.
     """
     outputs.check()
-    config = load_build_config(config_path)
+    config = with_poses(load_build_config(config_path), **(pose_options or {}))
     if resolution is not None:
         config = dataclasses.replace(
             config, grid=dataclasses.replace(config.grid, resolution=resolution)
@@ -418,22 +313,23 @@ class _Build:
         self.reader = reader = LogReader(log_path, salvage=salvage)
         need_laser = any("laser" in s.sensors or s.filter_sonar for s in sources)
         need_sonar = any("sonar" in s.sensors for s in sources)
-        pose_topic = reader.select_topic("pose", config.poses.topic)
+        poses = load_poses(reader, config.poses)
+        self.pose_source = poses.source
         self.laser_topic = reader.select_topic("laser", config.laser.topic) if need_laser else None
         self.sonar_topic = reader.select_topic("sonar", config.sonar.topic) if need_sonar else None
-        static: dict[str, Transform] = {}
-        self.track = read_poses(reader, pose_topic, static)  # (one pass: poses and transforms)
+        self.track = poses.track
+        base = poses.source.base_frame
         laser_mounts = {"*": config.laser.mount} if config.laser.mount else {}
         self.mounts = {
-            "laser": _Mounts(static, laser_mounts, reader.path),
-            "sonar": _Mounts(static, dict(config.sonar.mounts), reader.path),
+            "laser": Mounts(poses.tree, base, laser_mounts, reader.path),
+            "sonar": Mounts(poses.tree, base, dict(config.sonar.mounts), reader.path),
         }
         self.spec = grid_spec_for(self.track, config.grid)
         clamp = (config.mapping.clamp_min, config.mapping.clamp_max)
         self.layers = []
         for src in sources:
             topics: dict[str, str | None] = {
-                "pose": pose_topic,
+                "pose": poses.source.topic,
                 "laser": self.laser_topic if "laser" in src.sensors or src.filter_sonar else None,
                 "sonar": self.sonar_topic if "sonar" in src.sensors else None,
             }
@@ -494,6 +390,7 @@ class _Build:
                 "method": "one-grid-filtered" if src.filter_sonar else "one-grid",
                 "filter_sonar_with_laser": src.filter_sonar,
                 "topics": ly.topics,
+                "poses": self.pose_source.as_dict(),
                 "config": to_dict(self.config),
                 "inputs": inputs,
                 "health": {k: v.as_dict() for k, v in ly.health.items()},

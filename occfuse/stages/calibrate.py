@@ -25,8 +25,8 @@ from occfuse.io.camera_files import CameraFile, ProfileFile, load_camera, save_c
 from occfuse.io.hashing import file_sha256
 from occfuse.io.logs import LogReader
 from occfuse.io.tf import read_static_transforms
-from occfuse.stages.build_grid import read_poses
 from occfuse.stages.camera import camera_file, camera_geometry
+from occfuse.stages.poses import read_poses
 from occfuse.types import Image, LaserScan
 
 StrPath = str | os.PathLike[str]

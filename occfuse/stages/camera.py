@@ -17,7 +17,6 @@ import cv2
 import numpy as np
 
 from occfuse.core.mapping import LogOddsMap
-from occfuse.core.poses import PoseTrack
 from occfuse.core.sensors.camera.geometry import CameraGeometry, mount_from_optical
 from occfuse.core.sensors.camera.pipeline import (
     CameraPipeline,
@@ -41,6 +40,7 @@ from occfuse.io.camera_files import (
 from occfuse.io.logs import LogReader
 from occfuse.io.tf import read_static_transforms
 from occfuse.stages.build_config import CameraOptions
+from occfuse.stages.poses import Track
 from occfuse.types import CameraInfo, Image
 
 log = logging.getLogger(__name__)
@@ -167,7 +167,7 @@ class CameraIntegrator:
         self,
         pipeline: CameraPipeline,
         out: LogOddsMap,
-        track: PoseTrack,
+        track: Track,
         max_gap_ns: int = 200_000_000,
         every: int = 1,
         topic: str | None = None,
@@ -224,7 +224,7 @@ def camera_pipeline(
 
 def integrate_camera(
     reader: LogReader,
-    track: PoseTrack,
+    track: Track,
     out: LogOddsMap,
     camera: StrPath | CameraFile,
     profile: ProfileArg = "gaussian",

@@ -32,7 +32,7 @@ from occfuse.core.grid import Grid, GridSpec
 from occfuse.errors import UsageError
 from occfuse.io.grids import load_grid
 from occfuse.io.hashing import file_sha256
-from occfuse.stages.build_config import BuildConfig
+from occfuse.stages.build_config import BuildConfig, with_poses
 from occfuse.stages.build_grid import CameraInputs, SourceCache, build_sources
 from occfuse.stages.outputs import GridOutputs, layer_arrays
 
@@ -255,6 +255,7 @@ def fuse_to_files(
     progress: Callable[[float], None] | None = None,
     camera: PathLike | None = None,
     profile: PathLike | str | None = None,
+    pose_options: dict[str, str | None] | None = None,
 ) -> FuseResult:
     """``occfuse fuse``: grid files or one log in, the fused grid (and viewing formats) out.
 
@@ -268,6 +269,7 @@ def fuse_to_files(
         raise UsageError("--layers needs an .npz output", outputs.output, "write -o FUSED.npz")
     outputs.check()
     config, from_file = load_fuse_config(config_path)
+    config = with_poses(config, **(pose_options or {}))
     section = _override(from_file, **dataclasses.asdict(options))
     if len(inputs) == 1 and is_log(inputs[0]):
         if sensors is None:

@@ -104,7 +104,7 @@ def test_histogram_beats_gaussian_on_the_floor_coloured_crate(profiles: Path) ->
 
 def test_integrator_for_build_grid() -> None:
     reader = LogReader(SAMPLES / "low_obstacles.mcap")
-    from occfuse.stages.build_grid import read_poses
+    from occfuse.stages.poses import read_poses
 
     track = read_poses(reader, "/pose")
     spec = load_npz(SAMPLES / "low_obstacles.pattern.npz").spec

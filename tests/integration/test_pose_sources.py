@@ -1,0 +1,219 @@
+"""Poses from a pose topic, the TF tree, odometry or a fixed pose; sensor mounts from TF chains.
+
+The TF logs are made from a sample log with a pose topic: its poses become the chain
+``map -> odom -> base_footprint -> base_link -> laser`` (``map -> odom`` a dynamic transform at
+2 Hz, ``odom -> base_footprint`` at the pose rate, the rest static), so the grid they map to
+must be the pose-topic log's.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import logging
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from occfuse.core.tf import TfTree
+from occfuse.errors import LogFormatError, UsageError
+from occfuse.io.log_writer import LogWriter, yaw_quaternion
+from occfuse.io.logs import LogReader
+from occfuse.stages.build_config import BuildConfig, MountSection, PoseSection
+from occfuse.stages.build_grid import build_grid
+from occfuse.stages.poses import load_poses
+from occfuse.types import LaserScan, PoseStamped, Transform
+
+SAMPLES = Path(__file__).resolve().parents[2] / "sample_logs"
+SOURCE = SAMPLES / "normal.mcap"
+OFFSET = (0.7, -0.4, 0.3)  # map -> odom: where odometry started, in the map
+END_NS = 1_700_000_030_000_000_000  # the first 30 s of the log
+
+
+def _se2(a: tuple[float, float, float], b: tuple[float, float, float]) -> tuple[float, ...]:
+    c, s = math.cos(a[2]), math.sin(a[2])
+    return a[0] + c * b[0] - s * b[1], a[1] + s * b[0] + c * b[1], a[2] + b[2]
+
+
+def _inv(a: tuple[float, float, float]) -> tuple[float, float, float]:
+    c, s = math.cos(a[2]), math.sin(a[2])
+    return -c * a[0] - s * a[1], s * a[0] - c * a[1], -a[2]
+
+
+def _tf(stamp: int, parent: str, child: str, pose: tuple[float, ...], static: bool) -> Transform:
+    return Transform(stamp, parent, child, (pose[0], pose[1], 0.0), yaw_quaternion(pose[2]), static)
+
+
+def _source() -> tuple[list[LaserScan], list[PoseStamped], Transform]:
+    reader = LogReader(SOURCE)
+    scans = [m for _, m in reader.read("/scan", end_ns=END_NS) if isinstance(m, LaserScan)]
+    poses = [m for _, m in reader.read("/pose", end_ns=END_NS) if isinstance(m, PoseStamped)]
+    laser = next(tr for _, trs in reader.read("/tf_static") for tr in trs if tr.child == "laser")
+    return scans, poses, laser
+
+
+def write_log(
+    path: Path,
+    pose_topic: bool = False,
+    tf: bool = False,
+    odom: bool = False,
+    skip_odom: int = 0,
+    laser_frame: str | None = None,
+    extra_tf: list[Transform] | None = None,
+) -> Path:
+    """A laser log whose poses are on a pose topic, on TF, and/or on an odometry topic."""
+    scans, poses, laser = _source()
+    with LogWriter(path) as w:
+        statics = [_tf(0, "base_footprint", "base_link", (0.0, 0.0, 0.0), True)]
+        if laser_frame is None:
+            statics.append(dataclasses.replace(laser, parent="base_link"))
+        w.write_transforms("/tf_static", statics + (extra_tf or []), poses[0].stamp_ns)
+        items: list[tuple[int, int, object]] = []
+        for scan in scans:
+            if laser_frame is not None:
+                scan = dataclasses.replace(scan, frame_id=laser_frame)
+            items.append((scan.stamp_ns, 0, ("scan", scan)))
+        for k, p in enumerate(poses):
+            items.append((p.stamp_ns, 1, ("pose", p)))
+            if k >= skip_odom:
+                xy_yaw = p.to_2d()
+                odom_pose = _se2(_inv(OFFSET), (xy_yaw.x, xy_yaw.y, xy_yaw.yaw))
+                items.append((p.stamp_ns, 2, ("odom_tf", odom_pose)))
+        for t in range(poses[0].stamp_ns, poses[-1].stamp_ns + 1, 500_000_000):
+            items.append((t, 3, ("map_tf", OFFSET)))
+        for stamp, _, (kind, value) in sorted(items, key=lambda i: (i[0], i[1])):
+            if kind == "scan":
+                w.write_scan("/scan", value)  # type: ignore[arg-type]
+            elif kind == "pose":
+                if pose_topic:
+                    w.write_pose("/pose", value)  # type: ignore[arg-type]
+                if odom:
+                    w.write_odometry("/odom", value)  # type: ignore[arg-type]
+            elif kind == "odom_tf" and tf:
+                w.write_transforms("/tf", [_tf(stamp, "odom", "base_footprint", value, False)])  # type: ignore[arg-type]
+            elif kind == "map_tf" and tf:
+                w.write_transforms("/tf", [_tf(stamp, "map", "odom", value, False)])  # type: ignore[arg-type]
+    return path
+
+
+@pytest.fixture(scope="module")
+def logs(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
+    d = tmp_path_factory.mktemp("poses")
+    return {
+        "topic": write_log(d / "topic.mcap", pose_topic=True),
+        "tf": write_log(d / "tf.mcap", tf=True),
+        "odom": write_log(d / "odom.mcap", odom=True),
+    }
+
+
+def _grid(log: Path, **poses: object) -> tuple[np.ndarray, dict[str, object]]:
+    config = BuildConfig(poses=PoseSection(**poses))  # type: ignore[arg-type]
+    result = build_grid(log, ["laser"], config)
+    return result.grid.occupancy, result.grid.meta
+
+
+def test_the_tf_chain_maps_the_pose_topic_grid(logs: dict[str, Path]) -> None:
+    want, meta_topic = _grid(logs["topic"])
+    got, meta = _grid(logs["tf"])
+    assert meta_topic["poses"]["source"] == "topic"  # type: ignore[index]
+    assert meta["poses"] == {"source": "tf", "fixed_frame": "map", "base_frame": "base_link"}
+    assert got.shape == want.shape
+    # the same poses up to float rounding of the chain: at most a handful of cells differ
+    assert np.mean(np.abs(got - want) > 1e-3) < 1e-4
+    assert meta["health"]["laser"]["pose_gap"] == meta_topic["health"]["laser"]["pose_gap"]  # type: ignore[index]
+
+
+def test_odometry_alone_maps_with_a_warning(
+    logs: dict[str, Path], caplog: pytest.LogCaptureFixture
+) -> None:
+    want, _ = _grid(logs["topic"])
+    with caplog.at_level(logging.WARNING, logger="occfuse"):
+        got, meta = _grid(logs["odom"])
+    assert meta["poses"]["source"] == "odom"  # type: ignore[index]
+    assert "plain odometry" in caplog.text
+    assert np.array_equal(got, want)  # (the sample log's odometry is its pose)
+
+
+def test_tf_from_odom_warns_that_the_poses_are_odometry(
+    logs: dict[str, Path], caplog: pytest.LogCaptureFixture
+) -> None:
+    with caplog.at_level(logging.WARNING, logger="occfuse"):
+        reader = LogReader(logs["tf"])
+        poses = load_poses(reader, PoseSection(source="tf", fixed_frame="odom"))
+    assert poses.source.kind == "tf" and poses.source.warning
+    assert "plain odometry" in caplog.text
+    # odom -> base is the map pose less the offset
+    x, y, yaw = poses.track.xy[0, 0], poses.track.xy[0, 1], float(poses.track.yaw[0])
+    mx, my, myaw = _se2(OFFSET, (x, y, yaw))
+    topic = load_poses(LogReader(logs["topic"]), PoseSection()).track
+    assert np.allclose([mx, my], topic.xy[0], atol=1e-9) and abs(myaw - topic.yaw[0]) < 1e-9
+
+
+def test_readings_outside_the_tf_buffer_are_refused_and_counted(tmp_path: Path) -> None:
+    log = write_log(tmp_path / "late_odom.mcap", tf=True, skip_odom=50)
+    _, meta = _grid(log)
+    _, full = _grid(write_log(tmp_path / "full.mcap", tf=True))
+    refused = meta["health"]["laser"]["pose_gap"] - full["health"]["laser"]["pose_gap"]  # type: ignore[index]
+    assert refused > 0  # the scans before odometry starts have no pose: never extrapolated
+
+
+def test_a_laser_in_the_base_frame_needs_no_mount(tmp_path: Path) -> None:
+    log = write_log(tmp_path / "base.mcap", pose_topic=True, laser_frame="base_link")
+    got, meta = _grid(log)
+    assert meta["health"]["laser"]["used"] > 0  # type: ignore[index]
+    config = BuildConfig(laser=dataclasses.replace(BuildConfig().laser, mount=MountSection()))
+    want = build_grid(log, ["laser"], config).grid.occupancy
+    assert np.array_equal(got, want)
+
+
+def test_a_stationary_sensor_maps_at_the_given_pose(tmp_path: Path) -> None:
+    log = write_log(tmp_path / "scans_only.mcap")  # no pose topic, no TF chain, no odometry
+    with pytest.raises(UsageError, match="no pose source"):
+        _grid(log)
+    grid, meta = _grid(log, source="static", static=MountSection(2.0, 3.0, 0.5))
+    assert meta["poses"]["source"] == "static"  # type: ignore[index]
+    assert (grid < 0.3).any() and (grid > 0.7).any()
+
+
+def test_mounts_come_from_chains_of_any_depth(tmp_path: Path) -> None:
+    # the laser hangs off a bracket on a mast on base_link; the same pose in the end
+    _, _, laser = _source()
+    lx, ly, lyaw = laser.to_2d().x, laser.to_2d().y, laser.to_2d().yaw
+    mast = (0.05, -0.02, 0.2)
+    bracket = _se2(_inv(mast), (lx, ly, lyaw))
+    extra = [
+        _tf(0, "base_link", "mast", mast, True),
+        _tf(0, "mast", "bracket", (0.0, 0.0, 0.0), True),
+        _tf(0, "bracket", "laser", bracket, True),
+    ]
+    log = write_log(tmp_path / "deep.mcap", pose_topic=True, laser_frame="laser", extra_tf=extra)
+    got, _ = _grid(log)
+    want, _ = _grid(write_log(tmp_path / "flat.mcap", pose_topic=True))
+    assert np.mean(np.abs(got - want) > 1e-3) < 1e-4
+
+
+def test_a_broken_tf_tree_is_one_line(tmp_path: Path) -> None:
+    extra = [_tf(0, "odom", "base_link", (0.0, 0.0, 0.0), True)]  # base_link has two parents
+    log = write_log(tmp_path / "broken.mcap", pose_topic=True, extra_tf=extra)
+    with pytest.raises(LogFormatError, match="base_link has two parents"):
+        _grid(log)
+
+
+def test_a_sensor_on_a_moving_joint_is_refused(tmp_path: Path) -> None:
+    log = write_log(tmp_path / "moving.mcap", tf=True, laser_frame="odom")
+    with pytest.raises(LogFormatError, match="moves on base_link"):
+        _grid(log, source="tf")
+
+
+def test_tf_buffer_interpolates_and_never_extrapolates() -> None:
+    trs = [_tf(t * 1_000_000_000, "map", "odom", (float(t), 0.0, 0.1 * t), False) for t in (1, 3)]
+    trs.append(_tf(0, "odom", "base_link", (1.0, 0.0, 0.0), True))
+    tree = TfTree.from_transforms(trs)
+    stamps = np.array([0, 1, 2, 3, 4], np.int64) * 1_000_000_000
+    pose, valid = tree.lookup("map", "base_link", stamps)
+    assert valid.tolist() == [False, True, True, True, False]
+    # at 2 s: map -> odom halfway (2, 0, 0.2), then 1 m along its heading
+    assert np.allclose(pose[2], [2.0 + math.cos(0.2), math.sin(0.2), 0.2])
+    inverse, _ = tree.lookup("base_link", "map", stamps[2:3])
+    assert np.allclose(inverse[0], [-(2.0 * math.cos(0.2)) - 1.0, 2.0 * math.sin(0.2), -0.2])
