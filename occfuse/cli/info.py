@@ -27,7 +27,8 @@ Examples:
 @json_opt
 @salvage_opt
 def info(log: str, as_json: bool, salvage: bool) -> None:
-    """Topics, types, counts, time span and rate per topic, frames and static transforms.
+    """Topics, types, counts, time span and rate per topic, frames, the TF tree, and the pose
+    source and sensor mounts build-grid would use.
 
     LOG is an .mcap file or a rosbag2 folder. This is the first thing to run on your own log:
     it shows the topic names that the other commands' --topic options take.
@@ -93,6 +94,33 @@ def _print_table(s: LogInfo) -> None:
                 f"{tr['yaw_deg']:.2f}",
             )
         console.print(st)
+    if s.tf_tree:
+        tf = Table(title="TF tree")
+        for col in ("parent", "child", "kind", "rate Hz"):
+            tf.add_column(col)
+        for e in s.tf_tree:
+            rate = "-" if e["rate_hz"] is None else f"{e['rate_hz']:.2f}"
+            tf.add_row(e["parent"], e["child"], "static" if e["static"] else "dynamic", rate)
+        console.print(tf)
     console.print(f"frames: {', '.join(s.frames) or '-'}")
+    p = s.pose_source
+    console.print(f"poses (build-grid's default): {p.get('text') or p.get('error') or '-'}")
+    by_topic: dict[str, list[dict[str, Any]]] = {}
+    for m in s.mounts:
+        by_topic.setdefault(m["topic"], []).append(m)
+    for topic, rows in by_topic.items():
+        bad = [m for m in rows if "mount" not in m]
+        if len(rows) > 3 and not bad:  # a sonar ring: one line
+            frames = f"{rows[0]['frame']} .. {rows[-1]['frame']}"
+            console.print(f"mounts of {topic}: {len(rows)} frames ({frames}), all found")
+            continue
+        for m in rows:
+            where = m.get("mount")
+            at = (
+                f"x {where['x']:.3f} y {where['y']:.3f} yaw {math.degrees(where['yaw']):.2f} deg"
+                if where
+                else m.get("error", "-")
+            )
+            console.print(f"mount of {m['frame']} ({topic}): {at}")
     if s.salvage:
         console.print(f"[yellow]salvage:[/yellow] {s.salvage}")

@@ -1,4 +1,5 @@
-"""What a log holds: topics, types, counts, time spans, rates, frames and static transforms.
+"""What a log holds: topics, types, counts, time spans, rates, frames, the TF tree, and the pose
+source and sensor mounts ``build-grid`` would use by default.
 
 The data behind ``occfuse info``. Message bytes are scanned once without decoding, except for
 transform messages; frame ids of header-first ROS 2 messages are read straight from the CDR bytes.
@@ -13,8 +14,13 @@ from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
 from typing import Any
 
+from occfuse.core.tf import TfTree
+from occfuse.errors import OccfuseError
 from occfuse.io import decode as dec
 from occfuse.io.logs import LogReader
+from occfuse.stages.build_config import PoseSection
+from occfuse.stages.poses import Mounts, load_poses
+from occfuse.types import Transform
 
 
 @dataclass
@@ -52,6 +58,9 @@ class LogInfo:
     static_transforms: list[dict[str, Any]]
     frames: list[str]
     salvage: str | None = None
+    tf_tree: list[dict[str, Any]] = field(default_factory=list)
+    pose_source: dict[str, Any] = field(default_factory=dict)
+    mounts: list[dict[str, Any]] = field(default_factory=list)
 
     @property
     def message_count(self) -> int:
@@ -91,6 +100,9 @@ class LogInfo:
             "topics": topics,
             "frames": self.frames,
             "static_transforms": self.static_transforms,
+            "tf_tree": self.tf_tree,
+            "pose_source": self.pose_source,
+            "mounts": self.mounts,
             "salvage": self.salvage,
         }
 
@@ -130,18 +142,20 @@ def log_info(
                 frames[raw.topic].add(frame)
         if progress is not None and i % 1000 == 0:
             progress(i)
+    everything: list[Transform] = []
     if tf_topics:
         for topic, transforms in reader.read(sorted(tf_topics)):
             for tr in transforms:
                 frames[topic].update((tr.parent, tr.child))
                 if tr.static:
                     static[(tr.parent, tr.child)] = _transform_dict(tr)
+            everything.extend(transforms)
     for name, t in topics.items():
         t.frames = sorted(frames[name], key=natural_key)
     all_frames = sorted(set().union(*frames.values()), key=natural_key) if frames else []
     size = sum(os.path.getsize(f) for f in reader.files)
     report = reader.salvage_report.summary() if salvage else None
-    return LogInfo(
+    summary = LogInfo(
         str(path),
         [str(f) for f in reader.files],
         size,
@@ -152,6 +166,51 @@ def log_info(
         all_frames,
         report,
     )
+    _what_build_grid_uses(summary, reader, everything, topics)
+    return summary
+
+
+def _what_build_grid_uses(
+    summary: LogInfo,
+    reader: LogReader,
+    transforms: list[Transform],
+    topics: dict[str, TopicSummary],
+) -> None:
+    """The TF tree, and the pose source and sensor mounts build-grid would use by default."""
+    try:
+        tree = TfTree.from_transforms(transforms, reader.path)
+    except OccfuseError as err:
+        summary.pose_source = {"source": None, "error": str(err)}
+        return
+    summary.tf_tree = [
+        {
+            "parent": e.parent,
+            "child": e.child,
+            "static": e.static,
+            "rate_hz": None if e.rate_hz is None else round(e.rate_hz, 6),
+        }
+        for e in sorted(
+            tree.edges.values(), key=lambda e: (natural_key(e.parent), natural_key(e.child))
+        )
+    ]
+    try:
+        poses = load_poses(reader, PoseSection())
+    except OccfuseError as err:
+        summary.pose_source = {"source": None, "error": str(err)}
+        return
+    summary.pose_source = {**poses.source.as_dict(), "text": poses.source.describe()}
+    mounts = Mounts(poses.tree, poses.source.base_frame, {}, reader.path)
+    for t in topics.values():
+        if t.kind not in (dec.LASER, dec.SONAR, dec.IMAGE):
+            continue
+        for frame in t.frames:
+            row: dict[str, Any] = {"topic": t.topic, "frame": frame}
+            try:
+                x, y, yaw = mounts.get(frame, t.kind)
+                row["mount"] = {"x": x, "y": y, "yaw": yaw}
+            except OccfuseError as err:
+                row["error"] = str(err)
+            summary.mounts.append(row)
 
 
 def natural_key(text: str) -> list[Any]:

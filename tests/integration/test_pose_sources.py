@@ -217,3 +217,25 @@ def test_tf_buffer_interpolates_and_never_extrapolates() -> None:
     assert np.allclose(pose[2], [2.0 + math.cos(0.2), math.sin(0.2), 0.2])
     inverse, _ = tree.lookup("base_link", "map", stamps[2:3])
     assert np.allclose(inverse[0], [-(2.0 * math.cos(0.2)) - 1.0, 2.0 * math.sin(0.2), -0.2])
+
+
+def test_info_shows_the_tf_tree_the_pose_source_and_the_mounts(logs: dict[str, Path]) -> None:
+    from occfuse.stages.info import log_info
+
+    d = log_info(logs["tf"]).to_dict()
+    edges = {(e["parent"], e["child"]): e for e in d["tf_tree"]}
+    assert set(edges) == {
+        ("map", "odom"),
+        ("odom", "base_footprint"),
+        ("base_footprint", "base_link"),
+        ("base_link", "laser"),
+    }
+    dynamic = edges[("odom", "base_footprint")]
+    assert not dynamic["static"] and 5 < dynamic["rate_hz"] < 100
+    assert (
+        edges[("base_link", "laser")]["static"] and edges[("base_link", "laser")]["rate_hz"] is None
+    )
+    assert d["pose_source"]["source"] == "tf" and d["pose_source"]["fixed_frame"] == "map"
+    (mount,) = d["mounts"]
+    assert mount["frame"] == "laser" and "mount" in mount
+    assert log_info(logs["topic"]).to_dict()["pose_source"]["topic"] == "/pose"
