@@ -28,10 +28,12 @@ Examples:
 
 \b
 Several --sensor flags put all those sensors' readings into one grid (the paper's "one grid").
-The config file (YAML) may set: grid (resolution, origin, size, extent_range), poses (topic,
-max_gap), mapping (clamp_min, clamp_max), laser (topic, mount, model), sonar (topic, mounts,
-model), filter (tau_abs, tau_rel, occupied, min_seen) and camera (topic, max_range, every,
-visibility, model); see README.md.
+Poses come from a pose topic, else the TF chain map -> base_link, else odom -> base_link,
+else an odometry topic (--pose-source); sensor mounts from the TF tree or the config.
+The config file (YAML) may set: grid (resolution, origin, size, extent_range), poses
+(source, topic, fixed_frame, base_frame, static, max_gap), mapping (clamp_min, clamp_max),
+laser (topic, mount, model), sonar (topic, mounts, model), filter (tau_abs, tau_rel,
+occupied, min_seen) and camera (topic, max_range, every, visibility, model); see README.md.
 """,
 )
 @log_arg
