@@ -158,20 +158,16 @@ def fuse(
                 "base_frame": base_frame,
             },
         )
-    meta = result.grid.meta
     if as_json:
-        keys = ("method", "rule", "params", "inputs", "sources", "spec", "health")
-        click.echo(
-            jsonout.dumps({"output": output, **{k: meta[k] for k in keys if k in meta}}, indent=2)
-        )
+        click.echo(jsonout.dumps({"output": output, **result.summary()}, indent=2))
         return
-    params = ", ".join(f"{k} {v}" for k, v in meta["params"].items())
+    params = ", ".join(f"{k} {v}" for k, v in result.params.items())
     click.echo(
-        f"fused {' + '.join(result.sources)} by {meta['method']}"
+        f"fused {' + '.join(result.sources)} by {result.method}"
         f"{' (' + params + ')' if params else ''}",
         err=True,
     )
-    health: dict[str, dict[str, dict[str, Any]]] = meta.get("health") or {}
+    health: dict[str, dict[str, dict[str, Any]]] = result.grid.meta.get("health") or {}
     for source, by_sensor in health.items():
         for sensor, h in by_sensor.items():
             shares = ", ".join(

@@ -43,11 +43,29 @@ PathLike = str | os.PathLike[str]
 
 @dataclass
 class FuseResult:
-    """The fused grid, its source grids by name (aligned to it) and the sources' health."""
+    """The fused grid, its source grids by name (aligned to it) and the sources' health.
+
+    The grid's ``meta`` is the provenance; :attr:`method` and :attr:`params` read it.
+    """
 
     grid: Grid
     sources: dict[str, Grid]
     health: dict[str, dict[str, Any]] = field(default_factory=dict)
+
+    @property
+    def method(self) -> str:
+        """The fusion method's name."""
+        return str(self.grid.meta["method"])
+
+    @property
+    def params(self) -> dict[str, Any]:
+        """The rule parameters the method used."""
+        return dict(self.grid.meta.get("params") or {})
+
+    def summary(self) -> dict[str, Any]:
+        """What ``fuse --json`` prints: method, rule, parameters, inputs, sources, spec, health."""
+        keys = ("method", "rule", "params", "inputs", "sources", "spec", "health")
+        return {k: self.grid.meta[k] for k in keys if k in self.grid.meta}
 
 
 @dataclass(frozen=True)
