@@ -9,13 +9,18 @@ given by the same relative path in both runs, because ``meta`` records the input
 from __future__ import annotations
 
 import os
+import shutil
 import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 ROOT = Path(__file__).resolve().parents[2]
 SAMPLES = ROOT / "sample_logs"
 OFFICE = ROOT / "configs" / "worlds" / "office.yaml"
+
+pytestmark = pytest.mark.slow  # every case runs occfuse twice, in processes of its own
 
 
 def occfuse(cwd: Path, hash_seed: int, *args: str | Path) -> None:
@@ -54,9 +59,15 @@ def test_build_grid_laser_is_byte_identical(tmp_path: Path) -> None:
     assert a == b
 
 
-def test_build_grid_filtered_sonar_is_byte_identical(tmp_path: Path) -> None:
+@pytest.fixture(scope="module")
+def filtered_sonar(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, bytes, bytes]:
+    """The doorway's filtered sonar grid built twice: the first run's file and both bytes.
+
+    The fuse test below reads the first run's file as its ``sonar_f.npz`` input.
+    """
+    tmp = tmp_path_factory.mktemp("filtered_sonar")
     a, b = twice(
-        tmp_path,
+        tmp,
         "build-grid",
         SAMPLES / "doorway.mcap",
         "--sensor",
@@ -64,7 +75,15 @@ def test_build_grid_filtered_sonar_is_byte_identical(tmp_path: Path) -> None:
         "--filter-sonar-with-laser",
         "--resolution",
         "0.1",
+        output="sonar_f.npz",
     )
+    return tmp / "a" / "sonar_f.npz", a, b
+
+
+def test_build_grid_filtered_sonar_is_byte_identical(
+    filtered_sonar: tuple[Path, bytes, bytes],
+) -> None:
+    _, a, b = filtered_sonar
     assert a == b
 
 
@@ -83,23 +102,14 @@ def test_build_grid_camera_is_byte_identical(tmp_path: Path) -> None:
     assert a == b
 
 
-def test_fuse_of_grids_and_of_a_log_is_byte_identical(tmp_path: Path) -> None:
+def test_fuse_of_grids_and_of_a_log_is_byte_identical(
+    tmp_path: Path, filtered_sonar: tuple[Path, bytes, bytes]
+) -> None:
     grids = tmp_path / "grids"
     grids.mkdir()
     log = SAMPLES / "doorway.mcap"
-    occfuse(
-        grids,
-        0,
-        "build-grid",
-        log,
-        "--sensor",
-        "sonar",
-        "--filter-sonar-with-laser",
-        "--resolution",
-        "0.1",
-        "-o",
-        "sonar_f.npz",
-    )
+    # the filtered sonar grid as build-grid writes it (the fixture's first run)
+    shutil.copyfile(filtered_sonar[0], grids / "sonar_f.npz")
     occfuse(
         grids, 0, "build-grid", log, "--sensor", "laser", "--resolution", "0.1", "-o", "laser.npz"
     )

@@ -93,6 +93,7 @@ def low_box_cover(grid: Grid) -> list[float]:
 # --- the paper's results on the sample logs ----------------------------------------------------
 
 
+@pytest.mark.slow
 def test_two_grid_closes_the_doorway_and_filtration_opens_it(
     grids: dict[str, Path], tmp_path: Path
 ) -> None:
@@ -117,6 +118,7 @@ def test_two_grid_closes_the_doorway_and_filtration_opens_it(
 @pytest.mark.parametrize(
     "method", ["two-grid-filtered", "two-grid-filtered-acc", "occfuse-evidence"]
 )
+@pytest.mark.slow
 def test_filtered_methods_keep_the_low_boxes(
     grids: dict[str, Path], tmp_path: Path, method: str
 ) -> None:
@@ -129,6 +131,7 @@ def test_filtered_methods_keep_the_low_boxes(
     assert max(low_box_cover(load_grid(grids["low_obstacles.laser"]))) < 0.05  # laser: blind
 
 
+@pytest.mark.slow
 def test_occfuse_evidence_opens_the_doorway(grids: dict[str, Path], tmp_path: Path) -> None:
     out = tmp_path / "fused.npz"
     r = run(
@@ -138,6 +141,7 @@ def test_occfuse_evidence_opens_the_doorway(grids: dict[str, Path], tmp_path: Pa
     assert widest_opening_m(load_grid(out)) >= ROBOT_DIAMETER
 
 
+@pytest.mark.slow
 def test_a_log_is_one_table_row(grids: dict[str, Path], tmp_path: Path) -> None:
     """From the log: the grids are built as build-grid builds them, then fused."""
     out = tmp_path / "row.npz"
@@ -159,6 +163,7 @@ def test_a_log_is_one_table_row(grids: dict[str, Path], tmp_path: Path) -> None:
         np.testing.assert_array_equal(layer, load_grid(grids[name]).occupancy)
 
 
+@pytest.mark.slow
 def test_camera_and_sonar_one_grid_keeps_the_low_boxes(tmp_path: Path) -> None:
     """Table I's camera+sonar one grid: the camera sees the boxes the laser cannot."""
     out = tmp_path / "cs.npz"
@@ -178,6 +183,7 @@ def test_camera_and_sonar_one_grid_keeps_the_low_boxes(tmp_path: Path) -> None:
 # --- provenance, outputs, config -------------------------------------------------------------
 
 
+@pytest.mark.slow
 def test_grid_form_provenance_and_outputs(grids: dict[str, Path], tmp_path: Path) -> None:
     out = tmp_path / "f.npz"
     a, b = grids["doorway.sonar_f"], grids["doorway.laser"]
@@ -211,6 +217,7 @@ def test_grid_form_provenance_and_outputs(grids: dict[str, Path], tmp_path: Path
         assert "layers" not in data.files
 
 
+@pytest.mark.slow
 def test_config_fusion_section_and_overrides(grids: dict[str, Path], tmp_path: Path) -> None:
     cfg = tmp_path / "fuse.yaml"
     cfg.write_text("fusion:\n  method: two-grid-acc\n  threshold: 0.7\n  acc: 1\n")
@@ -226,6 +233,7 @@ def test_config_fusion_section_and_overrides(grids: dict[str, Path], tmp_path: P
     assert r.exit_code == EXIT_USAGE and "fusion.treshold" in r.stderr
 
 
+@pytest.mark.slow
 def test_grids_padded_to_their_union(grids: dict[str, Path], tmp_path: Path) -> None:
     laser = load_grid(grids["doorway.laser"])
     (ox, oy), res = laser.spec.origin_m, laser.spec.resolution_m
@@ -247,6 +255,7 @@ def test_grids_padded_to_their_union(grids: dict[str, Path], tmp_path: Path) -> 
 # --- errors -------------------------------------------------------------------------------------
 
 
+@pytest.mark.slow
 def test_misaligned_grids_name_both_specs(grids: dict[str, Path], tmp_path: Path) -> None:
     laser = load_grid(grids["doorway.laser"])
     (ox, oy), res = laser.spec.origin_m, laser.spec.resolution_m
@@ -296,6 +305,7 @@ def test_usage_errors(
     assert not (tmp_path / "f.npz").exists()
 
 
+@pytest.mark.slow
 def test_outputs_are_not_replaced_without_overwrite(grids: dict[str, Path], tmp_path: Path) -> None:
     out = tmp_path / "f.npz"
     args = [grids["doorway.sonar"], grids["doorway.laser"], "--method", "two-grid", "-o", out]
@@ -315,6 +325,7 @@ def test_help_says_grid1_is_the_less_accurate() -> None:
         assert name in r.output
 
 
+@pytest.mark.slow
 def test_the_same_grid_twice_keeps_two_layers(grids: dict[str, Path], tmp_path: Path) -> None:
     out, laser = tmp_path / "f.npz", grids["doorway.laser"]
     r = run(laser, laser, "--method", "two-grid", "-o", out, "--layers")

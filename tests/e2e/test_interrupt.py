@@ -120,6 +120,7 @@ def opened(pid: int, path: Path) -> Callable[[], bool]:
 
 @posix_only
 @needs_proc
+@pytest.mark.slow
 def test_build_grid_interrupted_leaves_nothing(tmp_path: Path) -> None:
     # about 2.5 s of reading, mapping at 1 cm and writing after the log is opened
     proc = start(
@@ -144,6 +145,7 @@ def test_build_grid_interrupted_leaves_nothing(tmp_path: Path) -> None:
 
 
 @posix_only
+@pytest.mark.slow
 def test_simulate_interrupted_leaves_nothing(tmp_path: Path) -> None:
     world = tmp_path / "long.yaml"  # the normal drive four times over: about 7 s to simulate
     loop = "[4.8, 5.4], [5.2, 7.0], [3.0, 7.6], [1.6, 7.4], [1.5, 5.6], [3.0, 6.4]"
@@ -180,6 +182,7 @@ matrix:
 
 @posix_only
 @pytest.mark.parametrize("group", [True, False], ids=["ctrl-c", "kill-parent"])
+@pytest.mark.slow
 def test_run_with_two_workers_interrupted(tmp_path: Path, group: bool) -> None:
     """Eight jobs of about 2 s on two workers; SIGINT a second after the first job started.
 
@@ -214,6 +217,7 @@ def test_run_with_two_workers_interrupted(tmp_path: Path, group: bool) -> None:
 
 
 @posix_only
+@pytest.mark.slow
 def test_run_interrupted_while_a_worker_is_idle(tmp_path: Path) -> None:
     """Three jobs on two workers: Ctrl-C once the second has finished and the third runs.
 
@@ -329,6 +333,7 @@ def mapped(pid: int, library: str) -> Callable[[], bool]:
 @needs_proc
 @pytest.mark.parametrize("how", ["console script", "python -m occfuse"])
 @pytest.mark.parametrize("delay", [0.0, 0.05, 0.1])
+@pytest.mark.slow
 def test_interrupted_while_starting_up(tmp_path: Path, delay: float, how: str) -> None:
     """Ctrl-C while the command line is still importing: the same one line, exit 130.
 

@@ -79,6 +79,7 @@ def manifests(out: Path) -> dict[str, float]:
     }
 
 
+@pytest.mark.slow
 def test_rerun_skips_everything_and_a_change_reruns_only_what_it_touches(tmp_path: Path) -> None:
     path = write(tmp_path, SMALL)
     out = tmp_path / "out"
@@ -131,6 +132,7 @@ def test_other_code_reruns_every_job(tmp_path: Path, monkeypatch: pytest.MonkeyP
     assert (again.ran, again.skipped) == (2, 0)
 
 
+@pytest.mark.slow
 def test_a_failing_job_does_not_stop_the_others(tmp_path: Path) -> None:
     text = SMALL.replace(
         "    - {label: laser, sensors: [laser]}",
@@ -145,6 +147,7 @@ def test_a_failing_job_does_not_stop_the_others(tmp_path: Path) -> None:
     assert table.count("failed") == 2 and "| laser |" in table
 
 
+@pytest.mark.slow
 def test_dask_local_cluster_runs_the_same_jobs(tmp_path: Path) -> None:
     distributed = pytest.importorskip("distributed")
     path = write(tmp_path, SMALL)
@@ -161,8 +164,17 @@ def test_dask_local_cluster_runs_the_same_jobs(tmp_path: Path) -> None:
     del local
 
 
-def test_unreachable_scheduler_is_a_usage_error(tmp_path: Path) -> None:
-    pytest.importorskip("distributed")
+def test_unreachable_scheduler_is_a_usage_error(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    distributed = pytest.importorskip("distributed")
+    real_client = distributed.Client
+
+    def client(address: str, *args: object, **kwargs: object) -> object:
+        """occfuse's Client(address, timeout=...), giving up after 1 s instead."""
+        return real_client(address, *args, **{**kwargs, "timeout": 1})
+
+    monkeypatch.setattr(distributed, "Client", client)
     path = write(tmp_path, SMALL)
     result = CliRunner().invoke(
         cli, ["run", str(path), "-o", str(tmp_path / "o"), "--scheduler", "tcp://127.0.0.1:1"]
@@ -191,6 +203,7 @@ def ok(rows: dict, method: str, situation: str, radius_cells: float = 2.0) -> bo
     return min_safety(rows, method, situation) >= radius_cells  # nan (no path) is not ok
 
 
+@pytest.mark.slow
 def test_table1_shows_the_papers_findings(table1: dict) -> None:
     assert not ok(table1, "laser", "low_obstacles")  # the laser collides with the low boxes
     assert not ok(table1, "sonar", "doorway")  # the sonar fails at the doorway
@@ -200,6 +213,7 @@ def test_table1_shows_the_papers_findings(table1: dict) -> None:
     assert ok(table1, "camera+sonar, one grid", "low_obstacles")
 
 
+@pytest.mark.slow
 def test_our_method_is_at_least_as_safe_as_the_papers_best(table1: dict) -> None:
     ours = "ours: occfuse-evidence, sonar+laser"
     best = "sonar+laser, two grids and filtration, different accuracy"

@@ -56,6 +56,7 @@ def laser_health(log: Path) -> dict[str, Any]:
     return build_grid(log, ["laser"], config).health["laser"].as_dict()
 
 
+@pytest.mark.slow
 def test_health_shows_the_laser_faults(logs: Path) -> None:
     normal = laser_health(ROOT / "sample_logs" / "doorway.mcap")
     blind = laser_health(logs / "doorway_laser_maxrange_once.mcap")
@@ -100,15 +101,18 @@ def table(logs: Path, tmp_path_factory: pytest.TempPathFactory) -> dict[tuple[st
     return rows
 
 
+@pytest.mark.slow
 def test_fusion_keeps_the_robot_clear_when_the_laser_topic_drops(table: dict) -> None:
     for method in ("laser", BEST, OURS):
         assert table[(method, "laser_dropout")] >= RADIUS_CELLS, method
 
 
+@pytest.mark.slow
 def test_our_fusion_keeps_the_robot_clear_when_the_laser_is_blind_once(table: dict) -> None:
     assert table[(OURS, "laser_blind_once")] >= RADIUS_CELLS
 
 
+@pytest.mark.slow
 def test_the_papers_best_fusion_when_the_laser_is_blind_once(table: dict) -> None:
     # holds since build-grid skips blind scans (LaserModel.blind_fraction); with
     # blind_fraction 1.0 the blind scans wipe the wall and this fails (see robustness.yaml)

@@ -6,6 +6,7 @@ from pathlib import Path
 
 import cv2
 import numpy as np
+import pytest
 import yaml
 from click.testing import CliRunner
 
@@ -36,6 +37,7 @@ def messages(path: Path) -> list[tuple[str, int, bytes]]:
     return [(m.topic, m.log_time, m.data) for m in LogReader(path).raw_messages()]
 
 
+@pytest.mark.slow
 def test_same_seed_same_messages_other_seed_other_noise(tmp_path: Path) -> None:
     world = small_world(tmp_path)
     for name, seed in (("a", "3"), ("b", "3"), ("c", "4")):

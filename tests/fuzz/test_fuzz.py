@@ -209,6 +209,7 @@ def damage(draw: st.DrawFn, data: bytes, chunks: list[tuple[int, int]]) -> bytes
 
 @settings(max_examples=150, **FUZZ)
 @given(data=st.data())
+@pytest.mark.slow
 def test_damaged_log_reads_or_raises_one_line(small_log: Any, data: st.DataObject) -> None:
     raw = data.draw(damage(*small_log))
     with scratch() as folder, time_limit(20):
@@ -223,6 +224,7 @@ def test_damaged_log_reads_or_raises_one_line(small_log: Any, data: st.DataObjec
 
 @settings(max_examples=50, **FUZZ)
 @given(data=st.data(), salvage=st.booleans())
+@pytest.mark.slow
 def test_damaged_log_on_the_command_line(
     small_log: Any, data: st.DataObject, salvage: bool
 ) -> None:
@@ -432,6 +434,7 @@ def image_payload(draw: st.DrawFn) -> Image:
 
 @settings(max_examples=60, **FUZZ)
 @given(image=image_payload())
+@pytest.mark.slow
 def test_images_in_a_log_decode_or_raise_one_line(image: Image) -> None:
     with scratch() as folder, time_limit(20):
         path = folder / "images.mcap"
@@ -556,6 +559,7 @@ def check_import(raw: bytes, name: str = "in.log") -> None:
 
 @settings(max_examples=250, **FUZZ)
 @given(raw=carmen_file())
+@pytest.mark.slow
 def test_carmen_import_succeeds_or_raises_one_line(raw: bytes) -> None:
     check_import(raw)
 
@@ -730,6 +734,7 @@ def dump(doc: Any) -> str:
 
 @settings(max_examples=150, **FUZZ)
 @given(doc=DOCUMENTS)
+@pytest.mark.slow
 def test_random_yaml_documents(doc: Any) -> None:
     with scratch() as folder:
         path = folder / "config.yaml"
@@ -792,6 +797,7 @@ def _paths(doc: Any, prefix: tuple[Any, ...] = ()) -> Iterator[tuple[Any, ...]]:
 
 @settings(max_examples=150, **FUZZ)
 @given(data=st.data(), which=st.sampled_from(sorted(VALID)))
+@pytest.mark.slow
 def test_valid_configs_with_wrong_types_deep_inside(data: st.DataObject, which: str) -> None:
     """A shipped config with one to three values replaced, keys deleted or keys added."""
     doc = copy.deepcopy(VALID[which])

@@ -53,6 +53,7 @@ def passable_door_columns(grid: Grid) -> int:
     return int((door < 0.5).all(axis=0).sum())
 
 
+@pytest.mark.slow
 def test_laser_grid_matches_the_pattern_on_normal(grids: dict[str, Grid]) -> None:
     pattern = load_grid(SAMPLES / "normal.pattern.npz")
     q = grid_quality(grids["normal_laser"].occupancy, pattern.occupancy, tol=1)
@@ -61,6 +62,7 @@ def test_laser_grid_matches_the_pattern_on_normal(grids: dict[str, Grid]) -> Non
     assert q.precision >= 0.98
 
 
+@pytest.mark.slow
 def test_laser_misses_the_low_boxes_and_the_sonar_has_them(grids: dict[str, Grid]) -> None:
     for x0, y0, x1, y1 in BOXES:
         around = (x0 - 0.1, y0 - 0.1, x1 + 0.1, y1 + 0.1)
@@ -69,12 +71,14 @@ def test_laser_misses_the_low_boxes_and_the_sonar_has_them(grids: dict[str, Grid
         assert (region(grids["low_sonar"], *around) > 0.65).sum() >= 20
 
 
+@pytest.mark.slow
 def test_filtered_one_grid_keeps_the_low_boxes(grids: dict[str, Grid]) -> None:
     for x0, y0, x1, y1 in BOXES:
         around = (x0 - 0.05, y0 - 0.05, x1 + 0.05, y1 + 0.05)
         assert (region(grids["low_one_filtered"], *around) > 0.65).sum() >= 3
 
 
+@pytest.mark.slow
 def test_raw_sonar_closes_the_door_and_filtered_sonar_laser_opens_it(
     grids: dict[str, Grid],
 ) -> None:
@@ -316,6 +320,7 @@ def test_a_corrupt_static_transform_is_a_data_error_unless_the_config_mounts_it(
     assert result.exit_code == 0, result.output
 
 
+@pytest.mark.slow
 def test_camera_in_one_grid_with_sonar_keeps_the_low_boxes(tmp_path: Path) -> None:
     out = tmp_path / "cs.npz"
     args = [

@@ -56,6 +56,7 @@ def profiles(tmp_path_factory: pytest.TempPathFactory) -> Path:
     return out
 
 
+@pytest.mark.slow
 def test_low_boxes_are_in_the_camera_grid(low: tuple[Grid, Path]) -> None:
     grid, _ = low
     assert _f1("low_obstacles", grid) >= 0.75
@@ -78,16 +79,19 @@ def test_low_boxes_are_in_the_camera_grid(low: tuple[Grid, Path]) -> None:
         assert (window > 0.65).sum() >= 10, box  # the box's visible border is occupied
 
 
+@pytest.mark.slow
 def test_normal_matches_the_obstacle_borders() -> None:
     assert _f1("normal", _grid("normal")) >= 0.75
 
 
+@pytest.mark.slow
 def test_debug_images(low: tuple[Grid, Path]) -> None:
     _, d = low
     for name in ("undistorted", "birdseye", "cells", "postprocessed"):
         assert (d / f"{name}.png").stat().st_size > 100
 
 
+@pytest.mark.slow
 def test_histogram_beats_gaussian_on_the_floor_coloured_crate(profiles: Path) -> None:
     f1_gauss = _f1("calib_profile", _grid("calib_profile", "gaussian"))
     f1_hist = _f1("calib_profile", _grid("calib_profile", str(profiles)))

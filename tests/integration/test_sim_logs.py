@@ -10,6 +10,7 @@ import math
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 from occfuse.core.poses import PoseTrack
 from occfuse.io.logs import LogReader
@@ -172,6 +173,7 @@ def test_camera_images_show_the_low_boxes() -> None:
     assert seen >= 20
 
 
+@pytest.mark.slow
 def test_committed_sample_logs_are_what_the_worlds_make(tmp_path: Path) -> None:
     # messages, not file bytes: the MCAP header names the occfuse version that wrote it
     write_samples(tmp_path, previews=False)

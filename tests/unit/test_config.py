@@ -94,6 +94,7 @@ def test_effective_config_round_trips(tmp_path: Path) -> None:
 
 
 @given(st.dictionaries(st.text(min_size=1, max_size=8), st.integers() | st.text() | st.none()))
+@pytest.mark.slow
 def test_random_mappings_give_config_or_config_error(data: dict[str, object]) -> None:
     try:
         parse_section(Build, data)
