@@ -97,6 +97,9 @@ def write_log(
     return path
 
 
+pytestmark = pytest.mark.slow  # (each case maps a 30 s laser log)
+
+
 @pytest.fixture(scope="module")
 def logs(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
     d = tmp_path_factory.mktemp("poses")

@@ -14,6 +14,7 @@ from typing import Any
 
 import cv2
 import numpy as np
+import pytest
 import yaml
 from rosbags.typesys import Stores, get_typestore
 
@@ -258,6 +259,7 @@ def assert_same_messages(got: Path, want: Path) -> None:
             assert_close_value(gm, wm, path)
 
 
+@pytest.mark.slow
 def test_committed_sample_logs_are_what_the_worlds_make(tmp_path: Path) -> None:
     # messages, not file bytes: the MCAP header names the occfuse version that wrote it
     write_samples(tmp_path, previews=False)
