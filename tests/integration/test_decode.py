@@ -75,7 +75,7 @@ def test_topics_report_types_kinds_and_counts(
     assert topics["/scan"].kind == "laser"
     assert topics["/sonar"].kind == "sonar"
     assert topics["/amcl_pose"].kind == "pose"
-    assert topics["/odom"].kind == "pose"
+    assert topics["/odom"].kind == "odom"  # (plain odometry: a kind of its own)
     assert topics["/camera/image_raw"].kind == "image"
     assert topics["/camera/camera_info"].kind == "camera_info"
     assert topics["/tf_static"].kind == "tf"
