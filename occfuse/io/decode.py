@@ -1,8 +1,9 @@
 """Message decoding: raw MCAP message bytes to occfuse's value types.
 
-Three encodings are understood: ROS 2 CDR (``ros2msg``/``ros2idl`` schemas, decoded with
-rosbags from the definitions embedded in the file), Foxglove protobuf (a ``FileDescriptorSet``
-schema) and Foxglove JSON. Each decoded message is then normalised by its type name
+Four encodings are understood: ROS 2 CDR (``ros2msg``/``ros2idl`` schemas, decoded with
+rosbags from the definitions embedded in the file), ROS 1 (the message definitions a ROS 1 bag
+stores with each connection), Foxglove protobuf (a ``FileDescriptorSet`` schema) and Foxglove
+JSON. Each decoded message is then normalised by its type name
 (``sensor_msgs/msg/LaserScan`` or ``foxglove.LaserScan`` ...) into a small frozen value type of
 :mod:`occfuse.types`, with stamps in integer nanoseconds and SI units.
 """
@@ -42,13 +43,16 @@ KIND_OF_TYPE: dict[str, str] = {
     "nav_msgs/msg/Odometry": POSE,
     "foxglove.PoseInFrame": POSE,
     "tf2_msgs/msg/TFMessage": TF,
+    "tf/msg/tfMessage": TF,  # ROS 1's older TF type, the same layout
     "foxglove.FrameTransform": TF,
     "foxglove.FrameTransforms": TF,
 }
 
 # Types whose CDR form starts with a std_msgs/Header: their frame id can be read without a decode.
 _HEADER_FIRST = {
-    name for name in KIND_OF_TYPE if "/msg/" in name and name != "tf2_msgs/msg/TFMessage"
+    name
+    for name in KIND_OF_TYPE
+    if "/msg/" in name and name not in ("tf2_msgs/msg/TFMessage", "tf/msg/tfMessage")
 }
 
 
@@ -106,6 +110,36 @@ class CdrDecoder:
         """Decode one message of ``typename``."""
         store = self._store if typename in self._known else self._builtin
         return store.deserialize_cdr(data, typename)
+
+
+class Ros1Decoder:
+    """Decodes ROS 1 messages with rosbags, from the definitions stored in a ROS 1 bag.
+
+    Falls back to rosbags' built-in ROS 1 Noetic definitions for a type the bag does not
+    define. Decoded messages have the ROS 2 field layout of rosbags (``header.stamp.sec`` and
+    ``.nanosec``, plus the ROS 1 header's ``seq``), so the ``_ros_*`` normalisers take them.
+    """
+
+    def __init__(self) -> None:
+        from rosbags.typesys import Stores, get_typestore
+
+        self._store = get_typestore(Stores.EMPTY)
+        self._builtin = get_typestore(Stores.ROS1_NOETIC)
+        self._known: set[str] = set()
+
+    def add_schema(self, name: str, text: str) -> None:
+        """Register a connection's ``message_definition`` (the type and its dependencies)."""
+        from rosbags.typesys import get_types_from_msg
+
+        types = get_types_from_msg(text, normalise_type_name(name))
+        new = {k: v for k, v in types.items() if k not in self._known}
+        self._store.register(new)
+        self._known.update(new)
+
+    def decode(self, typename: str, data: bytes | memoryview) -> Any:
+        """Decode one message of ``typename``."""
+        store = self._store if typename in self._known else self._builtin
+        return store.deserialize_ros1(data, typename)
 
 
 class ProtobufDecoder:
@@ -298,15 +332,16 @@ def _fox_raw_image(m: Mapping[str, Any], t: int, topic: str) -> Image:
 
 
 def _ros_camera_info(m: Any, t: int, topic: str) -> CameraInfo:
+    ros1 = not hasattr(m, "k")  # ROS 1 names the matrices D, K, R, P
     return CameraInfo(
         _stamp_ros(m.header, t),
         m.header.frame_id,
         int(m.width),
         int(m.height),
         m.distortion_model,
-        np.asarray(m.d, dtype=np.float64),
-        np.asarray(m.k, dtype=np.float64).reshape(3, 3),
-        np.asarray(m.p, dtype=np.float64).reshape(3, 4),
+        np.asarray(m.D if ros1 else m.d, dtype=np.float64),
+        np.asarray(m.K if ros1 else m.k, dtype=np.float64).reshape(3, 3),
+        np.asarray(m.P if ros1 else m.p, dtype=np.float64).reshape(3, 4),
     )
 
 
@@ -418,24 +453,31 @@ NORMALISERS: dict[str, Callable[[Any, int, str], Any]] = {
     "nav_msgs/msg/Odometry": _ros_odom,
     "foxglove.PoseInFrame": _fox_pose,
     "tf2_msgs/msg/TFMessage": _ros_tf,
+    "tf/msg/tfMessage": _ros_tf,
     "foxglove.FrameTransform": _fox_tf,
     "foxglove.FrameTransforms": _fox_tfs,
 }
 
 
 def cdr_frame_id(data: bytes | memoryview) -> str | None:
-    """The ``header.frame_id`` of a CDR message that starts with a std_msgs/Header, no decode.
+    """The ``header.frame_id`` of a message that starts with a std_msgs/Header, no decode.
 
-    Layout: 4-byte encapsulation, int32 sec, uint32 nanosec, uint32 length (with NUL), chars.
-    Returns None when the bytes do not look like that.
+    CDR: 4-byte encapsulation, int32 sec, uint32 nanosec, uint32 length (with the NUL), chars.
+    ROS 1: uint32 seq, uint32 sec, uint32 nsec, uint32 length (no NUL), chars. The two are told
+    apart by the NUL that ends every CDR string (a ROS 1 frame id holds none).
+    Returns None when the bytes look like neither.
     """
     raw = bytes(data[:4096])
-    if len(raw) < 16 or raw[1] not in (0, 1):
+    if len(raw) < 16:
         return None
-    n = int.from_bytes(raw[12:16], "little" if raw[1] == 1 else "big")
-    if n < 1 or 16 + n > len(raw):
-        return None
-    return raw[16 : 16 + n - 1].decode("utf-8", errors="replace")
+    if raw[1] in (0, 1):
+        n = int.from_bytes(raw[12:16], "little" if raw[1] == 1 else "big")
+        if n >= 1 and 16 + n <= len(raw) and raw[16 + n - 1] == 0:
+            return raw[16 : 16 + n - 1].decode("utf-8", errors="replace")
+    n = int.from_bytes(raw[12:16], "little")
+    if 16 + n <= len(raw) and 0 not in raw[16 : 16 + n]:
+        return raw[16 : 16 + n].decode("utf-8", errors="replace")
+    return None
 
 
 def header_first(typename: str) -> bool:

@@ -1,10 +1,12 @@
-"""Reading robot logs: MCAP files and rosbag2 folders, streamed, with corruption handling.
+"""Reading robot logs: MCAP files, rosbag2 folders and ROS 1 bags, streamed, with damage handling.
 
 :class:`LogReader` opens a log, lists its topics, and iterates messages by topic and time window
 in log-time order, decoded and normalised into :mod:`occfuse.types`. Memory does not grow with
 the log: chunks are read one at a time from the chunk index (only chunks whose time ranges
-overlap are held together). The container itself (records, chunks, CRCs, salvage) is
-:mod:`occfuse.io.mcap_container`'s, the decoding :mod:`occfuse.io.decode`'s.
+overlap are held together). The containers are :mod:`occfuse.io.mcap_container`'s (MCAP files,
+rosbag2 folders in MCAP storage: records, chunks, CRCs, salvage) and
+:mod:`occfuse.io.rosbag_container`'s (ROS 1 bags V2.0, rosbag2 sqlite3 folders and ``.db3``
+files, read with rosbags); the decoding is :mod:`occfuse.io.decode`'s.
 
 Damage is reported, not hidden: chunk and summary CRCs are checked (where the writer set them),
 and a truncated or damaged file raises a one-line :class:`~occfuse.errors.LogFormatError` naming
@@ -15,6 +17,7 @@ many messages were recovered and lost.
 
 from __future__ import annotations
 
+import logging
 import os
 from collections.abc import Iterable, Iterator
 from dataclasses import dataclass
@@ -26,7 +29,10 @@ from mcap.records import Channel, Message, Schema
 
 from occfuse.errors import LogFormatError, TopicNotFoundError, UsageError
 from occfuse.io import decode as dec
+from occfuse.io import rosbag_container as rbc
 from occfuse.io.mcap_container import McapFile, SalvageReport
+
+log = logging.getLogger(__name__)
 
 #: Default topic names per kind (docs/ARCHITECTURE.md); preferred when present.
 DEFAULT_TOPICS = {
@@ -62,11 +68,24 @@ class RawMessage:
     data: bytes
 
 
-def _mcap_files(path: Path) -> list[Path]:
-    """The MCAP files of a log: the file itself, or a rosbag2 folder's files in order."""
+def _open_log(path: Path) -> list[Path] | rbc.RosbagSource:
+    """The MCAP files of a log (the file, or a rosbag2 folder's files in order), or the
+    rosbags source of a ROS 1 bag, a rosbag2 sqlite3 folder or a ``.db3`` file."""
     if not path.exists():
         raise UsageError("no such file or folder", path, "check the path")
     if path.is_file():
+        kind = rbc.sniff(path)
+        if kind == "ros1":
+            _check_ros1_version(path)
+            return rbc.RosbagSource(path, rbc.ROS1, [path])
+        if kind == "sqlite3":
+            return rbc.RosbagSource(path, "sqlite3", [path])
+        if kind != "mcap":
+            raise LogFormatError(
+                "not an MCAP file (bad magic bytes at offset 0)",
+                path,
+                "give a .mcap file, a rosbag2 folder or a ROS 1 .bag file",
+            )
         return [path]
     meta_path = path / "metadata.yaml"
     if not meta_path.is_file():
@@ -80,9 +99,9 @@ def _mcap_files(path: Path) -> list[Path]:
         compression = info.get("compression_mode") or ""
     except (yaml.YAMLError, KeyError, TypeError, AttributeError) as err:
         raise LogFormatError(f"unreadable metadata.yaml: {err}", meta_path) from err
-    if storage != "mcap":
+    if storage not in ("mcap", "sqlite3"):
         raise LogFormatError(
-            f"rosbag2 storage {storage!r} is not supported, only mcap",
+            f"rosbag2 storage {storage!r} is not supported, only mcap and sqlite3",
             path,
             "convert it with `ros2 bag convert` or rosbags-convert to MCAP storage",
         )
@@ -93,24 +112,49 @@ def _mcap_files(path: Path) -> list[Path]:
         raise LogFormatError(
             f"rosbag2 {compression}-compressed bags are not supported",
             path,
-            "convert it to an uncompressed MCAP bag with `ros2 bag convert`",
+            f"convert it to an uncompressed {storage} bag with `ros2 bag convert`",
         )
-    files = [path / n for n in names] or sorted(path.glob("*.mcap"))
+    ext = "*.mcap" if storage == "mcap" else "*.db3"
+    files = [path / n for n in names] or sorted(path.glob(ext))
     missing = [f for f in files if not f.is_file()]
+    if storage == "sqlite3":
+        if missing or not files:
+            raise LogFormatError(
+                f"bag lists missing file {missing[0] if missing else ext}",
+                path,
+                "copy the bag's .db3 files into the folder, or give one .db3 file by itself",
+            )
+        return rbc.RosbagSource(path, "sqlite3", files)
     if missing or not files:
         raise LogFormatError(f"bag lists missing file {missing[0] if missing else '*.mcap'}", path)
     return files
 
 
+def _check_ros1_version(path: Path) -> None:
+    """Only ROS 1 bag format V2.0 is read: name the version of any other."""
+    with path.open("rb") as f:
+        line = f.readline(32).rstrip(b"\n").decode("ascii", errors="replace")
+    version = line.removeprefix("#ROSBAG V")
+    if version != "2.0":
+        raise LogFormatError(
+            f"ROS 1 bag format V{version} is not supported, only V2.0",
+            path,
+            f"rewrite it as V2.0 on a ROS 1 machine: `rosbag filter {path.name} out.bag True`",
+        )
+
+
 class LogReader:
-    """A robot log (an ``.mcap`` file or a rosbag2 folder), read as a stream.
+    """A robot log, read as a stream: an ``.mcap`` file, a rosbag2 folder (MCAP or sqlite3
+    storage), a rosbag2 ``.db3`` file or a ROS 1 ``.bag`` (format V2.0).
 
     Parameters
     ----------
     path
-        The ``.mcap`` file or rosbag2 folder.
+        The log file or rosbag2 folder.
     salvage
         Read damaged files as far as possible instead of raising (see :attr:`salvage_report`).
+        ROS 1 and sqlite3 bags are read whole or not at all; their salvage only skips
+        undecodable messages.
 
     Examples
     --------
@@ -122,10 +166,18 @@ class LogReader:
     def __init__(self, path: str | os.PathLike[str], salvage: bool = False) -> None:
         self.path = Path(path)
         self.salvage = salvage
-        self._files = [McapFile(p, salvage) for p in _mcap_files(self.path)]
+        opened = _open_log(self.path)
+        self._bag: rbc.RosbagSource | None = None
+        self._files: list[McapFile] = []
+        if isinstance(opened, rbc.RosbagSource):
+            self._bag = opened
+        else:
+            self._files = [McapFile(p, salvage) for p in opened]
         for f in self._files:
             if not f.channels:
                 f.scan_channels()
+        self._bag_decoders: dict[str, Any] = {}
+        self._bag_undecodable = 0
         self._decoders: dict[tuple[int, int], Any] = {}
         self._cdr: dict[int, dec.CdrDecoder] = {}
         self._bad_schemas: dict[tuple[int, int], str] = {}
@@ -141,21 +193,40 @@ class LogReader:
 
     @property
     def files(self) -> list[Path]:
-        """The MCAP files read (one for an ``.mcap``, several for a split bag)."""
+        """The files read (one for an ``.mcap`` or ``.bag``, several for a split bag)."""
+        if self._bag is not None:
+            return list(self._bag.files)
         return [f.path for f in self._files]
 
     @property
     def profile(self) -> str:
-        """The MCAP profile of the first file (``ros2`` for ROS 2 logs)."""
+        """The MCAP profile of the first file (``ros2`` for ROS 2 logs, ``ros1`` for a ROS 1
+        bag)."""
+        if self._bag is not None:
+            return self._bag.profile
         return self._files[0].profile
 
     @property
     def library(self) -> str:
-        """The library that wrote the first file."""
+        """The library that wrote the first file (for a bag read with rosbags, its container)."""
+        if self._bag is not None:
+            return self._bag.library
         return self._files[0].library
 
     def topics(self) -> dict[str, TopicInfo]:
         """Topics by name, with type, encodings, message count (-1 when unknown) and kind."""
+        if self._bag is not None:
+            return {
+                t.topic: TopicInfo(
+                    t.topic,
+                    t.msgtype,
+                    t.message_encoding,
+                    t.schema_encoding,
+                    t.count,
+                    dec.KIND_OF_TYPE.get(t.msgtype),
+                )
+                for t in self._bag.topics()
+            }
         out: dict[str, TopicInfo] = {}
         for f in self._files:
             counts = f.topic_counts()
@@ -215,6 +286,10 @@ class LogReader:
         end_ns: int | None = None,
     ) -> Iterator[RawMessage]:
         """Messages as stored, for ``topics`` and ``start_ns <= log_time < end_ns``, in order."""
+        if self._bag is not None:
+            for topic, msgtype, t, data in self._bag.messages(_wanted(topics), start_ns, end_ns):
+                yield RawMessage(topic, msgtype, t, t, data)
+            return
         for _f, ch, schema, msg in self._iter(topics, start_ns, end_ns):
             name = dec.normalise_type_name(schema.name) if schema else ""
             yield RawMessage(ch.topic, name, msg.log_time, msg.publish_time, msg.data)
@@ -232,6 +307,9 @@ class LogReader:
         A file without a chunk index, and any file read with ``salvage``, is read linearly:
         its messages come in file order, which recorders write in log-time order.
         """
+        if self._bag is not None:
+            yield from self._read_bag(topics, start_ns, end_ns)
+            return
         for fi, ch, schema, msg in self._iter(topics, start_ns, end_ns):
             try:
                 yield ch.topic, self._decode(fi, ch, schema, msg)
@@ -244,10 +322,59 @@ class LogReader:
                 self.undecodable += 1
                 self._files[fi].report.undecodable += 1
 
+    def _read_bag(
+        self, topics: Iterable[str] | str | None, start: int | None, end: int | None
+    ) -> Iterator[tuple[str, Any]]:
+        assert self._bag is not None
+        encodings = {t.topic: t.message_encoding for t in self._bag.topics()}
+        for topic, msgtype, t, data in self._bag.messages(_wanted(topics), start, end):
+            try:
+                value = self._bag_decoder(encodings[topic]).decode(msgtype, data)
+                norm = dec.NORMALISERS.get(msgtype)
+                yield topic, norm(value, t, topic) if norm else value
+            except LogFormatError:
+                raise
+            except Exception as err:  # damaged data raises anything
+                if not self.salvage:
+                    raise dec.decode_error(str(self.path), topic, t, err) from err
+                self._bag_undecodable += 1
+
+    def _bag_decoder(self, encoding: str) -> Any:
+        """The decoder of a bag's ``ros1`` or ``cdr`` messages, with the bag's definitions."""
+        decoder = self._bag_decoders.get(encoding)
+        if decoder is not None:
+            return decoder
+        assert self._bag is not None
+        if encoding not in (rbc.ROS1, rbc.CDR):
+            raise LogFormatError(
+                f"message encoding {encoding!r} is not supported",
+                self.path,
+                "occfuse reads ROS 1 bags and rosbag2 bags of ROS 2 CDR",
+            )
+        ros1 = dec.Ros1Decoder() if encoding == rbc.ROS1 else None
+        cdr = dec.CdrDecoder() if ros1 is None else None
+        for t in self._bag.topics():
+            if t.message_encoding != encoding or not t.msgdef:
+                continue
+            try:
+                if ros1 is not None:
+                    ros1.add_schema(t.msgtype, t.msgdef)
+                elif cdr is not None:
+                    cdr.add_schema(t.msgtype, t.schema_encoding, t.msgdef.encode())
+            except Exception as err:  # noqa: BLE001 - damaged definition text
+                # the type falls back to rosbags' built-in definitions; a mismatch then
+                # fails as a decode error naming the topic
+                log.warning(
+                    "%s: the definition of %s cannot be parsed (%s)", self.path, t.msgtype, err
+                )
+        decoder = ros1 if ros1 is not None else cdr
+        self._bag_decoders[encoding] = decoder
+        return decoder
+
     def _iter(
         self, topics: Iterable[str] | str | None, start: int | None, end: int | None
     ) -> Iterator[tuple[int, Channel, Schema | None, Message]]:
-        wanted = {topics} if isinstance(topics, str) else (None if topics is None else set(topics))
+        wanted = _wanted(topics)
         for fi, f in enumerate(self._files):
             for ch, schema, msg in f.messages(wanted, start, end):
                 yield fi, ch, schema, msg
@@ -295,6 +422,12 @@ class LogReader:
     @property
     def salvage_report(self) -> SalvageReport:
         """What the last full read recovered (summed over the files)."""
+        if self._bag is not None:
+            return SalvageReport(
+                recovered=self._bag.read_count,
+                expected=self._bag.message_count,
+                undecodable=self._bag_undecodable,
+            )
         total = SalvageReport()
         expected = 0
         for f in self._files:
@@ -307,6 +440,10 @@ class LogReader:
             expected = -1 if r.expected is None or expected < 0 else expected + r.expected
         total.expected = None if expected < 0 else expected
         return total
+
+
+def _wanted(topics: Iterable[str] | str | None) -> set[str] | None:
+    return {topics} if isinstance(topics, str) else (None if topics is None else set(topics))
 
 
 def _alternatives(kind: str, of_kind: list[str]) -> str:

@@ -221,9 +221,11 @@ def fuse_log(
 
 
 def is_log(path: PathLike) -> bool:
-    """Whether ``path`` names a log (an ``.mcap`` file or a rosbag2 folder), not a grid."""
+    """Whether ``path`` names a log (a log file or a rosbag2 folder), not a grid."""
     p = Path(path)
-    return p.suffix.lower() == ".mcap" or (p.is_dir() and (p / "metadata.yaml").is_file())
+    return p.suffix.lower() in (".mcap", ".bag", ".db3") or (
+        p.is_dir() and (p / "metadata.yaml").is_file()
+    )
 
 
 def load_fuse_config(path: PathLike | None) -> tuple[BuildConfig, FusionSection]:

@@ -512,7 +512,7 @@ def test_rosbag2_folder_with_split_files_reads_them_all(tmp_path: Path) -> None:
         ]
 
 
-def test_rosbag2_sqlite3_bag_is_a_clear_error(tmp_path: Path) -> None:
+def test_rosbag2_sqlite3_bag_is_read(tmp_path: Path) -> None:
     from rosbags.rosbag2 import StoragePlugin, Writer
 
     store = humble_store()
@@ -529,11 +529,9 @@ def test_rosbag2_sqlite3_bag_is_a_clear_error(tmp_path: Path) -> None:
             ),
         )
         w.write(conn, 1, store.serialize_cdr(msg, POSE_T))
-    with pytest.raises(LogFormatError) as err:
-        LogReader(bag)
-    msg_text = str(err.value)
-    assert msg_text.startswith(f"{bag}: rosbag2 storage 'sqlite3' is not supported, only mcap")
-    assert "convert" in msg_text
+    with LogReader(bag) as log:  # more in tests/integration/test_rosbag_logs.py
+        assert log.files == [bag / "sqlbag.db3"]
+        assert [v.stamp_ns for _, v in log.read(log.select_topic("pose"))] == [1_000_000_000]
 
 
 @pytest.mark.parametrize("mode", ["file", "message"])
