@@ -81,11 +81,7 @@ def _open_log(path: Path) -> list[Path] | rbc.RosbagSource:
         if kind == "sqlite3":
             return rbc.RosbagSource(path, "sqlite3", [path])
         if kind != "mcap":
-            raise LogFormatError(
-                "not an MCAP file (bad magic bytes at offset 0)",
-                path,
-                "give a .mcap file, a rosbag2 folder or a ROS 1 .bag file",
-            )
+            raise _not_a_log(path)
         return [path]
     meta_path = path / "metadata.yaml"
     if not meta_path.is_file():
@@ -128,6 +124,18 @@ def _open_log(path: Path) -> list[Path] | rbc.RosbagSource:
     if missing or not files:
         raise LogFormatError(f"bag lists missing file {missing[0] if missing else '*.mcap'}", path)
     return files
+
+
+def _not_a_log(path: Path) -> LogFormatError:
+    """The error for a file of none of the containers, worded after its suffix."""
+    suffix = path.suffix.lower()
+    if suffix == ".bag":
+        what = "not a ROS 1 bag (no #ROSBAG magic at offset 0)"
+    elif suffix == ".db3":
+        what = "not a rosbag2 sqlite3 file (no SQLite magic at offset 0)"
+    else:
+        what = "not an MCAP file (bad magic bytes at offset 0)"
+    return LogFormatError(what, path, "give a .mcap file, a rosbag2 folder or a ROS 1 .bag file")
 
 
 def _check_ros1_version(path: Path) -> None:

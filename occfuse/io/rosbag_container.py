@@ -34,6 +34,10 @@ ROS1, CDR = "ros1", "cdr"
 
 _REINDEX = "run `rosbag reindex {name}` on a ROS 1 machine, then read it again"
 _NO_SALVAGE = "; --salvage cannot read a ROS 1 bag without its index"
+_RECOVER = (
+    "recover it with `sqlite3 {name} .recover | sqlite3 fixed.db3`; "
+    "--salvage cannot read a damaged sqlite3 database"
+)
 
 
 def sniff(path: Path) -> str:
@@ -204,10 +208,11 @@ class RosbagSource:
                 db,
                 "give the folder or .db3 file that `ros2 bag record` wrote",
             )
+        detail = text.split(f"{db}: ", 1)[-1].rstrip(".")
         return LogFormatError(
-            f"cannot read the rosbag2 sqlite3 bag: {text.rstrip('.')}",
+            f"damaged rosbag2 sqlite3 database: {detail}",
             db,
-            "check it with `ros2 bag info`; --salvage cannot read a damaged sqlite3 database",
+            _RECOVER.format(name=db.name),
         )
 
     def _db_named(self, text: str) -> Path:
@@ -218,17 +223,19 @@ class RosbagSource:
         return self.path
 
     def _damaged(self, err: Exception) -> LogFormatError:
-        detail = f"{type(err).__name__}: {err}"
+        detail = f"{type(err).__name__}: {err}".rstrip(".")
         if self.kind == ROS1:
             return LogFormatError(
-                f"damaged ROS 1 bag after {self.read_count} messages: {detail}",
+                f"damaged ROS 1 bag: a chunk after {self.read_count} messages cannot be read "
+                f"({detail})",
                 self.path,
-                _REINDEX.format(name=self.path.name) + _NO_SALVAGE,
+                "get an intact copy of the bag; --salvage cannot skip damaged ROS 1 chunks",
             )
+        db = self._db_named(str(err))
         return LogFormatError(
-            f"damaged rosbag2 sqlite3 bag after {self.read_count} messages: {detail}",
-            self.path,
-            "--salvage cannot read a damaged sqlite3 database; try sqlite3's `.recover`",
+            f"damaged rosbag2 sqlite3 database after {self.read_count} messages: {detail}",
+            db,
+            _RECOVER.format(name=db.name),
         )
 
 

@@ -1,0 +1,441 @@
+"""ROS 1 bags and rosbag2 sqlite3 bags: the same values, topics and grids as from MCAP, and errors.
+
+The logs are written in tmp_path with rosbags' own writers (``rosbag1.Writer``, and
+``rosbag2.Writer`` with sqlite3 storage) from known values, or from a slice of
+``sample_logs/normal.mcap`` converted message by message, and compared with the same content
+written as MCAP by occfuse's LogWriter.
+"""
+
+from __future__ import annotations
+
+import json
+import sqlite3
+from collections.abc import Iterable
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+from click.testing import CliRunner
+
+from occfuse.cli.main import cli
+from occfuse.errors import EXIT_DATA, DecodeError, LogFormatError
+from occfuse.io import decode as dec
+from occfuse.io.logs import LogReader
+from occfuse.types import LaserScan, PoseStamped, Transform
+from tests.support.logs import (
+    CINFO_T,
+    TF_T,
+    Item,
+    assert_same_value,
+    humble_store,
+    ros_message,
+    rosbags_mk,
+    sample_items,
+    scan_items,
+    write_with_occfuse,
+)
+
+NORMAL = Path(__file__).resolve().parents[2] / "sample_logs" / "normal.mcap"
+S = 1_000_000_000
+
+
+# ---------------------------------------------------------------------------------------------
+# Writers.
+
+
+def ros1_store() -> Any:
+    """rosbags' Noetic store plus the TF types (which it does not hold)."""
+    from rosbags.typesys import Stores, get_types_from_msg, get_typestore
+
+    store = get_typestore(Stores.ROS1_NOETIC)
+    for name in (TF_T, "tf/msg/tfMessage"):
+        store.register(get_types_from_msg("geometry_msgs/TransformStamped[] transforms", name))
+    return store
+
+
+def ros1_mk(store: Any, tf_type: str = TF_T) -> Any:
+    """A message factory for ``ros_message`` making ROS 1 objects (Header.seq, CameraInfo's K)."""
+    seq = [0]
+
+    def mk(msgtype: str, **kw: Any) -> Any:
+        if msgtype == "std_msgs/msg/Header":
+            seq[0] += 1
+            kw = {"seq": seq[0], **kw}
+        elif msgtype == CINFO_T:
+            kw = {k.upper() if k in ("d", "k", "r", "p") else k: v for k, v in kw.items()}
+        elif msgtype == TF_T:
+            msgtype = tf_type
+        return store.types[msgtype](**_no_none(kw))
+
+    return mk
+
+
+def cdr_mk(store: Any) -> Any:
+    """``rosbags_mk`` that also takes a scan without intensities (as decoded from a log)."""
+    return lambda msgtype, **kw: store.types[msgtype](**_no_none(kw))
+
+
+def _no_none(kw: dict[str, Any]) -> dict[str, Any]:
+    if kw.get("intensities", 0) is None:
+        kw = {**kw, "intensities": np.zeros(0, np.float32)}
+    return kw
+
+
+def write_ros1(
+    path: Path, items: Iterable[Item], compression: str | None = None, tf_type: str = TF_T
+) -> Path:
+    """``items`` as a ROS 1 bag (V2.0), ``/tf_static`` latched, TF as ``tf_type``."""
+    from rosbags.rosbag1 import Writer
+
+    store = ros1_store()
+    mk = ros1_mk(store, tf_type)
+    w = Writer(path)
+    if compression:
+        w.set_compression(Writer.CompressionFormat[compression.upper()])
+    conns: dict[str, Any] = {}
+    with w:
+        for it in items:
+            msgtype = tf_type if it.msgtype == TF_T else it.msgtype
+            if it.topic not in conns:
+                latching = 1 if "tf_static" in it.topic else None
+                conns[it.topic] = w.add_connection(
+                    it.topic, msgtype, typestore=store, latching=latching
+                )
+            w.write(
+                conns[it.topic], it.log_time, store.serialize_ros1(ros_message(mk, it), msgtype)
+            )
+    return path
+
+
+def write_sqlite3(folder: Path, items: Iterable[Item]) -> Path:
+    """``items`` as a rosbag2 folder in sqlite3 storage."""
+    from rosbags.rosbag2 import StoragePlugin, Writer
+
+    store = humble_store()
+    mk = cdr_mk(store)
+    conns: dict[str, Any] = {}
+    with Writer(folder, version=9, storage_plugin=StoragePlugin.SQLITE3) as w:
+        for it in items:
+            if it.topic not in conns:
+                conns[it.topic] = w.add_connection(it.topic, it.msgtype, typestore=store)
+            w.write(
+                conns[it.topic], it.log_time, store.serialize_cdr(ros_message(mk, it), it.msgtype)
+            )
+    return folder
+
+
+def write_as(fmt: str, tmp_path: Path, items: list[Item]) -> Path:
+    """``items`` as ``mcap``, ``ros1``, ``sqlite3`` (a folder) or ``db3`` (its lone file)."""
+    if fmt == "mcap":
+        return write_with_occfuse(tmp_path / "log.mcap", items)
+    if fmt == "ros1":
+        return write_ros1(tmp_path / "log.bag", items)
+    folder = write_sqlite3(tmp_path / "sqlbag", items)
+    return folder if fmt == "sqlite3" else folder / "sqlbag.db3"
+
+
+def normal_slice(seconds: float = 5.0) -> list[Item]:
+    """The first seconds of normal.mcap's scans, poses and static TF, plus a dynamic /tf."""
+    topics = ["/scan", "/pose", "/tf_static"]
+    with LogReader(NORMAL) as log:
+        t0 = next(log.raw_messages()).log_time
+        end = t0 + int(seconds * S)
+        raws = log.raw_messages(topics, None, end)
+        items = [
+            Item(topic, raw.msgtype, value, raw.log_time)
+            for raw, (topic, value) in zip(raws, log.read(topics, None, end), strict=True)
+        ]
+    for it in [it for it in items if it.topic == "/pose"]:
+        p = it.value
+        tr = Transform(p.stamp_ns, "map", "base_link", p.position, p.orientation, False)
+        items.append(Item("/tf", TF_T, [tr], it.log_time + 1))
+    return sorted(items, key=lambda it: it.log_time)
+
+
+def contents(path: Path) -> tuple[dict[str, tuple[str, str | None, int]], list[tuple[str, Any]]]:
+    """A log's topics (type, kind, count) and its decoded messages in order."""
+    with LogReader(path) as log:
+        topics = {k: (t.msgtype, t.kind, t.count) for k, t in log.topics().items()}
+        return topics, list(log.read())
+
+
+def run(*args: str) -> tuple[int, str, str]:
+    result = CliRunner().invoke(cli, list(args))
+    return result.exit_code, result.stdout, result.stderr
+
+
+# ---------------------------------------------------------------------------------------------
+# The same values as MCAP.
+
+
+@pytest.mark.parametrize("fmt", ["ros1", "sqlite3", "db3"])
+def test_every_type_reads_back_as_from_mcap(tmp_path: Path, fmt: str) -> None:
+    items = sample_items()
+    topics, values = contents(write_as(fmt, tmp_path, items))
+    want_topics, want_values = contents(write_with_occfuse(tmp_path / "ref.mcap", items))
+    assert topics == want_topics
+    assert [t for t, _ in values] == [it.topic for it in items]
+    assert_same_value([v for _, v in values], [v for _, v in want_values])
+    assert_same_value([v for _, v in values], [it.value for it in items])
+
+
+@pytest.mark.parametrize("fmt", ["ros1", "sqlite3"])
+def test_normal_slice_converted_reads_as_the_mcap(tmp_path: Path, fmt: str) -> None:
+    items = normal_slice()
+    ref = write_with_occfuse(tmp_path / "ref.mcap", items)
+    topics, values = contents(write_as(fmt, tmp_path, items))
+    want_topics, want_values = contents(ref)
+    assert topics == want_topics
+    assert topics["/tf"][1] == topics["/tf_static"][1] == dec.TF
+    assert [t for t, _ in values] == [t for t, _ in want_values]
+    assert_same_value([v for _, v in values], [v for _, v in want_values])
+    statics = [tr.static for t, trs in values if t in ("/tf", "/tf_static") for tr in trs]
+    assert any(statics) and not all(statics)
+
+
+@pytest.mark.parametrize("fmt", ["ros1", "sqlite3"])
+def test_topic_and_time_window_reads(tmp_path: Path, fmt: str) -> None:
+    items = scan_items(10)
+    bag = write_as(fmt, tmp_path, items)
+    t0 = items[0].log_time
+    with LogReader(bag) as log:
+        assert log.select_topic("laser") == "/scan"
+        assert log.select_topic("pose") == "/pose"
+        got = [v.stamp_ns for _, v in log.read("/scan", t0 + 2 * S // 10, t0 + 5 * S // 10)]
+        assert got == [it.value.stamp_ns for it in items[4:10:2]]
+        assert list(log.read("/nothing")) == []
+        raws = list(log.raw_messages("/pose"))
+        assert [r.log_time for r in raws] == [it.log_time for it in items[1::2]]
+        assert all(isinstance(v, PoseStamped) for _, v in log.read("/pose"))
+
+
+def test_old_tf_type_of_ros1_is_tf(tmp_path: Path) -> None:
+    items = normal_slice(1.0)
+    bag = write_ros1(tmp_path / "old.bag", items, tf_type="tf/msg/tfMessage")
+    with LogReader(bag) as log:
+        assert log.topics()["/tf_static"].msgtype == "tf/msg/tfMessage"
+        assert log.topics()["/tf_static"].kind == dec.TF
+        got = [v for t, v in log.read(["/tf", "/tf_static"])]
+    want = [it.value for it in items if it.topic in ("/tf", "/tf_static")]
+    assert_same_value(got, want)
+
+
+@pytest.mark.parametrize("compression", ["bz2", "lz4"])
+def test_compressed_ros1_chunks_are_read(tmp_path: Path, compression: str) -> None:
+    items = scan_items(5)
+    bag = write_ros1(tmp_path / f"{compression}.bag", items, compression=compression)
+    _, values = contents(bag)
+    assert_same_value([v for _, v in values], [it.value for it in items])
+
+
+def test_sqlite3_without_stored_definitions_uses_builtin_types(tmp_path: Path) -> None:
+    # rosbag2 before Iron stored no message definitions in the database
+    items = scan_items(3)
+    folder = write_sqlite3(tmp_path / "humble", items)
+    with sqlite3.connect(folder / "humble.db3") as db:
+        db.execute("DELETE FROM message_definitions")
+    _, values = contents(folder)
+    assert_same_value([v for _, v in values], [it.value for it in items])
+
+
+def test_ros1_laserscan_decode_matches_rosbags(tmp_path: Path) -> None:
+    # the normaliser on rosbags' ROS 1 objects gives the values a CDR decode gives
+    items = normal_slice(1.0)
+    bag = write_ros1(tmp_path / "a.bag", items)
+    store = ros1_store()
+    with LogReader(bag) as log:
+        raws = list(log.raw_messages("/scan"))
+        scans = [v for _, v in log.read("/scan")]
+    for raw, scan in zip(raws, scans, strict=True):
+        m = store.deserialize_ros1(raw.data, raw.msgtype)
+        assert isinstance(scan, LaserScan)
+        np.testing.assert_array_equal(scan.ranges, m.ranges)
+        assert scan.stamp_ns == m.header.stamp.sec * S + m.header.stamp.nanosec
+        assert dec.cdr_frame_id(raw.data) == m.header.frame_id == "laser"
+
+
+def test_frame_id_of_cdr_and_ros1_headers() -> None:
+    cdr, ros1 = humble_store(), ros1_store()
+    for i, frame in [(0, "laser"), (256, "l"), (1, ""), (70000, "sonar_12")]:
+        items = [it for it in scan_items(1) if it.topic == "/scan"]
+        scan = items[0].value
+        v = LaserScan(
+            scan.stamp_ns,
+            frame,
+            *[
+                getattr(scan, f)
+                for f in (
+                    "angle_min",
+                    "angle_increment",
+                    "range_min",
+                    "range_max",
+                    "ranges",
+                    "intensities",
+                )
+            ],
+        )
+        it = Item("/scan", items[0].msgtype, v, items[0].log_time)
+        mk1 = ros1_mk(ros1)
+        data1 = ros1.serialize_ros1(ros_message(mk1, it), it.msgtype)
+        header_seq = i.to_bytes(4, "little")
+        data1 = header_seq + bytes(data1[4:])
+        data2 = cdr.serialize_cdr(ros_message(rosbags_mk(cdr), it), it.msgtype)
+        assert dec.cdr_frame_id(data1) == frame
+        assert dec.cdr_frame_id(data2) == frame
+
+
+# ---------------------------------------------------------------------------------------------
+# Commands.
+
+
+@pytest.mark.slow
+def test_build_grid_gives_the_same_grid(tmp_path: Path) -> None:
+    items = normal_slice(8.0)
+    grids = {}
+    for fmt in ("mcap", "ros1", "sqlite3"):
+        d = tmp_path / fmt
+        d.mkdir()
+        log = write_as(fmt, d, items)
+        out = d / "g.npz"
+        code, _, err = run("build-grid", str(log), "--sensor", "laser", "-o", str(out))
+        assert code == 0, err
+        with np.load(out, allow_pickle=False) as z:
+            grids[fmt] = (z["occupancy"], z["origin"], z["resolution"])
+    ref = grids["mcap"]
+    assert float(np.abs(ref[0] - 0.5).max()) > 0.4  # the grid has content
+    for fmt in ("ros1", "sqlite3"):
+        for got, want in zip(grids[fmt], ref, strict=True):
+            np.testing.assert_array_equal(got, want)
+
+
+@pytest.mark.parametrize("fmt", ["ros1", "sqlite3"])
+def test_info_on_bags(tmp_path: Path, fmt: str) -> None:
+    items = normal_slice(2.0)
+    ref = write_with_occfuse(tmp_path / "ref.mcap", items)
+    bag = write_as(fmt, tmp_path, items)
+    infos = []
+    for log in (bag, ref):
+        code, out, err = run("info", str(log), "--json")
+        assert code == 0, err
+        infos.append(json.loads(out))
+    got, want = infos
+    keys = ("topic", "type", "kind", "count", "rate_hz", "frames")
+    assert [{k: t[k] for k in keys} for t in got["topics"]] == [
+        {k: t[k] for k in keys} for t in want["topics"]
+    ]
+    assert got["static_transforms"] == want["static_transforms"]
+    assert got["duration_s"] == want["duration_s"]
+    assert got["message_count"] == len(items)
+    assert got["profile"] == ("ros1" if fmt == "ros1" else "ros2")
+    code, out, _ = run("info", str(bag))
+    assert code == 0 and "/scan" in out and "/tf_static" in out
+
+
+# ---------------------------------------------------------------------------------------------
+# Errors: one line, exit code 1, the file named, what to do.
+
+
+def one_line_error(path: Path, *phrases: str) -> str:
+    code, _, err = run("info", str(path))
+    assert code == EXIT_DATA, err
+    assert err.strip().count("\n") == 0 and err.startswith("error: "), err
+    assert str(path) in err and "Traceback" not in err
+    for phrase in phrases:
+        assert phrase in err, err
+    return err
+
+
+def _bag(tmp_path: Path, name: str = "a.bag", n: int = 20) -> Path:
+    return write_ros1(tmp_path / name, scan_items(n, beams=360))
+
+
+def test_ros1_v12_bag(tmp_path: Path) -> None:
+    old = tmp_path / "old.bag"
+    old.write_bytes(b"#ROSBAG V1.2\n" + bytes(200))
+    one_line_error(old, "format V1.2 is not supported, only V2.0", "rosbag filter")
+
+
+def test_unindexed_ros1_bag(tmp_path: Path) -> None:
+    bag = _bag(tmp_path)
+    data = bytearray(bag.read_bytes())
+    at = data.index(b"index_pos=") + len(b"index_pos=")
+    data[at : at + 8] = bytes(8)  # as a recorder leaves it until the bag is closed
+    bag.write_bytes(bytes(data))
+    one_line_error(bag, "not indexed", "rosbag reindex a.bag", "--salvage cannot")
+    with pytest.raises(LogFormatError, match="not indexed"):
+        LogReader(bag, salvage=True)
+
+
+def test_truncated_ros1_bag(tmp_path: Path) -> None:
+    bag = _bag(tmp_path)
+    data = bag.read_bytes()
+    bag.write_bytes(data[: len(data) // 2])
+    one_line_error(bag, "truncated ROS 1 bag", "past the end of the file", "rosbag reindex")
+
+
+def test_ros1_bag_with_unknown_chunk_compression(tmp_path: Path) -> None:
+    bag = write_ros1(tmp_path / "z.bag", scan_items(5), compression="lz4")
+    data = bag.read_bytes().replace(b"compression=lz4", b"compression=zst")
+    bag.write_bytes(data)
+    one_line_error(bag, "'zst' is not supported", "bz2 and lz4", "rosbag decompress z.bag")
+
+
+def test_damaged_ros1_chunk(tmp_path: Path) -> None:
+    bag = write_ros1(tmp_path / "d.bag", scan_items(5), compression="lz4")
+    data = bytearray(bag.read_bytes())
+    at = data.index(b"compression=lz4") + 40
+    data[at : at + 64] = bytes(64)
+    bag.write_bytes(bytes(data))
+    with pytest.raises((LogFormatError, DecodeError)) as err:
+        list(LogReader(bag).read())
+    assert str(bag) in str(err.value) and "\n" not in str(err.value)
+
+
+def test_not_a_bag(tmp_path: Path) -> None:
+    bad = tmp_path / "junk.bag"
+    bad.write_text("hello\n")
+    one_line_error(bad, "not a ROS 1 bag")
+
+
+def test_sqlite3_file_that_is_not_a_rosbag2_database(tmp_path: Path) -> None:
+    db = tmp_path / "other.db3"
+    with sqlite3.connect(db) as conn:
+        conn.execute("CREATE TABLE people (name TEXT)")
+    one_line_error(db, "not a rosbag2 database")
+    folder = write_sqlite3(tmp_path / "bag", scan_items(2))
+    (folder / "bag.db3").unlink()
+    with sqlite3.connect(folder / "bag.db3") as conn:
+        conn.execute("CREATE TABLE people (name TEXT)")
+    one_line_error(folder, "not a rosbag2 database")
+    garbage = tmp_path / "garbage.db3"
+    garbage.write_bytes(b"x" * 100)
+    one_line_error(garbage, "not a rosbag2 sqlite3 file")
+
+
+def test_sqlite3_bag_listing_a_missing_file(tmp_path: Path) -> None:
+    folder = write_sqlite3(tmp_path / "bag", scan_items(2))
+    (folder / "bag.db3").unlink()
+    one_line_error(folder, "missing file", "bag.db3", "copy the bag's .db3 files")
+
+
+def test_db3_file_given_directly_is_read(tmp_path: Path) -> None:
+    items = scan_items(4)
+    folder = write_sqlite3(tmp_path / "bag", items)
+    with LogReader(folder / "bag.db3") as log:
+        assert log.files == [folder / "bag.db3"]
+        assert log.topics()["/scan"].count == 4
+    code, out, _ = run("info", str(folder / "bag.db3"), "--json")
+    assert code == 0 and json.loads(out)["message_count"] == 8
+
+
+def test_undecodable_bag_message_is_an_error_or_skipped_with_salvage(tmp_path: Path) -> None:
+    folder = write_sqlite3(tmp_path / "bag", scan_items(4))
+    with sqlite3.connect(folder / "bag.db3") as db:
+        db.execute("UPDATE messages SET data = x'00010000ffff' WHERE id = 3")
+    with pytest.raises(DecodeError, match="cannot decode message on /scan"):
+        list(LogReader(folder).read())
+    log = LogReader(folder, salvage=True)
+    assert len(list(log.read())) == 7
+    assert log.salvage_report.undecodable == 1
+    assert log.salvage_report.recovered == 8
