@@ -5,9 +5,12 @@ Writes (to a temporary folder) a log of 2,000 LaserScans of 360 beams and 300 JP
 
 * reading and decoding the scans (``LogReader.read("/scan")`` to LaserScan values),
 * reading the images (to Image values, still compressed),
-* decoding the images to BGR (``Image.bgr``).
+* decoding the images to BGR (``Image.bgr``),
 
-Measures and prints; never fails on time. Target: scans >= 10,000 msg/s.
+and the same scans converted to a ROS 1 bag (``rosbags.rosbag1.Writer``) and to a rosbag2
+folder in sqlite3 storage, read and decoded to LaserScan values the same way.
+
+Measures and prints; never fails on time. Target: scans >= 10,000 msg/s in every container.
 
 Run: ``PYTHONPATH=. python bench/read_log.py [--scans N] [--images N] [--repeat R]``
 """
@@ -25,7 +28,7 @@ import cv2
 import numpy as np
 
 from occfuse.io.log_writer import LogWriter
-from occfuse.io.logs import LogReader
+from occfuse.io.logs import LogReader, RawMessage
 from occfuse.types import Image, LaserScan
 
 T0 = 1_700_000_000_000_000_000
@@ -70,6 +73,41 @@ def write_log(path: Path, n_scans: int, n_images: int) -> None:
                 )
 
 
+def write_bags(mcap: Path, folder: Path) -> tuple[Path, Path]:
+    """The scans of ``mcap`` as a ROS 1 bag and a rosbag2 sqlite3 folder in ``folder``.
+
+    Message by message: each CDR scan is decoded and serialised again in the other format
+    (ROS 1 adds the header's ``seq``).
+    """
+    from rosbags.rosbag1 import Writer as Writer1
+    from rosbags.rosbag2 import StoragePlugin
+    from rosbags.rosbag2 import Writer as Writer2
+    from rosbags.typesys import Stores, get_typestore
+
+    ros2, ros1 = get_typestore(Stores.ROS2_HUMBLE), get_typestore(Stores.ROS1_NOETIC)
+    with LogReader(mcap) as log:
+        raws: list[RawMessage] = list(log.raw_messages("/scan"))
+    bag, sql = folder / "bench.bag", folder / "bench_sqlite3"
+    with Writer1(bag) as w1, Writer2(sql, version=9, storage_plugin=StoragePlugin.SQLITE3) as w2:
+        c1 = w1.add_connection("/scan", raws[0].msgtype, typestore=ros1)
+        c2 = w2.add_connection("/scan", raws[0].msgtype, typestore=ros2)
+        for seq, raw in enumerate(raws):
+            w2.write(c2, raw.log_time, raw.data)
+            m = ros2.deserialize_cdr(raw.data, raw.msgtype)
+            t = ros1.types
+            header = t["std_msgs/msg/Header"](
+                seq=seq,
+                stamp=t["builtin_interfaces/msg/Time"](
+                    sec=m.header.stamp.sec, nanosec=m.header.stamp.nanosec
+                ),
+                frame_id=m.header.frame_id,
+            )
+            fields = {k: getattr(m, k) for k in m.__dataclass_fields__ if k != "header"}
+            m1 = t[raw.msgtype](header=header, **fields)
+            w1.write(c1, raw.log_time, ros1.serialize_ros1(m1, raw.msgtype))
+    return bag, sql
+
+
 def best_rate(n: int, fn: Callable[[], int], repeat: int) -> tuple[float, float]:
     """(messages per second, seconds) of the fastest of ``repeat`` runs of ``fn``."""
     best = math.inf
@@ -99,9 +137,16 @@ def main() -> None:
             f"{size_mb:.1f} MB written in {write_s:.2f} s"
         )
 
-        def scans() -> int:
-            with LogReader(path) as log:
-                return sum(isinstance(v, LaserScan) for _, v in log.read("/scan"))
+        bag, sql = write_bags(path, Path(tmp))
+
+        def read_scans(log_path: Path) -> Callable[[], int]:
+            def run() -> int:
+                with LogReader(log_path) as log:
+                    return sum(isinstance(v, LaserScan) for _, v in log.read("/scan"))
+
+            return run
+
+        scans = read_scans(path)
 
         def images() -> int:
             with LogReader(path) as log:
@@ -121,11 +166,13 @@ def main() -> None:
             ("read+decode scans -> LaserScan", args.scans, scans),
             ("read images -> Image", args.images, images),
             ("decode images -> BGR (.bgr)", args.images, bgr),
+            ("ROS 1 bag: read+decode scans", args.scans, read_scans(bag)),
+            ("sqlite3 bag: read+decode scans", args.scans, read_scans(sql)),
         ]
         for name, n, fn in rows:
             rate, secs = best_rate(n, fn, args.repeat)
             print(f"{name:34s} {rate:12,.0f} msg/s  ({n} in {secs:.3f} s)")
-        print("target: scans >= 10,000 msg/s")
+        print("target: scans >= 10,000 msg/s (MCAP, ROS 1 bag, sqlite3 bag)")
 
 
 if __name__ == "__main__":
