@@ -68,7 +68,7 @@ class RawMessage:
     data: bytes
 
 
-def _open_log(path: Path) -> list[Path] | rbc.RosbagSource:
+def _open_log(path: Path, salvage: bool) -> list[Path] | rbc.RosbagSource:
     """The MCAP files of a log (the file, or a rosbag2 folder's files in order), or the
     rosbags source of a ROS 1 bag, a rosbag2 sqlite3 folder or a ``.db3`` file."""
     if not path.exists():
@@ -77,7 +77,7 @@ def _open_log(path: Path) -> list[Path] | rbc.RosbagSource:
         kind = rbc.sniff(path)
         if kind == "ros1":
             _check_ros1_version(path)
-            return rbc.RosbagSource(path, rbc.ROS1, [path])
+            return rbc.RosbagSource(path, rbc.ROS1, [path], salvage)
         if kind == "sqlite3":
             return rbc.RosbagSource(path, "sqlite3", [path])
         if kind != "mcap":
@@ -161,8 +161,8 @@ class LogReader:
         The log file or rosbag2 folder.
     salvage
         Read damaged files as far as possible instead of raising (see :attr:`salvage_report`).
-        ROS 1 and sqlite3 bags are read whole or not at all; their salvage only skips
-        undecodable messages.
+        A ROS 1 bag is then read record by record without its index; for a sqlite3 bag,
+        salvage only skips undecodable messages.
 
     Examples
     --------
@@ -174,7 +174,7 @@ class LogReader:
     def __init__(self, path: str | os.PathLike[str], salvage: bool = False) -> None:
         self.path = Path(path)
         self.salvage = salvage
-        opened = _open_log(self.path)
+        opened = _open_log(self.path, salvage)
         self._bag: rbc.RosbagSource | None = None
         self._files: list[McapFile] = []
         if isinstance(opened, rbc.RosbagSource):
@@ -312,8 +312,8 @@ class LogReader:
 
         Values are :mod:`occfuse.types` objects for the known types (a list of
         :class:`~occfuse.types.Transform` for TF messages) and the decoded message otherwise.
-        A file without a chunk index, and any file read with ``salvage``, is read linearly:
-        its messages come in file order, which recorders write in log-time order.
+        A file without a chunk index, and any MCAP file or ROS 1 bag read with ``salvage``, is
+        read linearly: its messages come in file order, which recorders write in log-time order.
         """
         if self._bag is not None:
             yield from self._read_bag(topics, start_ns, end_ns)
@@ -431,6 +431,10 @@ class LogReader:
     def salvage_report(self) -> SalvageReport:
         """What the last full read recovered (summed over the files)."""
         if self._bag is not None:
+            if self._bag.linear:
+                report = self._bag.report
+                report.undecodable = self._bag_undecodable
+                return report
             return SalvageReport(
                 recovered=self._bag.read_count,
                 expected=self._bag.message_count,

@@ -9,8 +9,10 @@ or one sqlite cursor row, at a time) and closes it. Decoding is :mod:`occfuse.io
 
 What ``rosbags`` cannot read becomes a one-line :class:`~occfuse.errors.LogFormatError` naming
 the file and saying what to do (``rosbag reindex`` for an unindexed or truncated bag, ...).
-There is no salvage for these containers: a ROS 1 bag needs its index, and sqlite3 has no
-partial read; ``--salvage`` then only skips undecodable messages.
+With ``salvage`` a ROS 1 bag is read record by record without its index
+(:mod:`occfuse.io.ros1_linear`): unindexed and truncated bags, and bags with damaged chunks,
+give what is readable. A sqlite3 database has no such partial read: there ``--salvage`` only
+skips undecodable messages.
 """
 
 from __future__ import annotations
@@ -22,6 +24,8 @@ from pathlib import Path
 from typing import Any
 
 from occfuse.errors import LogFormatError
+from occfuse.io import ros1_linear
+from occfuse.io.mcap_container import SalvageReport
 
 log = logging.getLogger(__name__)
 
@@ -32,8 +36,8 @@ MCAP_MAGIC = b"\x89MCAP0\r\n"
 #: Encodings of the messages and of their definitions, as MCAP names them.
 ROS1, CDR = "ros1", "cdr"
 
-_REINDEX = "run `rosbag reindex {name}` on a ROS 1 machine, then read it again"
-_NO_SALVAGE = "; --salvage cannot read a ROS 1 bag without its index"
+_REINDEX = "run `rosbag reindex {name}` on a ROS 1 machine"
+_NO_SALVAGE = ", or rerun with --salvage to read what is readable"
 _RECOVER = (
     "recover it with `sqlite3 {name} .recover | sqlite3 fixed.db3`; "
     "--salvage cannot read a damaged sqlite3 database"
@@ -76,15 +80,23 @@ class RosbagSource:
         ``ros1`` (a ROS 1 bag) or ``sqlite3`` (a rosbag2 folder or ``.db3`` file).
     files
         The files the bag is made of (for a folder, its ``.db3`` files in order).
+    salvage
+        Read a ROS 1 bag record by record, without its index (see :attr:`report`).
     """
 
-    def __init__(self, path: Path, kind: str, files: list[Path]) -> None:
+    def __init__(self, path: Path, kind: str, files: list[Path], salvage: bool = False) -> None:
         self.path = path
         self.kind = kind
         self.files = files
         self.read_count = 0
-        with self._open() as reader:
-            self._topics = _topics(reader, kind)
+        self.linear = salvage and kind == ROS1
+        self.report = SalvageReport()
+        self._conns: dict[int, ros1_linear.Connection] = {}
+        if self.linear:
+            self._topics = self._linear_topics()
+        else:
+            with self._open() as reader:
+                self._topics = _topics(reader, kind)
 
     # -- what is in it -----------------------------------------------------------------------
 
@@ -120,6 +132,9 @@ class RosbagSource:
             The bag is damaged past its index (a cut chunk, a corrupt database page).
         """
         self.read_count = 0
+        if self.linear:
+            yield from self._linear_messages(topics, start, end)
+            return
         with self._open() as reader:
             conns = [c for c in reader.connections if topics is None or c.topic in topics]
             if not conns:  # rosbags reads every connection when given none
@@ -134,6 +149,44 @@ class RosbagSource:
                     raise self._damaged(err) from err
                 self.read_count += 1
                 yield conn.topic, conn.msgtype, t, data
+
+    def _linear_topics(self) -> list[BagTopic]:
+        """The topics of a linear read (counts: the messages found). The connections are kept:
+        those of the index at the end also name the messages of a chunk whose connection
+        records were damaged."""
+        conns = self._conns
+        counts: dict[int, int] = {}
+        for rec in ros1_linear.records(self.path, SalvageReport()):
+            if isinstance(rec, ros1_linear.Connection):
+                conns.setdefault(rec.id, rec)
+            else:
+                counts[rec.conn] = counts.get(rec.conn, 0) + 1
+        out: dict[str, BagTopic] = {}
+        for cid, c in conns.items():
+            prev = out.get(c.topic)
+            n = counts.get(cid, 0) + (prev.count if prev else 0)
+            first = prev or BagTopic(c.topic, c.msgtype, ROS1, "ros1msg", 0, c.msgdef)
+            out[c.topic] = BagTopic(first.topic, first.msgtype, ROS1, "ros1msg", n, first.msgdef)
+        return [out[k] for k in sorted(out)]
+
+    def _linear_messages(
+        self, topics: set[str] | None, start: int | None, end: int | None
+    ) -> Iterator[tuple[str, str, int, bytes]]:
+        """Messages read record by record, in file order; what was found goes in the report."""
+        report = self.report = SalvageReport()
+        conns = self._conns
+        for rec in ros1_linear.records(self.path, report):
+            if isinstance(rec, ros1_linear.Connection):
+                conns.setdefault(rec.id, rec)
+                continue
+            report.recovered += 1
+            c = conns.get(rec.conn)
+            if c is None or (topics is not None and c.topic not in topics):
+                continue
+            if (start is not None and rec.time < start) or (end is not None and rec.time >= end):
+                continue
+            self.read_count += 1
+            yield c.topic, c.msgtype, rec.time, rec.data
 
     # -- opening -----------------------------------------------------------------------------
 
@@ -185,7 +238,7 @@ class RosbagSource:
                 f"truncated ROS 1 bag: its index at byte {index} is past the end of the file "
                 f"({size} bytes)",
                 self.path,
-                _REINDEX.format(name=name) + " (it recovers the complete chunks)" + _NO_SALVAGE,
+                _REINDEX.format(name=name) + _NO_SALVAGE,
             )
         return LogFormatError(
             f"damaged ROS 1 bag: {text.rstrip('.')}",
@@ -229,7 +282,7 @@ class RosbagSource:
                 f"damaged ROS 1 bag: a chunk after {self.read_count} messages cannot be read "
                 f"({detail})",
                 self.path,
-                "get an intact copy of the bag; --salvage cannot skip damaged ROS 1 chunks",
+                "rerun with --salvage to skip damaged chunks",
             )
         db = self._db_named(str(err))
         return LogFormatError(

@@ -83,7 +83,11 @@ def _no_none(kw: dict[str, Any]) -> dict[str, Any]:
 
 
 def write_ros1(
-    path: Path, items: Iterable[Item], compression: str | None = None, tf_type: str = TF_T
+    path: Path,
+    items: Iterable[Item],
+    compression: str | None = None,
+    tf_type: str = TF_T,
+    chunk_bytes: int = 1 << 20,
 ) -> Path:
     """``items`` as a ROS 1 bag (V2.0), ``/tf_static`` latched, TF as ``tf_type``."""
     from rosbags.rosbag1 import Writer
@@ -91,6 +95,7 @@ def write_ros1(
     store = ros1_store()
     mk = ros1_mk(store, tf_type)
     w = Writer(path)
+    w.chunk_threshold = chunk_bytes
     if compression:
         w.set_compression(Writer.CompressionFormat[compression.upper()])
     conns: dict[str, Any] = {}
@@ -362,16 +367,16 @@ def test_unindexed_ros1_bag(tmp_path: Path) -> None:
     at = data.index(b"index_pos=") + len(b"index_pos=")
     data[at : at + 8] = bytes(8)  # as a recorder leaves it until the bag is closed
     bag.write_bytes(bytes(data))
-    one_line_error(bag, "not indexed", "rosbag reindex a.bag", "--salvage cannot")
-    with pytest.raises(LogFormatError, match="not indexed"):
-        LogReader(bag, salvage=True)
+    one_line_error(bag, "not indexed", "rosbag reindex a.bag", "--salvage")
 
 
 def test_truncated_ros1_bag(tmp_path: Path) -> None:
     bag = _bag(tmp_path)
     data = bag.read_bytes()
     bag.write_bytes(data[: len(data) // 2])
-    one_line_error(bag, "truncated ROS 1 bag", "past the end of the file", "rosbag reindex")
+    one_line_error(
+        bag, "truncated ROS 1 bag", "past the end of the file", "rosbag reindex", "--salvage"
+    )
 
 
 def test_ros1_bag_with_unknown_chunk_compression(tmp_path: Path) -> None:
@@ -390,6 +395,71 @@ def test_damaged_ros1_chunk(tmp_path: Path) -> None:
     with pytest.raises((LogFormatError, DecodeError)) as err:
         list(LogReader(bag).read())
     assert str(bag) in str(err.value) and "\n" not in str(err.value)
+    assert "--salvage" in str(err.value)
+
+
+# ---------------------------------------------------------------------------------------------
+# Salvage of ROS 1 bags: read record by record, without the index.
+
+
+def _unindex(bag: Path) -> None:
+    data = bytearray(bag.read_bytes())
+    at = data.index(b"index_pos=") + len(b"index_pos=")
+    data[at : at + 8] = bytes(8)
+    bag.write_bytes(bytes(data))
+
+
+def test_salvage_reads_an_intact_bag_as_the_index_does(tmp_path: Path) -> None:
+    bag = write_ros1(tmp_path / "a.bag", normal_slice(2.0), chunk_bytes=4096)
+    with LogReader(bag) as log:
+        want_topics = {k: (t.msgtype, t.count) for k, t in log.topics().items()}
+        want = list(log.read())
+    log = LogReader(bag, salvage=True)
+    assert {k: (t.msgtype, t.count) for k, t in log.topics().items()} == want_topics
+    got = list(log.read())
+    assert [t for t, _ in got] == [t for t, _ in want]
+    assert_same_value([v for _, v in got], [v for _, v in want])
+    assert log.salvage_report.recovered == len(want) and not log.salvage_report.bad_chunks
+
+
+def test_salvage_of_an_unindexed_bag(tmp_path: Path) -> None:
+    items = scan_items(20, beams=360)
+    bag = write_ros1(tmp_path / "u.bag", items, chunk_bytes=4096)
+    _unindex(bag)
+    log = LogReader(bag, salvage=True)
+    assert log.topics()["/scan"].count == 20
+    assert_same_value([v for _, v in log.read()], [it.value for it in items])
+    code, out, err = run("info", str(bag), "--salvage", "--json")
+    assert code == 0, err
+    assert json.loads(out)["message_count"] == 40
+
+
+def test_salvage_of_a_truncated_bag_reads_its_complete_chunks(tmp_path: Path) -> None:
+    items = scan_items(20, beams=360)
+    bag = write_ros1(tmp_path / "t.bag", items, chunk_bytes=4096)
+    data = bag.read_bytes()
+    bag.write_bytes(data[: len(data) // 2])
+    log = LogReader(bag, salvage=True)
+    got = [v for _, v in log.read()]
+    assert 0 < len(got) < len(items)
+    assert_same_value(got, [it.value for it in items[: len(got)]])
+    report = log.salvage_report
+    assert report.truncated_at == len(data) // 2 and report.recovered == len(got)
+    assert "recovered" in report.summary()
+
+
+def test_salvage_skips_a_damaged_chunk(tmp_path: Path) -> None:
+    items = scan_items(20, beams=360)
+    bag = write_ros1(tmp_path / "d.bag", items, compression="lz4", chunk_bytes=4096)
+    data = bytearray(bag.read_bytes())
+    at = data.index(b"compression=lz4") + 40
+    data[at : at + 64] = bytes(64)
+    bag.write_bytes(bytes(data))
+    log = LogReader(bag, salvage=True)
+    got = [v.stamp_ns for _, v in log.read()]
+    want = [it.value.stamp_ns for it in items]
+    assert 0 < len(got) < len(want) and set(got) <= set(want) and got == sorted(got)
+    assert len(log.salvage_report.bad_chunks) == 1
 
 
 def test_not_a_bag(tmp_path: Path) -> None:
