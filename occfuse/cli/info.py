@@ -29,8 +29,9 @@ Examples:
 def info(log: str, as_json: bool, salvage: bool) -> None:
     """Topics, types, counts, time span and rate per topic, frames and static transforms.
 
-    LOG is an .mcap file or a rosbag2 folder. This is the first thing to run on your own log:
-    it shows the topic names that the other commands' --topic options take.
+    LOG is an .mcap file, a rosbag2 folder (MCAP or sqlite3 storage) or a ROS 1 .bag. This is
+    the first thing to run on your own log: it shows the topic names that the other commands'
+    --topic options take.
     """
     from occfuse.io import jsonout
     from occfuse.stages.info import log_info

@@ -208,7 +208,7 @@ def cli(ctx: click.Context, verbose: int, quiet: int) -> None:
     """occfuse: occupancy grids from camera, sonar and laser logs, fused, planned and scored.
 
     Implements Štěpán, Kulich and Přeučil, "Robust Data Fusion with Occupancy Grid". Reads MCAP
-    logs and rosbag2 folders; writes grids as .npz, .png and ROS map_server map.yaml.
+    logs, rosbag2 folders and ROS 1 bags; writes grids as .npz, .png and ROS map_server map.yaml.
     """
     ctx.ensure_object(dict)
     ctx.obj["verbose"] = verbose
