@@ -140,9 +140,10 @@ def write_as(fmt: str, tmp_path: Path, items: list[Item]) -> Path:
     return folder if fmt == "sqlite3" else folder / "sqlbag.db3"
 
 
-def normal_slice(seconds: float = 5.0) -> list[Item]:
-    """The first seconds of normal.mcap's scans, poses and static TF, plus a dynamic /tf."""
-    topics = ["/scan", "/pose", "/tf_static"]
+def normal_slice(seconds: float = 5.0, sonar: bool = False) -> list[Item]:
+    """The first seconds of normal.mcap's scans, poses and static TF (and sonar), plus a
+    dynamic /tf."""
+    topics = ["/scan", "/pose", "/tf_static"] + (["/sonar"] if sonar else [])
     with LogReader(NORMAL) as log:
         t0 = next(log.raw_messages()).log_time
         end = t0 + int(seconds * S)
@@ -312,6 +313,33 @@ def test_build_grid_gives_the_same_grid(tmp_path: Path) -> None:
     for fmt in ("ros1", "sqlite3"):
         for got, want in zip(grids[fmt], ref, strict=True):
             np.testing.assert_array_equal(got, want)
+
+
+@pytest.mark.slow
+def test_fuse_of_a_bag_gives_the_same_grid(tmp_path: Path) -> None:
+    items = normal_slice(4.0, sonar=True)
+    grids = {}
+    for fmt in ("mcap", "ros1", "sqlite3"):
+        d = tmp_path / fmt
+        d.mkdir()
+        log = write_as(fmt, d, items)
+        out = d / "f.npz"
+        code, _, err = run(
+            "fuse",
+            str(log),
+            "--method",
+            "two-grid-filtered",
+            "--sensors",
+            "sonar,laser",
+            "-o",
+            str(out),
+        )
+        assert code == 0, err
+        with np.load(out, allow_pickle=False) as z:
+            grids[fmt] = z["occupancy"]
+    assert float(np.abs(grids["mcap"] - 0.5).max()) > 0.4  # the grid has content
+    np.testing.assert_array_equal(grids["ros1"], grids["mcap"])
+    np.testing.assert_array_equal(grids["sqlite3"], grids["mcap"])
 
 
 @pytest.mark.parametrize("fmt", ["ros1", "sqlite3"])
