@@ -18,12 +18,14 @@ import pytest
 
 from occfuse.core.tf import TfTree
 from occfuse.errors import LogFormatError, UsageError
-from occfuse.io.log_writer import LogWriter, yaw_quaternion
+from occfuse.io.log_writer import yaw_quaternion
 from occfuse.io.logs import LogReader
 from occfuse.stages.build_config import BuildConfig, MountSection, PoseSection
 from occfuse.stages.build_grid import build_grid
 from occfuse.stages.poses import load_poses
 from occfuse.types import LaserScan, PoseStamped, Transform
+from tests.support.bags import write_as
+from tests.support.logs import ODOM_T, POSE_T, SCAN_T, TF_T, Item, write_with_occfuse
 
 SAMPLES = Path(__file__).resolve().parents[2] / "sample_logs"
 SOURCE = SAMPLES / "normal.mcap"
@@ -53,51 +55,48 @@ def _source() -> tuple[list[LaserScan], list[PoseStamped], Transform]:
     return scans, poses, laser
 
 
-def write_log(
-    path: Path,
+def log_items(
     pose_topic: bool = False,
     tf: bool = False,
     odom: bool = False,
     skip_odom: int = 0,
     laser_frame: str | None = None,
     extra_tf: list[Transform] | None = None,
-) -> Path:
+) -> list[Item]:
     """A laser log whose poses are on a pose topic, on TF, and/or on an odometry topic."""
     scans, poses, laser = _source()
-    with LogWriter(path) as w:
-        statics = [_tf(0, "base_footprint", "base_link", (0.0, 0.0, 0.0), True)]
-        if laser_frame is None:
-            statics.append(dataclasses.replace(laser, parent="base_link"))
-        w.write_transforms("/tf_static", statics + (extra_tf or []), poses[0].stamp_ns)
-        items: list[tuple[int, int, object]] = []
-        for scan in scans:
-            if laser_frame is not None:
-                scan = dataclasses.replace(scan, frame_id=laser_frame)
-            items.append((scan.stamp_ns, 0, ("scan", scan)))
-        for k, p in enumerate(poses):
-            items.append((p.stamp_ns, 1, ("pose", p)))
-            if k >= skip_odom:
-                xy_yaw = p.to_2d()
-                odom_pose = _se2(_inv(OFFSET), (xy_yaw.x, xy_yaw.y, xy_yaw.yaw))
-                items.append((p.stamp_ns, 2, ("odom_tf", odom_pose)))
-        for t in range(poses[0].stamp_ns, poses[-1].stamp_ns + 1, 500_000_000):
-            items.append((t, 3, ("map_tf", OFFSET)))
-        for stamp, _, (kind, value) in sorted(items, key=lambda i: (i[0], i[1])):
-            if kind == "scan":
-                w.write_scan("/scan", value)  # type: ignore[arg-type]
-            elif kind == "pose":
-                if pose_topic:
-                    w.write_pose("/pose", value)  # type: ignore[arg-type]
-                if odom:
-                    w.write_odometry("/odom", value)  # type: ignore[arg-type]
-            elif kind == "odom_tf" and tf:
-                w.write_transforms("/tf", [_tf(stamp, "odom", "base_footprint", value, False)])  # type: ignore[arg-type]
-            elif kind == "map_tf" and tf:
-                w.write_transforms("/tf", [_tf(stamp, "map", "odom", value, False)])  # type: ignore[arg-type]
-    return path
+    statics = [_tf(0, "base_footprint", "base_link", (0.0, 0.0, 0.0), True)]
+    if laser_frame is None:
+        statics.append(dataclasses.replace(laser, parent="base_link"))
+    t0 = poses[0].stamp_ns
+    items = [Item("/tf_static", TF_T, statics + (extra_tf or []), t0)]
+    for scan in scans:
+        if laser_frame is not None:
+            scan = dataclasses.replace(scan, frame_id=laser_frame)
+        items.append(Item("/scan", SCAN_T, scan, scan.stamp_ns))
+    for k, p in enumerate(poses):
+        if pose_topic:
+            items.append(Item("/pose", POSE_T, p, p.stamp_ns))
+        if odom:
+            items.append(Item("/odom", ODOM_T, p, p.stamp_ns))
+        if tf and k >= skip_odom:
+            q = p.to_2d()
+            odom_pose = _se2(_inv(OFFSET), (q.x, q.y, q.yaw))
+            tr = _tf(p.stamp_ns, "odom", "base_footprint", odom_pose, False)
+            items.append(Item("/tf", TF_T, [tr], p.stamp_ns))
+    if tf:
+        for t in range(t0, poses[-1].stamp_ns + 1, 500_000_000):
+            items.append(Item("/tf", TF_T, [_tf(t, "map", "odom", OFFSET, False)], t))
+    return sorted(items, key=lambda it: it.log_time)
 
 
-pytestmark = pytest.mark.slow  # (each case maps a 30 s laser log)
+def write_log(path: Path, fmt: str = "mcap", **kw: object) -> Path:
+    """:func:`log_items` as an MCAP file, a ROS 1 bag or a rosbag2 sqlite3 folder."""
+    items = log_items(**kw)  # type: ignore[arg-type]
+    if fmt == "mcap":
+        return write_with_occfuse(path, items)
+    path.mkdir()
+    return write_as(fmt, path, items)
 
 
 @pytest.fixture(scope="module")
@@ -125,6 +124,19 @@ def test_the_tf_chain_maps_the_pose_topic_grid(logs: dict[str, Path]) -> None:
     # the same poses up to float rounding of the chain: at most a handful of cells differ
     assert np.mean(np.abs(got - want) > 1e-3) < 1e-4
     assert meta["health"]["laser"]["pose_gap"] == meta_topic["health"]["laser"]["pose_gap"]  # type: ignore[index]
+
+
+@pytest.mark.parametrize("fmt", ["ros1", "sqlite3", "mcap"])
+def test_a_bag_with_poses_only_on_tf_maps_the_pose_topic_grid(
+    logs: dict[str, Path], tmp_path: Path, fmt: str
+) -> None:
+    """ROS 1 bags, rosbag2 sqlite3 and MCAP written by rosbags' writers (occfuse's for MCAP):
+    the chain map -> odom -> base_footprint -> base_link -> laser, no pose topic."""
+    want, _ = _grid(logs["topic"])
+    got, meta = _grid(write_log(tmp_path / fmt, fmt, tf=True))
+    assert meta["poses"]["source"] == "tf"  # type: ignore[index]
+    assert got.shape == want.shape
+    assert np.mean(np.abs(got - want) > 1e-3) < 1e-4
 
 
 def test_odometry_alone_maps_with_a_warning(
