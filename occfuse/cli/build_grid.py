@@ -7,9 +7,11 @@ import click
 from occfuse.cli.options import (
     FiniteFloatRange,
     grid_output_opts,
+    json_and_stdout,
     log_arg,
     overwrite_opt,
     salvage_opt,
+    shown,
 )
 from occfuse.cli.progress import progress
 
@@ -22,6 +24,8 @@ Examples:
   occfuse build-grid doorway.mcap --sensor sonar --sensor laser --filter-sonar-with-laser \\
       -o one_grid_filtered.npz --map-yaml one_grid_filtered.yaml
   occfuse build-grid my_bag/ --sensor laser -c build.yaml -o map.npz --mcap-out map.mcap
+  occfuse build-grid normal.mcap --sensor laser -o - | occfuse plan - --start 1,1 \
+      --goal 3,7 -o path.json
   occfuse build-grid low_obstacles.mcap --sensor camera --camera camera.yaml \\
       --profile profile.npz -o camera.npz --debug-dir debug/
 
@@ -79,7 +83,8 @@ visibility, model); see README.md.
     "--output",
     required=True,
     type=click.Path(dir_okay=False),
-    help="The grid to write (.npz; .png or .yaml also accepted).",
+    help="The grid to write (.npz; .png or .yaml also accepted; - writes the .npz to "
+    "standard output, for a pipe into plan - or fuse).",
 )
 @grid_output_opts
 @click.option(
@@ -115,6 +120,13 @@ def build_grid(
     overwrite: bool,
 ) -> None:
     """Build an occupancy grid from the laser, sonar and/or camera of LOG."""
+    json_and_stdout(as_json, output)
+    if log == "-":
+        from occfuse.errors import UsageError
+
+        raise UsageError(
+            "a log cannot be read from standard input", "-", "give the .mcap file or bag folder"
+        )
     from occfuse.io import jsonout
     from occfuse.stages.build_grid import CameraInputs, build_grid_to_files
     from occfuse.stages.outputs import GridOutputs
@@ -153,4 +165,4 @@ def build_grid(
             f"{h['pose_gap']} without pose{extra}",
             err=True,
         )
-    click.echo(f"wrote {output}", err=True)
+    click.echo(f"wrote {shown(output)}", err=True)

@@ -15,6 +15,7 @@ from occfuse.cli.options import FiniteFloatRange, overwrite_opt
 Examples:
   occfuse evaluate path.json --pattern sample_logs/low_obstacles.pattern.yaml
   occfuse evaluate path.json --pattern low_obstacles.pattern.npz --grid fused.npz --json
+  occfuse plan fused.npz --start 1,1 --goal 3,7 -o - | occfuse evaluate - --pattern P.npz
 
 \b
 Safety (eq. 28-29): the minimum and average distance from the path to the nearest pattern
@@ -23,10 +24,11 @@ is below the robot radius, below_diameter the paper's criterion. With --grid: co
 F1 and IoU of occupied cells within --tolerance cells, Cohen's kappa, coverage, the share of
 pattern obstacles the grid calls free, cross-entropy. A path or grid in another frame than the
 pattern, or wholly outside it, is an error; waypoints partly outside are scored at clearance 0,
-with a warning.
+with a warning. One input may be -, read from standard input (PATH.json from occfuse plan
+... -o -, or an .npz grid for --pattern or --grid).
 """
 )
-@click.argument("path_file", type=click.Path(dir_okay=False), metavar="PATH.json")
+@click.argument("path_file", type=click.Path(dir_okay=False, allow_dash=True), metavar="PATH.json")
 @click.option(
     "--pattern",
     required=True,

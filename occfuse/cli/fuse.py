@@ -6,7 +6,14 @@ from typing import Any
 
 import click
 
-from occfuse.cli.options import FiniteFloatRange, grid_output_opts, overwrite_opt, salvage_opt
+from occfuse.cli.options import (
+    FiniteFloatRange,
+    grid_output_opts,
+    json_and_stdout,
+    overwrite_opt,
+    salvage_opt,
+    shown,
+)
 from occfuse.cli.progress import progress
 from occfuse.core.fusion.methods import METHODS
 from occfuse.core.fusion.params import DEFAULT_ACC, DEFAULT_EVIDENCE_THRESHOLD, DEFAULT_THRESHOLD
@@ -20,6 +27,8 @@ _METHODS_HELP = "\n".join(f"  {name:22s} {m.summary}" for name, m in METHODS.ite
 Examples:
   occfuse fuse sonar.npz laser.npz --method two-grid -o fused.npz --png fused.png
   occfuse fuse sonar_f.npz laser.npz --method two-grid-filtered-acc --acc 2 -o fused.npz
+  occfuse build-grid doorway.mcap --sensor laser -o - | occfuse fuse sonar.npz - \
+      --method two-grid -o fused.npz
   occfuse fuse doorway.mcap --sensors sonar,laser --method two-grid-filtered -o fused.npz
   occfuse fuse low_obstacles.mcap --sensors sonar,laser --method occfuse-evidence \\
       -o fused.npz --layers --map-yaml fused.yaml
@@ -39,7 +48,8 @@ From a LOG the grids are built and ordered sonar, camera, laser automatically.
 
 \b
 Grids must share the resolution and have origins a whole number of cells apart;
-they are padded with unknown to the union of their extents. The config (YAML) may
+they are padded with unknown to the union of their extents. One GRID may be -, an
+.npz read from standard input. The config (YAML) may
 hold a fusion section (method, threshold, acc, evidence_threshold) besides the
 build-grid sections; options given here override it.
 """,
@@ -97,7 +107,8 @@ build-grid sections; options given here override it.
     "--output",
     required=True,
     type=click.Path(dir_okay=False),
-    help="The fused grid to write (.npz; .png or .yaml also accepted).",
+    help="The fused grid to write (.npz; .png or .yaml also accepted; - writes the .npz "
+    "to standard output).",
 )
 @grid_output_opts
 @click.option(
@@ -126,6 +137,7 @@ def fuse(
     overwrite: bool,
 ) -> None:
     """Fuse occupancy grids (GRID1 the least accurate), or build and fuse those of a LOG."""
+    json_and_stdout(as_json, output)
     from occfuse.io import jsonout
     from occfuse.stages.fuse import FusionOptions, fuse_to_files
     from occfuse.stages.outputs import GridOutputs
@@ -169,4 +181,4 @@ def fuse(
                 f"{', ' + shares if shares else ''}",
                 err=True,
             )
-    click.echo(f"wrote {output}", err=True)
+    click.echo(f"wrote {shown(output)}", err=True)

@@ -23,22 +23,47 @@ salvage_opt = click.option(
 log_arg = click.argument("log", type=click.Path(dir_okay=True, file_okay=True), metavar="LOG")
 
 
+STDIO_HELP = "- for standard output"
+
+
+def shown(path: str) -> str:
+    """An output's name in a summary line (``-`` is standard output)."""
+    return "standard output" if path == "-" else path
+
+
+def json_and_stdout(as_json: bool, output: str | None) -> None:
+    """Refuse ``--json`` with ``-o -``: both would go to standard output."""
+    if as_json and output == "-":
+        from occfuse.errors import UsageError
+
+        raise UsageError(
+            "--json and -o - both write to standard output",
+            "-",
+            "give -o a file name, or drop --json (the summary goes to stderr)",
+        )
+
+
 def grid_output_opts(f: F) -> F:
     """``--png``, ``--map-yaml`` and ``--mcap-out``: the viewing formats of a grid output."""
     for opt in reversed(
         [
             click.option(
-                "--png", type=click.Path(dir_okay=False), help="Also write a PNG (+ .yaml sidecar)."
+                "--png",
+                type=click.Path(dir_okay=False),
+                help="Also write a PNG (+ .yaml sidecar; unknown cells transparent, so "
+                "map_server loads them as -1). With --map-yaml of the same stem the PNG gets "
+                "no sidecar of its own: that map.yaml (+ .pgm) is its YAML.",
             ),
             click.option(
                 "--map-yaml",
                 type=click.Path(dir_okay=False),
-                help="Also write a ROS map_server map.yaml + .pgm.",
+                help="Also write a ROS map_server map.yaml + .pgm (trinary).",
             ),
             click.option(
                 "--mcap-out",
                 type=click.Path(dir_okay=False),
-                help="Also write the grid as nav_msgs/OccupancyGrid in an MCAP file.",
+                help="Also write the grid as nav_msgs/OccupancyGrid in an MCAP file (stamped "
+                "at the last reading's time).",
             ),
         ]
     ):

@@ -7,7 +7,7 @@ import math
 
 import click
 
-from occfuse.cli.options import FiniteFloatRange, overwrite_opt
+from occfuse.cli.options import FiniteFloatRange, overwrite_opt, shown
 from occfuse.core.planning import FREE, OCCUPIED, SOLVERS
 
 log = logging.getLogger(__name__)
@@ -41,9 +41,13 @@ softened over --safe-distance (eq. 26; 0 gives the plain harmonic field of eq. 2
 Solvers: exact (the true field, unlimited range; default), fast (exact on a tube around a
 coarse plan, for large maps), paper-gs (the paper's Gauss-Seidel, iterations = grid size).
 Exit code 3 when start and goal are not connected (PATH.json then says found: false).
+GRID - reads a grid .npz from standard input; -o - writes the path JSON to standard
+output (the summary line goes to stderr), e.g.
+  occfuse build-grid LOG --sensor laser -o - | occfuse plan - --start 1,1 --goal 3,7 -o - \
+      | occfuse evaluate - --pattern LOG.pattern.npz
 """,
 )
-@click.argument("grid", type=click.Path(dir_okay=False), metavar="GRID")
+@click.argument("grid", type=click.Path(dir_okay=False, allow_dash=True), metavar="GRID")
 @click.option(
     "--start",
     required=True,
@@ -109,7 +113,7 @@ Exit code 3 when start and goal are not connected (PATH.json then says found: fa
     "--output",
     required=True,
     type=click.Path(dir_okay=False),
-    help="The path to write (PATH.json).",
+    help="The path to write (PATH.json; - for standard output).",
 )
 @click.option("--csv", type=click.Path(dir_okay=False), help="Also write x,y waypoints (m).")
 @click.option(
@@ -161,7 +165,7 @@ def plan(
     clearance = f"{clear:.3f} m" if clear is not None else "unbounded (no obstacle in the grid)"
     click.echo(
         f"path: {len(result.path)} cells, {doc['length_m']:.2f} m, min clearance "
-        f"{clearance} ({solver}, {result.iterations} iterations); wrote {output}",
+        f"{clearance} ({solver}, {result.iterations} iterations); wrote {shown(output)}",
         err=True,
     )
 

@@ -8,11 +8,18 @@ The formats are those of docs/ARCHITECTURE.md, section "File formats":
     ``allow_pickle=False``. Written deterministically: the zip members carry a fixed date, so
     the same grid gives the same bytes.
 ``.png``
-    8-bit gray, top image row = highest y, ``gray = rint(255 · (1 − P))`` (numpy's rint: half to
-    even). Written with a sidecar ``<stem>.yaml`` in map_server ``mode: scale`` form with
-    ``free_thresh: 0.0`` and ``occupied_thresh: 1.0``; with those thresholds map_server's scale
-    rule reduces to ``P = (255 − gray) / 255``, so the PNG loads back within 1/255 (map_server
-    itself rounds that to whole percent).
+    8-bit gray with alpha (RGBA, the three colour channels equal), top image row = highest y,
+    ``gray = rint(255 · (1 − P))`` (numpy's rint: half to even). Unknown cells (P exactly 0.5)
+    keep their mid-grey but are fully transparent (alpha 0), every other cell is opaque.
+    Written with a sidecar ``<stem>.yaml`` in map_server ``mode: scale`` form with
+    ``free_thresh: 0.0`` and ``occupied_thresh: 1.0``. In scale mode map_server reads a pixel
+    that is not opaque as unknown (-1): nav2 ``map_io`` tests ``alpha != opaque`` first, ROS 1
+    ``map_server`` tests ``alpha < 1.0`` on the raw byte between the thresholds, which only
+    alpha 0 passes. The opaque pixels follow the scale rule, which with those thresholds
+    reduces to ``P = (255 − gray) / 255``: the PNG loads back within 1/255 (nav2 rounds it to
+    whole percent, 0 free .. 100 occupied; ROS 1's ramp ``1 + 98 · ratio`` gives 1 .. 99).
+    When ``--map-yaml`` names the PNG's sidecar itself, the PNG is written without one
+    (:func:`save_png` with ``sidecar=False``).
 ``map.yaml`` + ``.pgm``
     map_server trinary: pixels exactly 0 (P > 0.65, occupied), 254 (P < 0.196, free) and 205
     (anything else, unknown); ``negate: 0``, ``occupied_thresh: 0.65``, ``free_thresh: 0.196``.
@@ -41,6 +48,8 @@ channels are all equal is accepted as gray), free_thresh >= occupied_thresh.
 
 from __future__ import annotations
 
+import hashlib
+import io
 import json
 import math
 import tokenize
@@ -60,6 +69,8 @@ from occfuse.core.grid import UNKNOWN, Grid, GridSpec
 from occfuse.errors import GridError, UsageError
 from occfuse.imaging import imdecode_quiet
 from occfuse.io.atomic import atomic_paths
+from occfuse.io.hashing import file_sha256
+from occfuse.io.stdio import STDIO, is_stdio, read_stdin
 
 StrPath = str | PathLike[str]
 
@@ -198,6 +209,14 @@ def save_npz(
     grids so); :func:`load_grid` reads only the standard keys.
     """
     path = Path(path)
+    arrays = _npz_arrays(grid, path, extra_arrays)
+    return _write_all([path], [lambda tmp: _write_npz(tmp, arrays)], overwrite)
+
+
+def _npz_arrays(
+    grid: Grid, path: Path, extra_arrays: dict[str, NDArray[Any]] | None
+) -> dict[str, NDArray[Any]]:
+    """The members of a grid's ``.npz``: the standard keys, then ``extra_arrays``."""
     x, y = grid.spec.origin_m
     arrays: dict[str, NDArray[Any]] = {
         "occupancy": np.ascontiguousarray(grid.occupancy, dtype=np.float32),
@@ -210,10 +229,19 @@ def save_npz(
         if key in arrays:
             raise UsageError(f"extra array {key!r} would replace a standard key", path)
         arrays[key] = np.asarray(value)
-    return _write_all([path], [lambda tmp: _write_npz(tmp, arrays)], overwrite)
+    return arrays
 
 
-def _write_npz(path: Path, arrays: dict[str, NDArray[Any]]) -> None:
+def npz_bytes(
+    grid: Grid, extra_arrays: dict[str, NDArray[Any]] | None = None, name: StrPath = STDIO
+) -> bytes:
+    """The bytes :func:`save_npz` would write (for ``-o -``: standard output)."""
+    buffer = io.BytesIO()
+    _write_npz(buffer, _npz_arrays(grid, Path(name), extra_arrays))
+    return buffer.getvalue()
+
+
+def _write_npz(path: Path | io.BytesIO, arrays: dict[str, NDArray[Any]]) -> None:
     """Write ``arrays`` as a compressed npz whose members all carry the date 1980-01-01."""
     with zipfile.ZipFile(path, "w", compression=zipfile.ZIP_DEFLATED) as archive:
         for key, array in arrays.items():
@@ -235,7 +263,33 @@ def load_npz(path: StrPath) -> Grid:
         message names the file and the key.
     """
     path = Path(path)
-    arrays = _read_npz(path)
+    return _npz_grid(_read_npz(path), path)
+
+
+def load_npz_bytes(data: bytes, name: StrPath = STDIO) -> Grid:
+    """Load and validate a grid ``.npz`` held in memory (read from standard input); errors
+    name ``name``."""
+    path = Path(name)
+    head = data[:6]
+    if head[:4] != b"PK\x03\x04" and head != b"\x93NUMPY":
+        what = "empty" if not head else "not an .npz archive (no zip signature)"
+        raise GridError(
+            what, path, "pipe a grid .npz in (occfuse build-grid ... -o - | occfuse ... -)"
+        )
+    return _npz_grid(_load_npz_arrays(io.BytesIO(data), path), path)
+
+
+def load_grid_input(path: StrPath) -> tuple[Grid, str]:
+    """A grid input and the SHA-256 of its bytes: a grid file, or ``-`` for an ``.npz`` on
+    standard input (read whole)."""
+    if is_stdio(path):
+        data = read_stdin("a grid .npz")
+        return load_npz_bytes(data), hashlib.sha256(data).hexdigest()
+    return load_grid(path), file_sha256(path)
+
+
+def _npz_grid(arrays: dict[str, NDArray[Any]], path: Path) -> Grid:
+    """The grid of an archive's validated members."""
     occ = _npz_occupancy(arrays["occupancy"], path)
     resolution = _npz_number(arrays["resolution"], "resolution", (), path)
     origin = _npz_number(arrays["origin"], "origin", (2,), path)
@@ -274,8 +328,13 @@ def _read_npz(path: Path) -> dict[str, NDArray[Any]]:
     if head[:4] != b"PK\x03\x04" and head != b"\x93NUMPY":
         what = "the file is empty" if not head else "not an .npz archive (no zip signature)"
         raise GridError(what, path, _NPZ_HINT)
+    return _load_npz_arrays(path, path)
+
+
+def _load_npz_arrays(source: Path | io.BytesIO, path: Path) -> dict[str, NDArray[Any]]:
+    """All :data:`NPZ_KEYS` of the archive ``source`` (a file or bytes), read without pickle."""
     try:
-        data = np.load(path, allow_pickle=False)
+        data = np.load(source, allow_pickle=False)
     except _ZIP_ERRORS as err:
         raise GridError(f"not a readable .npz file ({err})", path, _NPZ_HINT) from err
     if not isinstance(data, np.lib.npyio.NpzFile):
@@ -359,9 +418,28 @@ def scale_pixels(occupancy: NDArray[np.floating[Any]]) -> NDArray[np.uint8]:
     return np.rint(255.0 * (1.0 - p)).astype(np.uint8)
 
 
-def save_png(grid: Grid, path: StrPath, overwrite: bool = False) -> list[Path]:
-    """Write ``<stem>.png`` (gray) and its sidecar ``<stem>.yaml`` (map_server scale mode)."""
+def png_pixels(occupancy: NDArray[np.floating[Any]]) -> NDArray[np.uint8]:
+    """BGRA pixels of the grid PNG (no flip): :func:`scale_pixels` in the three colour
+    channels, alpha 0 on unknown cells (P exactly 0.5) and 255 elsewhere."""
+    gray = scale_pixels(occupancy)
+    alpha = np.where(np.asarray(occupancy) == UNKNOWN, 0, 255).astype(np.uint8)
+    return np.dstack([gray, gray, gray, alpha])
+
+
+def save_png(
+    grid: Grid, path: StrPath, overwrite: bool = False, sidecar: bool = True
+) -> list[Path]:
+    """Write ``<stem>.png`` (gray, unknown transparent) and its sidecar ``<stem>.yaml``
+    (map_server scale mode); without ``sidecar`` the PNG alone (its YAML is written by
+    another output, e.g. a map.yaml of the same name)."""
     path = Path(path)
+    if not sidecar:
+        image = _encode_image(np.flipud(png_pixels(grid.occupancy)), path)
+
+        def write(tmp: Path) -> None:
+            tmp.write_bytes(image)
+
+        return _write_all([path], [write], overwrite)
     return _save_pair(grid, path.with_suffix(".yaml"), path, "scale", overwrite)
 
 
@@ -378,7 +456,7 @@ def _save_pair(
     if mode == "trinary":
         pixels, thresholds = trinary_pixels(grid.occupancy), (OCCUPIED_THRESH, FREE_THRESH)
     else:
-        pixels, thresholds = scale_pixels(grid.occupancy), (1.0, 0.0)
+        pixels, thresholds = png_pixels(grid.occupancy), (1.0, 0.0)
     image = _encode_image(np.flipud(pixels), image_path)
     text = _map_yaml_text(grid, image_path.name, mode, thresholds, yaml_path)
     writers = [lambda tmp: tmp.write_bytes(image), lambda tmp: tmp.write_text(text, "utf-8")]
@@ -386,7 +464,7 @@ def _save_pair(
 
 
 def _encode_image(pixels: NDArray[np.uint8], path: Path) -> bytes:
-    """Bytes of an 8-bit gray image: binary P5 for .pgm, PNG otherwise."""
+    """Bytes of an 8-bit image: binary P5 for .pgm (gray), PNG otherwise (gray or BGRA)."""
     if path.suffix.lower() == ".pgm":
         rows, cols = pixels.shape
         return b"P5\n%d %d\n255\n" % (cols, rows) + np.ascontiguousarray(pixels).tobytes()

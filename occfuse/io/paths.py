@@ -31,6 +31,7 @@ from occfuse.core.grid import GridSpec
 from occfuse.core.planning.planner import Plan, PlanningGrid
 from occfuse.errors import OccfuseError
 from occfuse.io.atomic import write_bytes_atomic, write_text_atomic
+from occfuse.io.stdio import is_stdio, read_stdin, write_stdout
 
 StrPath = str | os.PathLike[str]
 
@@ -102,15 +103,24 @@ def _finite(value: float) -> float | None:
     return None if not math.isfinite(value) else round(value, 6)
 
 
-def write_path_json(path: StrPath, document: dict[str, Any], overwrite: bool = False) -> None:
-    """Write ``document`` as JSON, one top-level key a line, atomically."""
+def path_json_text(document: dict[str, Any]) -> str:
+    """``document`` as the text of a ``path.json``: JSON, one top-level key a line."""
     items = [f" {json.dumps(k)}: {json.dumps(v, allow_nan=False)}" for k, v in document.items()]
-    text = "{\n" + ",\n".join(items) + "\n}\n"
-    write_text_atomic(path, text, overwrite)
+    return "{\n" + ",\n".join(items) + "\n}\n"
+
+
+def write_path_json(path: StrPath, document: dict[str, Any], overwrite: bool = False) -> None:
+    """Write ``document`` as JSON, one top-level key a line, atomically (``-``: standard
+    output)."""
+    text = path_json_text(document)
+    if is_stdio(path):
+        write_stdout(text.encode("utf-8"))
+    else:
+        write_text_atomic(path, text, overwrite)
 
 
 def read_path_json(path: StrPath) -> PathFile:
-    """Read a ``path.json`` written by :func:`write_path_json`.
+    """Read a ``path.json`` written by :func:`write_path_json` (``-``: from standard input).
 
     Raises
     ------
@@ -119,7 +129,11 @@ def read_path_json(path: StrPath) -> PathFile:
     """
     p = Path(path)
     try:
-        doc = json.loads(p.read_text(encoding="utf-8"))
+        if is_stdio(path):
+            text = read_stdin("a path.json").decode("utf-8")
+        else:
+            text = p.read_text(encoding="utf-8")
+        doc = json.loads(text)
         cells = np.asarray(doc["waypoints"]["cells"], dtype=np.int64).reshape(-1, 2)
         world = np.asarray(doc["waypoints"]["world_m"], dtype=np.float64).reshape(-1, 2)
         found = doc["found"]

@@ -473,7 +473,9 @@ class _Build:
             cam_layer.topics["camera"] = str(cam.topic)
             wanted.append(str(cam.topic))
         t_start, t_end = int(track.stamps_ns[0]), int(track.stamps_ns[-1])
+        last_stamp = 0  # the last reading's stamp: the grid's time (meta stamp_ns)
         for i, (topic, msg) in enumerate(reader.read(wanted)):
+            last_stamp = max(last_stamp, msg_stamp(msg))
             if topic == self.laser_topic and isinstance(msg, LaserScan):
                 self.scan(msg)
             elif topic == self.sonar_topic and isinstance(msg, RangeReading):
@@ -497,6 +499,7 @@ class _Build:
                 "config": to_dict(self.config),
                 "inputs": inputs,
                 "health": {k: v.as_dict() for k, v in ly.health.items()},
+                "stamp_ns": last_stamp,
             }
             health: dict[str, Any] = dict(ly.health)
             debug: dict[str, np.ndarray] = {}

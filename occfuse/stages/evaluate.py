@@ -16,8 +16,9 @@ from occfuse.core.grid import Grid, resample_nearest
 from occfuse.errors import GridError
 from occfuse.io import jsonout
 from occfuse.io.atomic import check_outputs, write_text_atomic
-from occfuse.io.grids import load_grid
+from occfuse.io.grids import load_grid_input
 from occfuse.io.paths import PathFile, read_path_json
+from occfuse.io.stdio import check_stdin_once, refuse_output_stdio
 
 PathLike = str | os.PathLike[str]
 
@@ -118,13 +119,16 @@ def evaluate_to_files(
 ) -> EvaluateResult:
     """``occfuse evaluate``: read the path, pattern and grid files, score, write ``output``.
 
-    ``path_file`` ``None`` scores a job whose planning failed (its grid only).
+    ``path_file`` ``None`` scores a job whose planning failed (its grid only). One of the
+    inputs may be ``-``, read from standard input (a path.json, or a grid .npz).
     """
+    check_stdin_once([path_file, pattern_file, grid_file])
+    refuse_output_stdio("-o", output, "print the metrics to standard output with --json")
     if output is not None:
         check_outputs([output], overwrite)
     path = read_path_json(path_file) if path_file is not None else None
-    pattern = load_grid(pattern_file)
-    grid = load_grid(grid_file) if grid_file is not None else None
+    pattern = load_grid_input(pattern_file)[0]
+    grid = load_grid_input(grid_file)[0] if grid_file is not None else None
     result = evaluate(
         path,
         None if path_file is None else str(path_file),

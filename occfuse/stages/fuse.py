@@ -30,8 +30,9 @@ from occfuse.core.fusion.methods import (
 )
 from occfuse.core.grid import Grid, GridSpec
 from occfuse.errors import UsageError
-from occfuse.io.grids import load_grid
+from occfuse.io.grids import load_grid_input
 from occfuse.io.hashing import file_sha256
+from occfuse.io.stdio import check_stdin_once, is_stdio
 from occfuse.stages.build_config import BuildConfig
 from occfuse.stages.build_grid import CameraInputs, SourceCache, build_sources
 from occfuse.stages.outputs import GridOutputs, layer_arrays
@@ -129,6 +130,17 @@ def _provenance(
     }
 
 
+def _latest_stamp(grids: Sequence[Grid]) -> dict[str, int]:
+    """``{"stamp_ns": …}``, the latest of the grids' stamps (the last reading fused), or ``{}``
+    when no grid has one (grid files from elsewhere)."""
+    stamps = [
+        s
+        for s in (g.meta.get("stamp_ns") for g in grids)
+        if isinstance(s, int) and not isinstance(s, bool)
+    ]
+    return {"stamp_ns": max(stamps)} if stamps else {}
+
+
 def fuse_grid_files(
     paths: Sequence[PathLike], method_name: str | None, section: FusionSection | None = None
 ) -> FuseResult:
@@ -137,20 +149,22 @@ def fuse_grid_files(
     method = get_method(method_name or section.method)
     params = rule_params(method, section)
     names = _unique([str(p) for p in paths])
-    grids = [load_grid(p) for p in paths]
+    check_stdin_once(paths)
+    loaded = [load_grid_input(p) for p in paths]  # "-": a grid .npz from standard input
+    grids = [g for g, _ in loaded]
     _check_grid_inputs(method, grids, names)
     assert method.rule is not None
     grid, sources = fuse_grids(grids, names, method.rule, params)
     inputs = [
         {
             "path": str(p),
-            "sha256": file_sha256(p),
+            "sha256": sha256,
             "sensors": g.meta.get("sensors"),
             "method": g.meta.get("method"),
         }
-        for p, g in zip(paths, grids, strict=True)
+        for p, (g, sha256) in zip(paths, loaded, strict=True)
     ]
-    meta = _provenance(method, params, grid.spec, inputs, {})
+    meta = _provenance(method, params, grid.spec, inputs, _latest_stamp(grids))
     return FuseResult(Grid(grid.occupancy, grid.spec, grid.frame_id, meta), sources)
 
 
@@ -215,6 +229,7 @@ def fuse_log(
         ],
         "config": {**to_dict(config), "fusion": to_dict(section)},
         "health": health,
+        **_latest_stamp(grids),
     }
     meta = _provenance(method, params, grid.spec, inputs, extra)
     return FuseResult(Grid(grid.occupancy, grid.spec, grid.frame_id, meta), by_name, health)
@@ -264,7 +279,7 @@ def fuse_to_files(
     are checked before any work and written atomically; with ``layers`` the ``.npz`` also holds
     every source grid (keys ``layers``, ``layer_names``).
     """
-    if layers and Path(outputs.output).suffix.lower() != ".npz":
+    if layers and Path(outputs.output).suffix.lower() != ".npz" and not is_stdio(outputs.output):
         raise UsageError("--layers needs an .npz output", outputs.output, "write -o FUSED.npz")
     outputs.check()
     config, from_file = load_fuse_config(config_path)

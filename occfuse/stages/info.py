@@ -19,7 +19,9 @@ from occfuse.io.logs import LogReader
 
 @dataclass
 class TopicSummary:
-    """One topic of a log. Times are log times in ns; ``rate_hz`` is NaN below two messages."""
+    """One topic of a log. Times are log times in ns; ``rate_hz`` is NaN below two distinct
+    log times. ``stamps`` counts the distinct log times (messages come in log-time order, so a
+    change from the topic's previous message is a new one)."""
 
     topic: str
     type: str
@@ -29,14 +31,26 @@ class TopicSummary:
     first_ns: int | None = None
     last_ns: int | None = None
     frames: list[str] = field(default_factory=list)
+    stamps: int = 0
+    _previous_ns: int | None = field(default=None, repr=False)
+
+    def add_time(self, log_time: int) -> None:
+        """Count one message at ``log_time``."""
+        self.count += 1
+        self.first_ns = log_time if self.first_ns is None else min(self.first_ns, log_time)
+        self.last_ns = log_time if self.last_ns is None else max(self.last_ns, log_time)
+        if log_time != self._previous_ns:
+            self.stamps += 1
+        self._previous_ns = log_time
 
     @property
     def rate_hz(self) -> float:
-        """Mean message rate over the topic's span."""
-        if self.count < 2 or self.first_ns is None or self.last_ns is None:
+        """Mean rate of distinct stamps over the topic's span (messages sharing a stamp, such
+        as the readings of one sonar ring, count once); NaN when there is no second stamp."""
+        if self.stamps < 2 or self.first_ns is None or self.last_ns is None:
             return math.nan
         span = (self.last_ns - self.first_ns) / 1e9
-        return (self.count - 1) / span if span > 0 else math.nan
+        return (self.stamps - 1) / span if span > 0 else math.nan
 
 
 @dataclass
@@ -76,6 +90,7 @@ class LogInfo:
         topics = []
         for t in self.topics:
             d = asdict(t)
+            del d["stamps"], d["_previous_ns"]
             d["rate_hz"] = None if math.isnan(t.rate_hz) else round(t.rate_hz, 6)
             topics.append(d)
         return {
@@ -121,9 +136,7 @@ def log_info(
     static: dict[tuple[str, str], dict[str, Any]] = {}
     for i, raw in enumerate(reader.raw_messages()):
         t = topics[raw.topic]
-        t.count += 1
-        t.first_ns = raw.log_time if t.first_ns is None else min(t.first_ns, raw.log_time)
-        t.last_ns = raw.log_time if t.last_ns is None else max(t.last_ns, raw.log_time)
+        t.add_time(raw.log_time)
         if dec.header_first(t.type):
             frame = dec.cdr_frame_id(raw.data)
             if frame is not None:

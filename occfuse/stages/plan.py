@@ -13,8 +13,7 @@ from occfuse.core.grid import Grid, GridSpec
 from occfuse.core.planning.planner import Plan, PlanParams, cell_of, plan
 from occfuse.errors import NoPathError
 from occfuse.io.atomic import check_outputs
-from occfuse.io.grids import load_grid
-from occfuse.io.hashing import file_sha256
+from occfuse.io.grids import load_grid_input
 from occfuse.io.paths import (
     overlay_pixels,
     path_document,
@@ -23,6 +22,7 @@ from occfuse.io.paths import (
     write_path_json,
     write_png,
 )
+from occfuse.io.stdio import check_stdin_once, is_stdio, refuse_output_stdio
 
 StrPath = str | os.PathLike[str]
 
@@ -53,8 +53,15 @@ class PlanOutputs:
     overwrite: bool = False
 
     def check(self) -> None:
-        """Refuse outputs that exist (without ``overwrite``) before any work is done."""
-        check_outputs([self.output, self.csv, self.png, self.potential], self.overwrite)
+        """Refuse outputs that exist (without ``overwrite``) before any work is done.
+
+        ``output`` may be ``-`` (the path JSON on standard output); the others may not.
+        """
+        for option, value in (("--csv", self.csv), ("--png", self.png)):
+            refuse_output_stdio(option, value, "only -o can go to standard output")
+        refuse_output_stdio("--potential", self.potential, "only -o can go to standard output")
+        files = [self.output, self.csv, self.png, self.potential]
+        check_outputs([f for f in files if not is_stdio(f)], self.overwrite)
 
 
 def plan_on_grid(
@@ -101,9 +108,10 @@ def plan_to_files(
         Start and goal are not connected; the path file (and the images) are written first
         with ``found: false``.
     """
+    check_stdin_once([grid_path])
     outputs.check()
-    grid = load_grid(grid_path)
-    source = {"path": str(grid_path), "sha256": file_sha256(grid_path), "frame_id": grid.frame_id}
+    grid, sha256 = load_grid_input(grid_path)
+    source = {"path": str(grid_path), "sha256": sha256, "frame_id": grid.frame_id}
     result = plan_on_grid(grid, start, goal, params, cells, source)
     write_plan(result, grid, outputs)
     if not result.found:
@@ -113,16 +121,26 @@ def plan_to_files(
             f"connected in the free space grown by the robot radius "
             f"{result.plan.params.robot_radius_m:g} m",
             grid_path,
-            f"{outputs.output} records found: false; try a smaller --robot-radius or "
+            f"{_where(outputs.output)} records found: false; try a smaller --robot-radius or "
             "--unknown free",
         )
     return result
 
 
+def _where(output: StrPath) -> str:
+    """An output's name for messages (``-`` is standard output)."""
+    return "the path on standard output" if is_stdio(output) else str(output)
+
+
 def write_plan(result: PlanResult, grid: Grid, outputs: PlanOutputs) -> None:
-    """The path file, the CSV (only its header when no path was found) and the images."""
+    """The path file, the CSV (only its header when no path was found) and the images.
+
+    A path going to standard output (``-``) is written last, after every file.
+    """
     plan_ = result.plan
-    write_path_json(outputs.output, result.document, outputs.overwrite)
+    to_stdout = is_stdio(outputs.output)
+    if not to_stdout:
+        write_path_json(outputs.output, result.document, outputs.overwrite)
     if outputs.csv is not None:
         x, y = grid.spec.cell_to_world(plan_.path[:, 0], plan_.path[:, 1])
         write_path_csv(outputs.csv, np.c_[x, y], outputs.overwrite)
@@ -131,6 +149,8 @@ def write_plan(result: PlanResult, grid: Grid, outputs: PlanOutputs) -> None:
         write_png(outputs.png, pixels, outputs.overwrite)
     if outputs.potential is not None:
         write_png(outputs.potential, potential_pixels(plan_.log_potential), outputs.overwrite)
+    if to_stdout:
+        write_path_json(outputs.output, result.document)
 
 
 def _ends(

@@ -143,9 +143,12 @@ def test_png_round_trip_within_quantisation(grid: Grid) -> None:
         back = load_grid(folder / "g.png")
         again = load_grid(folder / "g.yaml")
     gray = np.rint(255.0 * (1.0 - grid.occupancy.astype(np.float64)))
-    assert image.dtype == np.uint8 and image.ndim == 2
-    np.testing.assert_array_equal(image, np.flipud(gray))  # top image row = highest y
-    expected = ((255.0 - gray) / 255.0).astype(np.float32)
+    unknown = grid.occupancy == 0.5
+    assert image.dtype == np.uint8 and image.shape == (*grid.spec.shape, 4)
+    for channel in range(3):  # top image row = highest y
+        np.testing.assert_array_equal(image[..., channel], np.flipud(gray))
+    np.testing.assert_array_equal(image[..., 3], np.flipud(np.where(unknown, 0, 255)))
+    expected = np.where(unknown, 0.5, (255.0 - gray) / 255.0).astype(np.float32)
     np.testing.assert_array_equal(back.occupancy, expected)
     np.testing.assert_array_equal(again.occupancy, expected)
     assert np.abs(back.occupancy - grid.occupancy).max() <= 0.5 / 255 + 1e-6
