@@ -23,7 +23,10 @@ Examples:
 \b
 Reads FLASER, RLASER, ROBOTLASER1, ODOM, TRUEPOS and PARAM lines (plain, .gz or .bz2) and
 writes /scan (/scan_rear), /pose (the robot pose from the laser pose), /odom, /truepos and
-/tf_static. Malformed lines are skipped and reported with their line numbers.
+/tf_static. Malformed lines are skipped and reported with their line numbers. The log is
+read twice: first for each laser's no-return range (reported in the summary; those readings
+are written as inf, REP 117, so build-grid counts them as max range) and for whether the poses
+are plain odometry (a raw .clf without corrected poses: warned, since the map will drift).
 """,
 )
 @click.argument("log", type=click.Path(dir_okay=False), metavar="LOG")
@@ -38,7 +41,8 @@ writes /scan (/scan_rear), /pose (the robot pose from the laser pose), /odom, /t
     "--max-range",
     type=FiniteFloatRange(min=0, min_open=True),
     help="Readings at or beyond this (m) become inf (no return). Default: the log's "
-    "PARAM, else 80 m (SICK LMS no-return readings are 81.83 m).",
+    "PARAM, else the laser's no-return value found in the readings (its largest reading, "
+    "when a sizeable share sits exactly there: 81.83 m on a SICK LMS), else 80 m.",
 )
 @overwrite_opt
 def carmen(log: str, output: str, max_range: float | None, overwrite: bool) -> None:
@@ -49,4 +53,7 @@ def carmen(log: str, output: str, max_range: float | None, overwrite: bool) -> N
         report = import_carmen_to_files(log, output, overwrite, max_range, update)
     if report.malformed:
         click.echo(f"warning: {log}: {report.malformed} malformed line(s) skipped", err=True)
+    odometry = report.odometry_warning()
+    if odometry is not None:
+        click.echo(f"warning: {log}: {odometry}", err=True)
     click.echo(f"wrote {output}: {report.summary()}", err=True)

@@ -21,7 +21,9 @@ One message per line, fields separated by white space, ``#`` starts a comment. U
 Output topics (docs/ARCHITECTURE.md): ``/scan`` (front laser; ``/scan_rear`` for the rear one),
 ``/pose`` (the robot pose: the laser pose less the laser's offset, or ROBOTLASER1's robot pose),
 ``/odom`` (ODOM), ``/truepos`` (TRUEPOS), ``/tf_static`` (base_link -> laser mountings).
-Readings at or beyond the max range become ``inf`` (REP 117: no return). Malformed lines are
+Readings at or beyond a laser's no-return range become ``inf`` (REP 117: no return); the range
+is ``--max-range``, else the log's PARAM, else detected on the readings in a first pass
+(:mod:`occfuse.io.carmen_survey`), else 80 m. Malformed lines are
 skipped and counted, with the first line numbers reported; a file with no CARMEN message is an
 error. Input is streamed (plain, ``.gz`` or ``.bz2``, detected by magic bytes).
 """
@@ -41,6 +43,7 @@ from typing import IO
 import numpy as np
 
 from occfuse.errors import LogFormatError
+from occfuse.io.carmen_survey import NoReturn
 from occfuse.io.log_writer import LogWriter, yaw_quaternion
 from occfuse.types import LaserScan, PoseStamped, Transform
 
@@ -59,6 +62,9 @@ class ImportReport:
     malformed_lines: list[tuple[int, str]] = field(default_factory=list)
     unknown: dict[str, int] = field(default_factory=dict)
     params: dict[str, str] = field(default_factory=dict)
+    no_return: dict[str, NoReturn] = field(default_factory=dict)
+    no_return_readings: dict[str, int] = field(default_factory=dict)
+    odometry_only: bool = False
 
     def bad(self, lineno: int, why: str) -> None:
         """Count a malformed line (the first five are kept with their reason)."""
@@ -77,7 +83,25 @@ class ImportReport:
             text += "; ignored unknown types " + ", ".join(
                 f"{k} x{n}" for k, n in sorted(self.unknown.items())
             )
+        for side, nr in sorted(self.no_return.items()):
+            how = nr.source
+            if nr.share is not None:
+                how += f", {100 * nr.share:.1f} % of the readings"
+            n = self.no_return_readings.get(side, 0)
+            text += (
+                f"; {side} laser no-return range {nr.range_m:g} m ({how}): "
+                f"{n} readings written as inf (max range)"
+            )
         return text
+
+    def odometry_warning(self) -> str | None:
+        """The warning for a log whose poses are plain odometry, or None."""
+        if not self.odometry_only:
+            return None
+        return (
+            "the poses are plain odometry (every FLASER pose is the odometry's, no TRUEPOS): "
+            "the map will drift and walls will smear; correct the poses with a SLAM tool first"
+        )
 
 
 def open_text(path: Path) -> IO[str]:
@@ -119,9 +143,16 @@ def _finite(token: str) -> float:
 class _Converter:
     """Turns parsed CARMEN records into messages on the writer."""
 
-    def __init__(self, writer: LogWriter, report: ImportReport, max_range: float | None) -> None:
+    def __init__(
+        self,
+        writer: LogWriter,
+        report: ImportReport,
+        max_range: float | None,
+        limits: dict[str, float] | None = None,
+    ) -> None:
         self.w, self.report = writer, report
         self.conf = _Config()
+        self.conf.max_range.update(limits or {})
         if max_range is not None:
             self.conf.max_range = {"front": max_range, "rear": max_range}
         self.user_max = max_range
@@ -174,8 +205,11 @@ class _Converter:
             raise ValueError(
                 f"scan angle or max range out of float32 range ({start}, {inc}, {max_range})"
             )
-        r = np.where(ranges >= max_range, np.inf, np.maximum(ranges, -_FLOAT32_MAX))
+        no_return = ranges >= max_range
+        r = np.where(no_return, np.inf, np.maximum(ranges, -_FLOAT32_MAX))
         r = r.astype(np.float32)
+        counts = self.report.no_return_readings
+        counts[side] = counts.get(side, 0) + int(no_return.sum())
         frame = "laser" if side == "front" else "laser_rear"
         topic = "/scan" if side == "front" else "/scan_rear"
         self.w.write_scan(topic, LaserScan(stamp, frame, start, inc, 0.0, max_range, r))
@@ -272,13 +306,16 @@ def convert(
     path: Path,
     max_range: float | None = None,
     progress: Callable[[int], None] | None = None,
+    limits: dict[str, float] | None = None,
 ) -> None:
     """Convert the records of the CARMEN text ``f`` (read from ``path``) into ``writer``.
 
+    ``limits`` are the lasers' no-return ranges by side (from the first pass,
+    :mod:`occfuse.io.carmen_survey`); ``max_range`` overrides them and the log's PARAM.
     Malformed lines are counted in ``report``; a file whose first lines hold no known message
     is a :class:`LogFormatError`.
     """
-    conv = _Converter(writer, report, max_range)
+    conv = _Converter(writer, report, max_range, limits)
     handlers: dict[str, Callable[[list[str]], None]] = {
         "FLASER": conv.laser,
         "RLASER": conv.laser,

@@ -12,6 +12,7 @@ from pathlib import Path
 from occfuse.errors import LogFormatError, UsageError
 from occfuse.io.atomic import check_outputs
 from occfuse.io.carmen import READ_ERRORS, ImportReport, convert, open_text
+from occfuse.io.carmen_survey import survey
 from occfuse.io.log_writer import LogWriter
 
 
@@ -22,7 +23,9 @@ def import_carmen_to_files(
     max_range: float | None = None,
     progress: Callable[[int], None] | None = None,
 ) -> ImportReport:
-    """Convert the CARMEN log ``src`` to the ROS 2 MCAP ``out``.
+    """Convert the CARMEN log ``src`` to the ROS 2 MCAP ``out``, in two streamed passes: the
+    first finds each laser's no-return range (``max_range``, else PARAM, else detected, else
+    80 m) and whether the poses are plain odometry, the second writes the log.
 
     Raises
     ------
@@ -35,8 +38,14 @@ def import_carmen_to_files(
         raise UsageError("no such file", path, "check the path")
     report = ImportReport()
     try:
+        with open_text(path) as f:  # first pass: the lasers' no-return ranges, the poses
+            found = survey(f, path)
+        for side in found.hist:
+            report.no_return[side] = found.no_return(side, max_range)
+        report.odometry_only = found.odometry_only
+        limits = {side: nr.range_m for side, nr in report.no_return.items()}
         with open_text(path) as f, LogWriter(out, overwrite=overwrite) as writer:
-            convert(f, writer, report, path, max_range, progress)
+            convert(f, writer, report, path, max_range, progress, limits)
             if not report.written:
                 raise LogFormatError(
                     "not a CARMEN log: no FLASER, RLASER, ROBOTLASER1, ODOM "
