@@ -157,7 +157,7 @@ def test_png_and_map_yaml_of_one_stem_work_together(tmp_path: Path) -> None:
     assert (doc["image"], doc["mode"]) == ("m.pgm", "trinary")  # the map.yaml is the sidecar
     assert cv2.imread(str(png), cv2.IMREAD_UNCHANGED).shape == (2, 3, 4)
     # the PNG then loads through the map.yaml only
-    with pytest.raises(Exception, match="describes image m.pgm"):
+    with pytest.raises(Exception, match=r"describes image m\.pgm"):
         load_grid(png)
     # -o P.png with --map-yaml P.yaml too
     code, _, err = invoke(*args, "-o", tmp_path / "n.png", "--map-yaml", tmp_path / "n.yaml")

@@ -174,8 +174,7 @@ def test_binary_npz_is_not_written_to_a_terminal(tmp_path: Path) -> None:
     leader, follower = pty.openpty()
     try:
         proc = subprocess.run(
-            [sys.executable, "-m", "occfuse", "fuse", str(a), str(b), "--method", "two-grid"]
-            + ["-o", "-"],
+            [sys.executable, "-m", "occfuse", "fuse", a, b, "--method", "two-grid", "-o", "-"],
             stdout=follower,
             stderr=subprocess.PIPE,
             stdin=subprocess.DEVNULL,
