@@ -24,7 +24,7 @@ Examples:
   occfuse build-grid doorway.mcap --sensor sonar --sensor laser --filter-sonar-with-laser \\
       -o one_grid_filtered.npz --map-yaml one_grid_filtered.yaml
   occfuse build-grid my_bag/ --sensor laser -c build.yaml -o map.npz --mcap-out map.mcap
-  occfuse build-grid normal.mcap --sensor laser -o - | occfuse plan - --start 1,1 \
+  occfuse build-grid normal.mcap --sensor laser -o - | occfuse plan - --start 1,1 \\
       --goal 3,7 -o path.json
   occfuse build-grid low_obstacles.mcap --sensor camera --camera camera.yaml \\
       --profile profile.npz -o camera.npz --debug-dir debug/

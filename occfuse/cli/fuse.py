@@ -27,7 +27,7 @@ _METHODS_HELP = "\n".join(f"  {name:22s} {m.summary}" for name, m in METHODS.ite
 Examples:
   occfuse fuse sonar.npz laser.npz --method two-grid -o fused.npz --png fused.png
   occfuse fuse sonar_f.npz laser.npz --method two-grid-filtered-acc --acc 2 -o fused.npz
-  occfuse build-grid doorway.mcap --sensor laser -o - | occfuse fuse sonar.npz - \
+  occfuse build-grid doorway.mcap --sensor laser -o - | occfuse fuse sonar.npz - \\
       --method two-grid -o fused.npz
   occfuse fuse doorway.mcap --sensors sonar,laser --method two-grid-filtered -o fused.npz
   occfuse fuse low_obstacles.mcap --sensors sonar,laser --method occfuse-evidence \\

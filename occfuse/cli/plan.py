@@ -43,7 +43,7 @@ coarse plan, for large maps), paper-gs (the paper's Gauss-Seidel, iterations = g
 Exit code 3 when start and goal are not connected (PATH.json then says found: false).
 GRID - reads a grid .npz from standard input; -o - writes the path JSON to standard
 output (the summary line goes to stderr), e.g.
-  occfuse build-grid LOG --sensor laser -o - | occfuse plan - --start 1,1 --goal 3,7 -o - \
+  occfuse build-grid LOG --sensor laser -o - | occfuse plan - --start 1,1 --goal 3,7 -o - \\
       | occfuse evaluate - --pattern LOG.pattern.npz
 """,
 )
