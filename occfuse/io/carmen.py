@@ -92,6 +92,9 @@ class ImportReport:
                 f"; {side} laser no-return range {nr.range_m:g} m ({how}): "
                 f"{n} readings written as inf (max range)"
             )
+        for side, n in sorted(self.no_return_readings.items()):
+            if side not in self.no_return and n:  # ROBOTLASER1 lines carry their own max range
+                text += f"; {side} laser: {n} readings at the lines' max range written as inf"
         return text
 
     def odometry_warning(self) -> str | None:

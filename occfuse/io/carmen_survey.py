@@ -16,8 +16,10 @@ is cheap); a laser has a bounded number of distinct readings, so memory stays fl
 long the log is.
 
 **Poses.** A raw (``.clf``) log's ``FLASER`` pose is the odometry (plus the laser's offset along
-the heading); a corrected log's differs from it. When every ``FLASER`` pose keeps the odometry's
-heading and a constant distance from it, and there is no ``TRUEPOS``, the poses are odometry.
+the heading); a corrected log's differs from it. When every ``FLASER`` pose keeps its odometry
+fields' heading and a constant distance from them, those fields stay near the last ``ODOM``
+line (within 1 m and 0.5 rad: a corrected log that overwrote them too is not taken for raw),
+and there is no ``TRUEPOS``, the poses are odometry.
 """
 
 from __future__ import annotations
@@ -44,6 +46,7 @@ NEARBY_M = 1.0
 HIST_MAX_M = 1000.0
 """Readings at or above this (m) are never a no-return value."""
 _POSE_TOL_M, _POSE_TOL_RAD = 0.01, 1e-4  # "the same as the odometry"
+_ODOM_GAP_M, _ODOM_GAP_RAD = 1.0, 0.5  # odometry fields this close to the last ODOM line
 LASERS = {"FLASER": "front", "RLASER": "rear"}
 _KNOWN = {"FLASER", "RLASER", "ROBOTLASER1", "ODOM", "TRUEPOS", "PARAM"}
 
@@ -110,16 +113,28 @@ class Survey:
     _yaw_dev: float = 0.0
     _dist_lo: float = math.inf
     _dist_hi: float = -math.inf
+    _odom: tuple[float, float, float] | None = None
+    _odom_gap_m: float = 0.0
+    _odom_gap_rad: float = 0.0
 
     @property
     def odometry_only(self) -> bool:
-        """Every FLASER pose is the odometry's (up to a fixed offset), and no TRUEPOS."""
+        """Every FLASER pose is its odometry fields' (up to a fixed offset), those fields follow
+        the ODOM lines (a corrected log may have overwritten both FLASER poses), and no
+        TRUEPOS."""
         return (
             self.flaser > 0
             and self.truepos == 0
             and self._yaw_dev <= _POSE_TOL_RAD
             and self._dist_hi - self._dist_lo <= _POSE_TOL_M
+            and self._odom_gap_m <= _ODOM_GAP_M
+            and self._odom_gap_rad <= _ODOM_GAP_RAD
         )
+
+    def odom(self, tokens: list[str]) -> None:
+        pose = (float(tokens[1]), float(tokens[2]), float(tokens[3]))
+        if all(math.isfinite(v) for v in pose):
+            self._odom = pose
 
     def laser(self, tokens: list[str]) -> None:
         n = int(tokens[1])
@@ -135,6 +150,11 @@ class Survey:
             dyaw = abs((lth - oth + math.pi) % (2.0 * math.pi) - math.pi)
             dist = math.hypot(lx - ox, ly - oy)
             self.flaser += 1
+            if self._odom is not None:  # the odometry fields against the last ODOM line
+                gap = math.hypot(ox - self._odom[0], oy - self._odom[1])
+                turn = abs((oth - self._odom[2] + math.pi) % (2.0 * math.pi) - math.pi)
+                self._odom_gap_m = max(self._odom_gap_m, gap)
+                self._odom_gap_rad = max(self._odom_gap_rad, turn)
             self._yaw_dev = max(self._yaw_dev, dyaw)
             self._dist_lo, self._dist_hi = min(self._dist_lo, dist), max(self._dist_hi, dist)
 
@@ -193,6 +213,8 @@ def survey(f: IO[str], path: Path, progress: Callable[[int], None] | None = None
                 out.param(tokens)
             elif kind == "TRUEPOS":
                 out.truepos += 1
+            elif kind == "ODOM":
+                out.odom(tokens)
         except (ValueError, IndexError):
             continue  # the second pass counts and reports malformed lines
         if progress is not None and lineno % 5000 == 0:

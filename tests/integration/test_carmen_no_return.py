@@ -25,6 +25,7 @@ def carmen_log(
     corrected: bool = True,
     truepos: bool = False,
     seed: int = 0,
+    odom_fields_corrected: bool = False,
 ) -> tuple[str, int]:
     """A CARMEN text log: a robot driving along x, 180-beam FLASER scans with ranges spread over
     0.5 .. 20 m and ``share`` of them at ``no_return``; the number of no-return readings."""
@@ -39,10 +40,11 @@ def carmen_log(
             ranges[at] = no_return
             hits += int(at.sum())
         x, y, th = 0.05 * k, 0.0, 0.0
-        ox, oy, oth = (x, y, th) if not corrected else (x * 1.02 + 0.01 * k, 0.003 * k, 0.002 * k)
+        ox, oy, oth = (x, y, th) if not corrected else (x + 0.05 * k, 0.01 * k, 0.01 * k)
         text = " ".join(f"{r:.2f}" for r in ranges)
         lines.append(f"ODOM {ox} {oy} {oth} 0.5 0.0 0.0 {t} host {t}")
-        lines.append(f"FLASER 180 {text} {x} {y} {th} {ox} {oy} {oth} {t} host {t}")
+        fx, fy, fth = (x, y, th) if odom_fields_corrected else (ox, oy, oth)
+        lines.append(f"FLASER 180 {text} {x} {y} {th} {fx} {fy} {fth} {t} host {t}")
         if truepos:
             lines.append(f"TRUEPOS {x} {y} {th} {ox} {oy} {oth} {t} host {t}")
     return "\n".join(lines) + "\n", hits
@@ -117,6 +119,8 @@ def test_plain_odometry_poses_are_warned_about(tmp_path: Path) -> None:
         ("raw", {"corrected": False}, True),
         ("corrected", {"corrected": True}, False),
         ("truepos", {"corrected": False, "truepos": True}, False),
+        # a corrected log that overwrote the FLASER odometry fields too: the ODOM lines tell
+        ("overwritten", {"corrected": True, "odom_fields_corrected": True}, False),
     ]:
         text, _ = carmen_log(**kwargs)
         src = tmp_path / f"{name}.clf"
