@@ -1,30 +1,31 @@
-"""ROS 1 bags (format V2.0) and rosbag2 sqlite3 storage, read with the ``rosbags`` library.
+"""ROS 1 bags (format V2.0) and rosbag2 sqlite3 storage: the container side of LogReader.
 
-:class:`RosbagSource` is the container side of a ``.bag`` file, a rosbag2 folder in sqlite3
-storage (``metadata.yaml`` + ``.db3`` files) or a lone ``.db3`` file: its topics with types,
-counts and message definitions, and its messages as stored (topic, type, log time, bytes) in
-log-time order. Nothing is loaded whole: each read opens the bag, streams it (one ROS 1 chunk,
-or one sqlite cursor row, at a time) and closes it. Decoding is :mod:`occfuse.io.decode`'s;
-:class:`occfuse.io.logs.LogReader` puts the two together, as for MCAP.
+:class:`RosbagSource` is a ``.bag`` file, a rosbag2 folder in sqlite3 storage
+(``metadata.yaml`` + ``.db3`` files) or a lone ``.db3`` file: its topics with types, counts and
+message definitions, and its messages as stored (topic, type, log time, bytes) in log-time
+order, streamed. A ROS 1 bag is read from its index chunk by chunk (:mod:`occfuse.io.ros1_bag`;
+rosbags' reader would keep an index entry per message), a sqlite3 bag with rosbags' rosbag2
+reader, opened for each read (one cursor row at a time). Decoding is
+:mod:`occfuse.io.decode`'s (rosbags' deserialisers); :class:`occfuse.io.logs.LogReader` puts
+the two together, as for MCAP.
 
-What ``rosbags`` cannot read becomes a one-line :class:`~occfuse.errors.LogFormatError` naming
-the file and saying what to do (``rosbag reindex`` for an unindexed or truncated bag, ...).
-With ``salvage`` a ROS 1 bag is read record by record without its index
-(:mod:`occfuse.io.ros1_linear`): unindexed and truncated bags, and bags with damaged chunks,
-give what is readable. A sqlite3 database has no such partial read: there ``--salvage`` only
-skips undecodable messages.
+What cannot be read becomes a one-line :class:`~occfuse.errors.LogFormatError` naming the file
+and saying what to do (``rosbag reindex`` for an unindexed or truncated bag, ...). With
+``salvage`` a ROS 1 bag is read record by record without its index: unindexed and truncated
+bags, and bags with damaged chunks, give what is readable. A sqlite3 database has no such
+partial read: there ``--salvage`` only skips undecodable messages.
 """
 
 from __future__ import annotations
 
 import logging
-from collections.abc import Iterator
-from dataclasses import dataclass
+from collections.abc import Iterable, Iterator
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
 from occfuse.errors import LogFormatError
-from occfuse.io import ros1_linear
+from occfuse.io import ros1_bag
 from occfuse.io.mcap_container import SalvageReport
 
 log = logging.getLogger(__name__)
@@ -70,7 +71,7 @@ class BagTopic:
 
 
 class RosbagSource:
-    """A ROS 1 bag or rosbag2 sqlite3 bag, opened with rosbags for each read.
+    """A ROS 1 bag or rosbag2 sqlite3 bag, streamed.
 
     Parameters
     ----------
@@ -91,12 +92,17 @@ class RosbagSource:
         self.read_count = 0
         self.linear = salvage and kind == ROS1
         self.report = SalvageReport()
-        self._conns: dict[int, ros1_linear.Connection] = {}
+        self._conns: dict[int, ros1_bag.Connection] = {}
+        self._index: ros1_bag.Ros1Index | None = None
         if self.linear:
             self._topics = self._linear_topics()
+        elif kind == ROS1:
+            self._index = self._ros1_index()
+            self._conns = dict(self._index.connections)
+            self._topics = _ros1_topics(self._conns, self._index.counts())
         else:
             with self._open() as reader:
-                self._topics = _topics(reader, kind)
+                self._topics = _topics(reader)
 
     # -- what is in it -----------------------------------------------------------------------
 
@@ -134,7 +140,36 @@ class RosbagSource:
         self.read_count = 0
         if self.linear:
             yield from self._linear_messages(topics, start, end)
-            return
+        elif self._index is not None:
+            yield from self._indexed_messages(self._index, topics, start, end)
+        else:
+            yield from self._sqlite_messages(topics, start, end)
+
+    def _indexed_messages(
+        self, index: ros1_bag.Ros1Index, topics: set[str] | None, start: int | None, end: int | None
+    ) -> Iterator[tuple[str, str, int, bytes]]:
+        wanted = {cid for cid, c in self._conns.items() if topics is None or c.topic in topics}
+        it = ros1_bag.indexed_messages(index, wanted, start, end)
+        while True:
+            try:
+                rec = next(it)
+            except StopIteration:
+                return
+            except ros1_bag.CompressionError as err:
+                raise self._compression_error(err) from err
+            except ros1_bag.ChunkError as err:
+                raise LogFormatError(
+                    f"damaged ROS 1 bag: the chunk at byte {err.pos} cannot be read ({err})",
+                    self.path,
+                    "rerun with --salvage to skip damaged chunks",
+                ) from err
+            c = self._conns[rec.conn]
+            self.read_count += 1
+            yield c.topic, c.msgtype, rec.time, rec.data
+
+    def _sqlite_messages(
+        self, topics: set[str] | None, start: int | None, end: int | None
+    ) -> Iterator[tuple[str, str, int, bytes]]:
         with self._open() as reader:
             conns = [c for c in reader.connections if topics is None or c.topic in topics]
             if not conns:  # rosbags reads every connection when given none
@@ -154,20 +189,13 @@ class RosbagSource:
         """The topics of a linear read (counts: the messages found). The connections are kept:
         those of the index at the end also name the messages of a chunk whose connection
         records were damaged."""
-        conns = self._conns
         counts: dict[int, int] = {}
-        for rec in ros1_linear.records(self.path, SalvageReport()):
-            if isinstance(rec, ros1_linear.Connection):
-                conns.setdefault(rec.id, rec)
+        for rec in ros1_bag.records(self.path, SalvageReport()):
+            if isinstance(rec, ros1_bag.Connection):
+                self._conns.setdefault(rec.id, rec)
             else:
                 counts[rec.conn] = counts.get(rec.conn, 0) + 1
-        out: dict[str, BagTopic] = {}
-        for cid, c in conns.items():
-            prev = out.get(c.topic)
-            n = counts.get(cid, 0) + (prev.count if prev else 0)
-            first = prev or BagTopic(c.topic, c.msgtype, ROS1, "ros1msg", 0, c.msgdef)
-            out[c.topic] = BagTopic(first.topic, first.msgtype, ROS1, "ros1msg", n, first.msgdef)
-        return [out[k] for k in sorted(out)]
+        return _ros1_topics(self._conns, counts)
 
     def _linear_messages(
         self, topics: set[str] | None, start: int | None, end: int | None
@@ -175,8 +203,8 @@ class RosbagSource:
         """Messages read record by record, in file order; what was found goes in the report."""
         report = self.report = SalvageReport()
         conns = self._conns
-        for rec in ros1_linear.records(self.path, report):
-            if isinstance(rec, ros1_linear.Connection):
+        for rec in ros1_bag.records(self.path, report):
+            if isinstance(rec, ros1_bag.Connection):
                 conns.setdefault(rec.id, rec)
                 continue
             report.recovered += 1
@@ -190,17 +218,31 @@ class RosbagSource:
 
     # -- opening -----------------------------------------------------------------------------
 
-    def _open(self) -> Any:
-        """An open rosbags reader (a context manager), or a one-line error saying what to do."""
-        if self.kind == ROS1:
-            from rosbags.rosbag1 import Reader as Reader1
+    def _ros1_index(self) -> ros1_bag.Ros1Index:
+        """The bag's index, or a one-line error saying what to do."""
+        name = self.path.name
+        try:
+            return ros1_bag.Ros1Index(self.path)
+        except ros1_bag.BagIndexError as err:
+            what = {
+                "unindexed": "ROS 1 bag is not indexed (its recording was not closed)",
+                "truncated": f"truncated ROS 1 bag: {err}",
+            }.get(err.reason, f"damaged ROS 1 bag: {err}")
+            raise LogFormatError(what, self.path, _REINDEX.format(name=name) + _NO_SALVAGE) from err
+        except ValueError as err:  # encryption
+            raise LogFormatError(
+                f"ROS 1 bag: {err}", self.path, f"decrypt it with `rosbag decrypt {name}`"
+            ) from err
 
-            r1 = Reader1(self.path)
-            try:
-                r1.open()
-            except Exception as err:
-                raise self._ros1_open_error(err) from err
-            return _Opened(r1)
+    def _compression_error(self, err: Exception) -> LogFormatError:
+        return LogFormatError(
+            f"ROS 1 bag: {err} (occfuse reads uncompressed, bz2 and lz4 chunks)",
+            self.path,
+            f"decompress it with `rosbag decompress {self.path.name}`",
+        )
+
+    def _open(self) -> Any:
+        """An open rosbags rosbag2 reader (a context manager), or a one-line error."""
         from rosbags.rosbag2 import Reader as Reader2
 
         r2 = Reader2(self.path)
@@ -209,42 +251,6 @@ class RosbagSource:
         except Exception as err:
             raise self._sqlite_open_error(err) from err
         return _Opened(r2)
-
-    def _ros1_open_error(self, err: Exception) -> LogFormatError:
-        text = str(err)
-        name = self.path.name
-        if "not indexed" in text:
-            return LogFormatError(
-                "ROS 1 bag is not indexed (its recording was not closed)",
-                self.path,
-                _REINDEX.format(name=name) + _NO_SALVAGE,
-            )
-        if "Compression" in text:
-            return LogFormatError(
-                f"ROS 1 bag: {text.rstrip('.')} (occfuse reads uncompressed, bz2 and lz4 chunks)",
-                self.path,
-                f"decompress it with `rosbag decompress {name}`",
-            )
-        if "encryption" in text:
-            return LogFormatError(
-                f"ROS 1 bag: {text.rstrip('.')}",
-                self.path,
-                f"decrypt it with `rosbag decrypt {name}`",
-            )
-        index = _ros1_index_pos(self.path)
-        size = self.path.stat().st_size
-        if index is not None and index >= size:
-            return LogFormatError(
-                f"truncated ROS 1 bag: its index at byte {index} is past the end of the file "
-                f"({size} bytes)",
-                self.path,
-                _REINDEX.format(name=name) + _NO_SALVAGE,
-            )
-        return LogFormatError(
-            f"damaged ROS 1 bag: {text.rstrip('.')}",
-            self.path,
-            _REINDEX.format(name=name) + _NO_SALVAGE,
-        )
 
     def _sqlite_open_error(self, err: Exception) -> LogFormatError:
         text = str(err)
@@ -277,13 +283,6 @@ class RosbagSource:
 
     def _damaged(self, err: Exception) -> LogFormatError:
         detail = f"{type(err).__name__}: {err}".rstrip(".")
-        if self.kind == ROS1:
-            return LogFormatError(
-                f"damaged ROS 1 bag: a chunk after {self.read_count} messages cannot be read "
-                f"({detail})",
-                self.path,
-                "rerun with --salvage to skip damaged chunks",
-            )
         db = self._db_named(str(err))
         return LogFormatError(
             f"damaged rosbag2 sqlite3 database after {self.read_count} messages: {detail}",
@@ -305,50 +304,41 @@ class _Opened:
         self._r.close()
 
 
-def _topics(reader: Any, kind: str) -> list[BagTopic]:
-    """The topics of an open rosbags reader (connections of one topic summed)."""
+def _topics(reader: Any) -> list[BagTopic]:
+    """The topics of an open rosbags rosbag2 reader (connections of one topic summed)."""
     from rosbags.interfaces import MessageDefinitionFormat
 
-    out: dict[str, BagTopic] = {}
-    for c in reader.connections:
-        if kind == ROS1:
-            enc, schema_enc = ROS1, "ros1msg"
-        else:
-            enc = getattr(c.ext, "serialization_format", CDR)
-            schema_enc = {
-                MessageDefinitionFormat.MSG: "ros2msg",
-                MessageDefinitionFormat.IDL: "ros2idl",
-            }.get(c.msgdef.format, "")
-        prev = out.get(c.topic)
-        count = int(c.msgcount) + (prev.count if prev is not None else 0)
-        if prev is not None and prev.msgtype != c.msgtype:
-            log.warning("topic %s has several types; reading it as %s", c.topic, prev.msgtype)
-        first = prev or BagTopic(c.topic, c.msgtype, enc, schema_enc, 0, c.msgdef.data)
-        out[c.topic] = BagTopic(
-            first.topic,
-            first.msgtype,
-            first.message_encoding,
-            first.schema_encoding,
-            count,
-            first.msgdef,
+    formats = {MessageDefinitionFormat.MSG: "ros2msg", MessageDefinitionFormat.IDL: "ros2idl"}
+    return _merge(
+        BagTopic(
+            c.topic,
+            c.msgtype,
+            getattr(c.ext, "serialization_format", CDR),
+            formats.get(c.msgdef.format, ""),
+            int(c.msgcount),
+            c.msgdef.data,
         )
+        for c in reader.connections
+    )
+
+
+def _ros1_topics(conns: dict[int, ros1_bag.Connection], counts: dict[int, int]) -> list[BagTopic]:
+    """The topics of a ROS 1 bag's connections, with the message counts per connection id."""
+    return _merge(
+        BagTopic(c.topic, c.msgtype, ROS1, "ros1msg", counts.get(cid, 0), c.msgdef)
+        for cid, c in conns.items()
+    )
+
+
+def _merge(topics: Iterable[BagTopic]) -> list[BagTopic]:
+    """One entry per topic (several connections, e.g. publishers, summed), sorted by name."""
+    out: dict[str, BagTopic] = {}
+    for t in topics:
+        prev = out.get(t.topic)
+        if prev is None:
+            out[t.topic] = t
+            continue
+        if prev.msgtype != t.msgtype:
+            log.warning("topic %s has several types; reading it as %s", t.topic, prev.msgtype)
+        out[t.topic] = replace(prev, count=prev.count + t.count)
     return [out[k] for k in sorted(out)]
-
-
-def _ros1_index_pos(path: Path) -> int | None:
-    """The ``index_pos`` field of a ROS 1 bag's header record, or None if unreadable."""
-    try:
-        with path.open("rb") as f:
-            f.readline()
-            head = f.read(4096)
-        n = int.from_bytes(head[:4], "little")
-        fields, off = head[4 : 4 + n], 0
-        while off + 4 <= len(fields):
-            size = int.from_bytes(fields[off : off + 4], "little")
-            key, _, value = fields[off + 4 : off + 4 + size].partition(b"=")
-            if key == b"index_pos" and len(value) == 8:
-                return int.from_bytes(value, "little")
-            off += 4 + size
-    except OSError:
-        return None
-    return None

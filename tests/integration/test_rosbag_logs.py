@@ -216,6 +216,27 @@ def test_topic_and_time_window_reads(tmp_path: Path, fmt: str) -> None:
         assert all(isinstance(v, PoseStamped) for _, v in log.read("/pose"))
 
 
+def test_ros1_reader_gives_what_rosbags_reader_gives(tmp_path: Path) -> None:
+    from rosbags.rosbag1 import Reader
+
+    items = normal_slice(3.0)
+    bag = write_ros1(tmp_path / "a.bag", items, compression="bz2", chunk_bytes=8192)
+    t0 = items[0].log_time
+    window = (t0 + S // 2, t0 + 2 * S)
+    with Reader(bag) as r:
+        want = [(c.topic, c.msgtype, t, bytes(d)) for c, t, d in r.messages()]
+        scans = [c for c in r.connections if c.topic == "/scan"]
+        want_window = [(t, bytes(d)) for _, t, d in r.messages(scans, *window)]
+    with LogReader(bag) as log:
+        got = [(m.topic, m.msgtype, m.log_time, m.data) for m in log.raw_messages()]
+        got_window = [(m.log_time, m.data) for m in log.raw_messages("/scan", *window)]
+        assert {k: t.count for k, t in log.topics().items()} == {
+            k: sum(1 for w in want if w[0] == k) for k in log.topics()
+        }
+    assert got == want and len(got) == len(items)
+    assert got_window == want_window and 0 < len(got_window) < len(want)
+
+
 def test_old_tf_type_of_ros1_is_tf(tmp_path: Path) -> None:
     items = normal_slice(1.0)
     bag = write_ros1(tmp_path / "old.bag", items, tf_type="tf/msg/tfMessage")
