@@ -81,13 +81,14 @@ def fields(header: bytes) -> dict[str, bytes]:
 
 
 def _parse(op: int, f: dict[str, bytes], data: bytes) -> Connection | MessageRecord | None:
-    from rosbags.rosbag1.reader import normalize
-    from rosbags.typesys.msg import normalize_msgtype
-
     if op == OP_MSGDATA:
         sec, nsec = _TIME.unpack(f["time"])
         return MessageRecord(_U32.unpack(f["conn"])[0], sec * 1_000_000_000 + nsec, data)
     if op == OP_CONNECTION:
+        # the names as rosbags gives them: topics without doubled slashes, pkg/msg/Type
+        from rosbags.rosbag1.reader import normalize
+        from rosbags.typesys.msg import normalize_msgtype
+
         d = fields(data)
         return Connection(
             _U32.unpack(f["conn"])[0],
@@ -162,12 +163,16 @@ def _read_record(f: BinaryIO, offset: int, size: int) -> tuple[dict[str, bytes],
     return header, f.read(dlen), end
 
 
-def records(path: Path, report: SalvageReport) -> Iterator[Connection | MessageRecord]:
+def records(
+    path: Path, report: SalvageReport, warn: bool = True
+) -> Iterator[Connection | MessageRecord]:
     """Every connection and message record of the bag at ``path``, in file order.
 
     Damaged chunks are skipped and noted in ``report.bad_chunks``; the read stops at a record
     cut by the end of the file (``report.truncated_at``) or whose header cannot be parsed.
+    Each is logged as a warning, unless ``warn`` is false.
     """
+    log_warning = log.warning if warn else log.debug
     size = path.stat().st_size
     with path.open("rb") as f:
         f.readline()  # the "#ROSBAG V2.0" line, checked by the caller
@@ -177,11 +182,11 @@ def records(path: Path, report: SalvageReport) -> Iterator[Connection | MessageR
                 header, data, end = _read_record(f, offset, size)
             except EOFError:
                 report.truncated_at = size
-                log.warning("%s: truncated: record at byte %d is cut", path, offset)
+                log_warning("%s: truncated: record at byte %d is cut", path, offset)
                 return
             except (ValueError, struct.error) as err:
                 report.bad_chunks.append((offset, f"damaged record at byte {offset}: {err}"))
-                log.warning("%s: damaged record at byte %d (%s); reading stops", path, offset, err)
+                log_warning("%s: damaged record at byte %d (%s); reading stops", path, offset, err)
                 return
             op = header.get("op", b"\0")[0]
             try:
@@ -195,7 +200,7 @@ def records(path: Path, report: SalvageReport) -> Iterator[Connection | MessageR
             except Exception as err:  # noqa: BLE001 - damaged bytes raise anything
                 what = f"damaged chunk at byte {offset}: {type(err).__name__}: {err}"
                 report.bad_chunks.append((offset, what))
-                log.warning("%s: skipping %s", path, what)
+                log_warning("%s: skipping %s", path, what)
             offset = end
 
 

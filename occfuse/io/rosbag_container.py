@@ -190,7 +190,7 @@ class RosbagSource:
         those of the index at the end also name the messages of a chunk whose connection
         records were damaged."""
         counts: dict[int, int] = {}
-        for rec in ros1_bag.records(self.path, SalvageReport()):
+        for rec in ros1_bag.records(self.path, SalvageReport(), warn=False):
             if isinstance(rec, ros1_bag.Connection):
                 self._conns.setdefault(rec.id, rec)
             else:
@@ -201,7 +201,7 @@ class RosbagSource:
         self, topics: set[str] | None, start: int | None, end: int | None
     ) -> Iterator[tuple[str, str, int, bytes]]:
         """Messages read record by record, in file order; what was found goes in the report."""
-        report = self.report = SalvageReport()
+        report = self.report = SalvageReport(expected=self._indexed_count())
         conns = self._conns
         for rec in ros1_bag.records(self.path, report):
             if isinstance(rec, ros1_bag.Connection):
@@ -215,6 +215,13 @@ class RosbagSource:
                 continue
             self.read_count += 1
             yield c.topic, c.msgtype, rec.time, rec.data
+
+    def _indexed_count(self) -> int | None:
+        """The messages the bag's index counts, when it is readable (for the salvage report)."""
+        try:
+            return sum(ros1_bag.Ros1Index(self.path).counts().values())
+        except (ValueError, OSError):
+            return None
 
     # -- opening -----------------------------------------------------------------------------
 
