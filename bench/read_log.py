@@ -10,7 +10,13 @@ Writes (to a temporary folder) a log of 2,000 LaserScans of 360 beams and 300 JP
 and the same scans converted to a ROS 1 bag (``rosbags.rosbag1.Writer``) and to a rosbag2
 folder in sqlite3 storage, read and decoded to LaserScan values the same way.
 
-Measures and prints; never fails on time. Target: scans >= 10,000 msg/s in every container.
+Then TF lookups: the chain ``map -> odom -> base_footprint -> base_link -> laser`` (``map ->
+odom`` at 1 Hz, ``odom -> base_footprint`` at 50 Hz, the rest static) looked up at 1,000,000
+stamps in one vectorised call (``TfTree.lookup``), beside a per-stamp Python loop over the same
+chain (a textbook buffer).
+
+Measures and prints; never fails on time. Targets: scans >= 10,000 msg/s in every container,
+TF lookups >= 1,000,000 poses/s.
 
 Run: ``PYTHONPATH=. python bench/read_log.py [--scans N] [--images N] [--repeat R]``
 """
@@ -23,6 +29,7 @@ import tempfile
 import time
 from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 import cv2
 import numpy as np
@@ -32,6 +39,9 @@ from occfuse.io.logs import LogReader, RawMessage
 from occfuse.types import Image, LaserScan
 
 T0 = 1_700_000_000_000_000_000
+
+
+S = 1_000_000_000  # ns per second
 
 
 def textured_image(height: int = 480, width: int = 640, seed: int = 0) -> np.ndarray:
@@ -173,6 +183,52 @@ def main() -> None:
             rate, secs = best_rate(n, fn, args.repeat)
             print(f"{name:34s} {rate:12,.0f} msg/s  ({n} in {secs:.3f} s)")
         print("target: scans >= 10,000 msg/s (MCAP, ROS 1 bag, sqlite3 bag)")
+    bench_tf(args.repeat)
+
+
+def _tf_tree() -> Any:
+    """A robot's TF tree over an hour: map -> odom at 1 Hz, odom -> base_footprint at 50 Hz."""
+    import math
+
+    from occfuse.core.tf import TfTree
+    from occfuse.types import Transform
+
+    def q(yaw: float) -> tuple[float, float, float, float]:
+        return (0.0, 0.0, math.sin(yaw / 2), math.cos(yaw / 2))
+
+    trs = [
+        Transform(0, "base_footprint", "base_link", (0.0, 0.0, 0.1), q(0.0), True),
+        Transform(0, "base_link", "laser", (0.2, 0.0, 0.3), q(0.0), True),
+    ]
+    for i in range(3600 * 50):
+        t = i * 20_000_000
+        trs.append(Transform(t, "odom", "base_footprint", (i * 1e-3, 0.0, 0.0), q(i * 1e-4), False))
+    for i in range(3600):
+        trs.append(Transform(i * S, "map", "odom", (0.01 * i, 0.0, 0.0), q(1e-3 * i), False))
+    return TfTree.from_transforms(trs)
+
+
+def bench_tf(repeat: int) -> None:
+    """TF lookups per second, vectorised and in a per-stamp loop."""
+    tree = _tf_tree()
+    rng = np.random.default_rng(0)
+    stamps = np.sort(rng.integers(0, 3599 * S, 1_000_000))
+    few = stamps[::1000]
+
+    def vectorised() -> int:
+        return int(tree.lookup("map", "laser", stamps)[1].sum())
+
+    def loop() -> int:
+        return sum(
+            bool(tree.lookup("map", "laser", stamps[i : i + 1])[1][0]) for i in range(few.size)
+        )
+
+    fast, secs = best_rate(stamps.size, vectorised, repeat)
+    slow, _ = best_rate(few.size, loop, repeat)
+    name = "TF lookup map -> laser (4 links)"
+    print(f"{name:34s} {fast:12,.0f} poses/s  ({stamps.size} in {secs:.3f} s)")
+    print(f"{'  the same, one stamp per call':34s} {slow:12,.0f} poses/s  ({fast / slow:.0f}x)")
+    print("target: TF lookups >= 1,000,000 poses/s")
 
 
 if __name__ == "__main__":
