@@ -12,8 +12,8 @@ folder in sqlite3 storage, read and decoded to LaserScan values the same way.
 
 Then TF lookups: the chain ``map -> odom -> base_footprint -> base_link -> laser`` (``map ->
 odom`` at 1 Hz, ``odom -> base_footprint`` at 50 Hz, the rest static) looked up at 1,000,000
-stamps in one vectorised call (``TfTree.lookup``), beside a per-stamp Python loop over the same
-chain (a textbook buffer).
+stamps in one vectorised call (``TfTree.lookup``), and one stamp per call (``lookup_one``, what
+build-grid does for each laser scan).
 
 Measures and prints; never fails on time. Targets: scans >= 10,000 msg/s in every container,
 TF lookups >= 1,000,000 poses/s.
@@ -218,16 +218,14 @@ def bench_tf(repeat: int) -> None:
     def vectorised() -> int:
         return int(tree.lookup("map", "laser", stamps)[1].sum())
 
-    def loop() -> int:
-        return sum(
-            bool(tree.lookup("map", "laser", stamps[i : i + 1])[1][0]) for i in range(few.size)
-        )
+    def loop() -> int:  # what build-grid does per laser scan (TfTrack.pose_at)
+        return sum(tree.lookup_one("map", "laser", int(t)) is not None for t in few)
 
     fast, secs = best_rate(stamps.size, vectorised, repeat)
     slow, _ = best_rate(few.size, loop, repeat)
     name = "TF lookup map -> laser (4 links)"
     print(f"{name:34s} {fast:12,.0f} poses/s  ({stamps.size} in {secs:.3f} s)")
-    print(f"{'  the same, one stamp per call':34s} {slow:12,.0f} poses/s  ({fast / slow:.0f}x)")
+    print(f"{'  one stamp per call (per scan)':34s} {slow:12,.0f} poses/s")
     print("target: TF lookups >= 1,000,000 poses/s")
 
 

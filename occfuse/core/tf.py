@@ -13,6 +13,7 @@ again) counts as static. Everything is vectorised over the stamps: no per-stamp 
 
 from __future__ import annotations
 
+import math
 import os
 from collections.abc import Iterable
 from dataclasses import dataclass, field
@@ -96,11 +97,36 @@ class Edge:
         return np.column_stack([xy, yaw]), valid
 
 
+def _edge_one(edge: Edge, t: int) -> tuple[float, float, float] | None:
+    """:meth:`Edge.at` for one stamp, in plain floats (None outside the edge's time range)."""
+    if edge.static:
+        p = edge.poses[0]
+        return float(p[0]), float(p[1]), float(p[2])
+    ts = edge.stamps_ns
+    n = ts.shape[0]
+    if t < ts[0] or t > ts[n - 1]:
+        return None
+    if n == 1:
+        p = edge.poses[0]
+        return float(p[0]), float(p[1]), float(p[2])
+    hi = min(max(int(np.searchsorted(ts, t, side="left")), 1), n - 1)
+    t0, t1 = int(ts[hi - 1]), int(ts[hi])
+    w = (t - t0) / (t1 - t0) if t1 > t0 else 0.0
+    w = min(max(w, 0.0), 1.0)
+    x0, y0, a0 = (float(v) for v in edge.poses[hi - 1])
+    x1, y1, a1 = (float(v) for v in edge.poses[hi])
+    da = (a1 - a0 + math.pi) % (2.0 * math.pi) - math.pi
+    return x0 + w * (x1 - x0), y0 + w * (y1 - y0), (a0 + w * da + math.pi) % (2 * math.pi) - math.pi
+
+
 @dataclass
 class TfTree:
     """The frame tree of a log: edges by child frame (each frame has one parent)."""
 
     edges: dict[str, Edge] = field(default_factory=dict)
+    _chains: dict[tuple[str, str], list[tuple[Edge, bool]]] = field(
+        default_factory=dict, repr=False
+    )
 
     @classmethod
     def from_transforms(
@@ -220,6 +246,28 @@ class TfTree:
             valid &= ok
         return pose, valid
 
+    def lookup_one(
+        self, target: str, source: str, stamp_ns: int
+    ) -> tuple[float, float, float] | None:
+        """:meth:`lookup` for one stamp, in plain floats (None outside the buffer): the same
+        arithmetic without the array overhead that dominates for a single query."""
+        key = (target, source)
+        chain = self._chains.get(key)
+        if chain is None:
+            chain = self._chains[key] = self.chain(target, source) or []
+        x, y, a = 0.0, 0.0, 0.0
+        for edge, inverted in chain:
+            p = _edge_one(edge, stamp_ns)
+            if p is None:
+                return None
+            px, py, pa = p
+            if inverted:
+                c, s = math.cos(pa), math.sin(pa)
+                px, py, pa = -c * px - s * py, s * px - c * py, -pa
+            c, s = math.cos(a), math.sin(a)
+            x, y, a = x + c * px - s * py, y + s * px + c * py, a + pa
+        return x, y, (a + math.pi) % (2.0 * math.pi) - math.pi
+
     def static_pose(self, target: str, source: str) -> tuple[float, float, float] | None:
         """The fixed pose of ``source`` in ``target`` (None: not connected, or not static)."""
         if target == source:
@@ -283,7 +331,7 @@ class TfTrack:
 
     def pose_at(self, stamp_ns: int, max_gap_ns: int = 0) -> tuple[float, float, float] | None:
         """The pose at one stamp, ``None`` outside the buffer."""
-        poses, valid = self.tree.lookup(self.fixed, self.base, np.array([stamp_ns], np.int64))
-        if not valid[0]:
+        pose = self.tree.lookup_one(self.fixed, self.base, int(stamp_ns))
+        if pose is None or not all(math.isfinite(v) for v in pose):
             return None
-        return float(poses[0, 0]), float(poses[0, 1]), float(poses[0, 2])
+        return pose
