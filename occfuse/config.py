@@ -48,6 +48,8 @@ def load_yaml(path: str | os.PathLike[str]) -> dict[str, Any]:
         raise ConfigError(f"larger than {MAX_CONFIG_BYTES >> 20} MiB, not a config file", p)
     try:
         data = yaml.safe_load(text)
+    except RecursionError as err:  # PyYAML composes nested collections recursively
+        raise ConfigError("nested too deeply to be a config file", p) from err
     except yaml.YAMLError as err:
         mark = getattr(err, "problem_mark", None)
         where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark else ""

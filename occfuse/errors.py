@@ -10,6 +10,8 @@ Exit codes: 0 success; 1 data or processing error; 2 usage or configuration erro
 
 from __future__ import annotations
 
+import errno
+import re
 import reprlib
 from os import PathLike
 from typing import Any
@@ -19,6 +21,7 @@ EXIT_DATA = 1
 EXIT_USAGE = 2
 EXIT_NO_PATH = 3
 EXIT_INTERRUPTED = 130
+EXIT_TERMINATED = 143  # 128 + SIGTERM, what a shell reports for a process ended by SIGTERM
 
 
 class OccfuseError(Exception):
@@ -46,7 +49,7 @@ class OccfuseError(Exception):
 
     def __str__(self) -> str:
         text = self.what if self.path is None else f"{self.path}: {self.what}"
-        return text if not self.hint else f"{text} ({self.hint})"
+        return escape(text if not self.hint else f"{text} ({self.hint})")
 
 
 _REPR = reprlib.Repr()
@@ -54,15 +57,36 @@ _REPR.maxlevel, _REPR.maxlist, _REPR.maxtuple, _REPR.maxdict = 2, 4, 4, 4
 _REPR.maxstring, _REPR.maxother = 30, 30
 
 
+_CONTROL = re.compile(r"[\x00-\x1f\x7f-\x9f\u2028\u2029\u202a-\u202e\u2066-\u2069]")
+
+
+def escape(text: str) -> str:
+    """``text`` with every control character (C0, DEL, C1, line and bidi controls) written as
+    an escape (``\\x1b``, ``\\u202e``), so that content quoted from a log or config file
+    cannot move the cursor, ring the bell or retitle the terminal it is printed on."""
+    return _CONTROL.sub(lambda m: _escaped(m.group()), str(text))
+
+
+def _escaped(char: str) -> str:
+    code = ord(char)
+    return f"\\x{code:02x}" if code < 0x100 else f"\\u{code:04x}"
+
+
 def short_repr(value: Any, width: int = 40) -> str:
-    """``repr(value)`` cut to ``width`` characters, for messages.
+    """``repr(value)`` cut to ``width`` characters, for messages; control characters escaped.
 
     Bounded in time as well as in length: a YAML document of aliases (``&a [*b, *b, ...]``)
     is tiny as text but exponentially large as a nested list, and plain ``repr`` would walk it
     all.
     """
-    text = _REPR.repr(value)
+    text = escape(_REPR.repr(value))
     return text if len(text) <= width else text[: width - 3] + "..."
+
+
+class Terminated(KeyboardInterrupt):
+    """SIGTERM, raised in the main thread by the CLI's handler: handled as Ctrl-C is (outputs
+    rolled back, temporary files removed, queued jobs cancelled), reported as "terminated"
+    with exit code 143."""
 
 
 class UsageError(OccfuseError):
@@ -103,3 +127,48 @@ class NoPathError(OccfuseError):
     """The planner found no path (exit code 3)."""
 
     exit_code = EXIT_NO_PATH
+
+
+_WRITE_ERRNOS = {errno.ENOSPC, errno.EDQUOT, errno.EFBIG, errno.EROFS}
+"""OS errors that only writing raises: a full disk or quota, a file too large, a read-only
+file system. They are the output's fault whatever the call that raised them."""
+
+
+def os_error(
+    err: OSError, path: str | PathLike[str] | None = None, doing: str = ""
+) -> OccfuseError:
+    """An :class:`OccfuseError` for ``err`` that names the file it happened to.
+
+    The file is ``err.filename`` when the OS gave one, else ``path``; ``doing`` ("cannot
+    write", "cannot read") starts the message. A name too long is a usage error (exit 2),
+    anything else a data error (exit 1).
+    """
+    name = err.filename if err.filename is not None else path
+    reason = err.strerror or type(err).__name__
+    what = f"{doing}: {reason}" if doing else reason
+    hints = {
+        errno.ENOSPC: "free some space or write elsewhere",
+        errno.EDQUOT: "free some space or write elsewhere",
+        errno.EROFS: "write to a writable folder",
+        errno.EACCES: "check the file's permissions",
+        errno.EPERM: "check the file's permissions",
+        errno.ENAMETOOLONG: "use a shorter name (at most 255 bytes per path component)",
+    }
+    cls = UsageError if err.errno == errno.ENAMETOOLONG else OccfuseError
+    return cls(what, name, hints.get(err.errno or 0))
+
+
+class OutputWriteError(OccfuseError, OSError):
+    """An output could not be written (a full disk, a missing folder, no permission). Also an
+    ``OSError`` (with its ``errno`` and ``strerror``), so that code wrapping the OS errors of a
+    write in an error of its own still sees one."""
+
+    def __init__(self, err: OSError, path: str | PathLike[str]) -> None:
+        named = os_error(err, path, "cannot write")
+        OccfuseError.__init__(self, named.what, path, named.hint)
+        self.errno, self.strerror = err.errno, err.strerror
+
+
+def is_write_error(err: OSError) -> bool:
+    """Whether ``err`` can only have come from writing (a full disk, a read-only file system)."""
+    return err.errno in _WRITE_ERRNOS

@@ -11,13 +11,27 @@ are removed and the files they replaced restored (but ``run`` keeps its finished
 from __future__ import annotations
 
 import logging
+import signal
 import sys
+import threading
 import traceback
+from collections.abc import Iterator, Sequence
+from contextlib import contextmanager
 from typing import Any
 
 import click
 
-from occfuse.errors import EXIT_DATA, EXIT_INTERRUPTED, EXIT_NO_PATH, OccfuseError
+from occfuse.errors import (
+    EXIT_DATA,
+    EXIT_INTERRUPTED,
+    EXIT_NO_PATH,
+    EXIT_TERMINATED,
+    EXIT_USAGE,
+    OccfuseError,
+    Terminated,
+    escape,
+    os_error,
+)
 from occfuse.io.atomic import output_group
 
 EPILOG = """\b
@@ -28,15 +42,74 @@ Examples:
       --filter-sonar-with-laser -o grid.npz --png grid.png
 
 Exit codes: 0 success, 1 data or processing error, 2 usage or configuration error,
-3 no path found (plan), 130 interrupted.
+3 no path found (plan), 130 interrupted (Ctrl-C), 143 terminated (SIGTERM).
 """
 
 
 _RESUMABLE = {"run"}  # commands whose finished outputs are kept when they fail or are interrupted
 
 
+def _raise_terminated(signum: int, frame: Any) -> None:
+    raise Terminated()
+
+
+@contextmanager
+def _sigterm_as_interrupt() -> Iterator[None]:
+    """SIGTERM raises :class:`Terminated` while the command runs (main thread only: a test
+    runner calling the group from another thread keeps its own handling)."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    previous = signal.signal(signal.SIGTERM, _raise_terminated)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+
+
+def _usage_line(err: click.ClickException, ctx: click.Context | None) -> str:
+    """Click's error as the one line of every other error: ``error: <what> (<what to do>)``."""
+    what = " ".join(err.format_message().split())
+    what = what[:-1] if what.endswith(".") else what
+    if isinstance(err, click.UsageError) and ctx is not None:
+        return escape(f"error: {ctx.command_path}: {what} (see {ctx.command_path} --help)")
+    return escape(f"error: {what}")
+
+
 class _Group(click.Group):
     """A click group whose ``invoke`` is the error boundary of every command."""
+
+    def main(  # type: ignore[override]
+        self,
+        args: Sequence[str] | None = None,
+        prog_name: str | None = None,
+        complete_var: str | None = None,
+        standalone_mode: bool = True,
+        **extra: Any,
+    ) -> Any:
+        """Click's ``main``, with its usage errors (a bad option value, a missing argument, an
+        unknown option) as one ``error:`` line and exit code 2 instead of the Usage block, and
+        SIGTERM handled as an interrupt."""
+        if not standalone_mode:
+            with _sigterm_as_interrupt():
+                return super().main(args, prog_name, complete_var, False, **extra)
+        try:
+            with _sigterm_as_interrupt():
+                rv = super().main(args, prog_name, complete_var, False, **extra)
+        except click.exceptions.NoArgsIsHelpError as err:  # a bare group: its help, as click does
+            err.show()
+            sys.exit(err.exit_code)
+        except click.ClickException as err:
+            click.echo(_usage_line(err, getattr(err, "ctx", None)), err=True)
+            sys.exit(EXIT_USAGE if isinstance(err, click.UsageError) else err.exit_code)
+        except click.Abort as err:  # an interrupt outside the group's boundary
+            ended = _ended(err)
+            click.echo(f"error: {ended}; no output was written", err=True)
+            sys.exit(EXIT_TERMINATED if ended == "terminated" else EXIT_INTERRUPTED)
+        except Terminated:  # outside the group's boundary (while the options are parsed)
+            click.echo("error: terminated; no output was written", err=True)
+            sys.exit(EXIT_TERMINATED)
+        sys.exit(rv if isinstance(rv, int) else 0)
 
     def make_context(
         self,
@@ -48,9 +121,10 @@ class _Group(click.Group):
         """Parse the group's options; Ctrl-C meanwhile is the one line and 130 (not "Aborted!")."""
         try:
             return super().make_context(info_name, args, parent, **extra)
-        except KeyboardInterrupt:
-            click.echo("error: interrupted; no output was written", err=True)
-            raise click.exceptions.Exit(EXIT_INTERRUPTED) from None
+        except KeyboardInterrupt as err:
+            term = isinstance(err, Terminated)
+            click.echo(f"error: {_ended(err)}; no output was written", err=True)
+            raise click.exceptions.Exit(EXIT_TERMINATED if term else EXIT_INTERRUPTED) from None
 
     def resolve_command(
         self, ctx: click.Context, args: list[str]
@@ -95,12 +169,17 @@ def _report(ctx: click.Context, err: BaseException) -> None:
     if _interrupted(err):
         kept = ctx.meta.get("occfuse.command") in _RESUMABLE
         click.echo(
-            "error: interrupted; "
+            f"error: {_ended(err)}; "
             + ("finished jobs are kept, rerun to resume" if kept else "no output was written"),
             err=True,
         )
         _forget_the_interrupt()
-        ctx.exit(EXIT_INTERRUPTED)
+        ctx.exit(EXIT_TERMINATED if _ended(err) == "terminated" else EXIT_INTERRUPTED)
+    if isinstance(err, OSError) and err.filename is not None:  # an OS error no stage wrapped
+        named = os_error(err)
+        click.echo(f"error: {named}", err=True)
+        _traceback_if_verbose(ctx)
+        ctx.exit(named.exit_code)
     if isinstance(err, MemoryError):  # a grid or log too large for this machine: not a bug
         click.echo(
             f"error: out of memory: {_one_line(err)} (use a coarser resolution or a "
@@ -113,12 +192,24 @@ def _report(ctx: click.Context, err: BaseException) -> None:
         err, (click.exceptions.Exit, click.ClickException, click.Abort)
     ):  # the boundary for bugs
         click.echo(
-            f"error: internal error: {type(err).__name__}: {_one_line(err)} "
+            f"error: internal error: {type(err).__name__}: {escape(_one_line(err))} "
             "(this is a bug in occfuse; rerun with -v for the traceback and report it)",
             err=True,
         )
         _traceback_if_verbose(ctx)
         ctx.exit(EXIT_DATA)
+
+
+def _ended(err: BaseException) -> str:
+    """ "terminated" for SIGTERM (also as the cause of another error), else "interrupted"."""
+    seen: set[int] = set()
+    cause: BaseException | None = err
+    while cause is not None and id(cause) not in seen:
+        if isinstance(cause, Terminated):
+            return "terminated"
+        seen.add(id(cause))
+        cause = cause.__cause__ or cause.__context__
+    return "interrupted"
 
 
 def _interrupted(err: BaseException) -> bool:

@@ -11,11 +11,29 @@ from __future__ import annotations
 import contextlib
 import contextvars
 import os
+import re
 import tempfile
+import time
 from collections.abc import Iterable, Iterator
 from pathlib import Path
 
-from occfuse.errors import OutputExistsError, UsageError
+from occfuse.errors import (
+    OccfuseError,
+    OutputExistsError,
+    OutputWriteError,
+    UsageError,
+    is_write_error,
+    os_error,
+)
+
+PROCESS_START = time.time()
+"""When this process (near enough) started: a temporary file older than this is not its own."""
+
+MAX_NAME_BYTES = 255 - 24
+"""The longest output file name: the file system's 255 bytes per name, less what a temporary
+name adds (a dot, 8 random characters, ``.tmp`` or ``.bak.tmp`` and the suffix again)."""
+
+_TMP_RANDOM = "[a-z0-9_]{8}"  # what tempfile.mkstemp puts between prefix and suffix
 
 
 def _file_mode() -> int:
@@ -40,14 +58,91 @@ def check_outputs(paths: Iterable[str | os.PathLike[str] | None], overwrite: boo
         if raw is None:
             continue
         path = Path(raw)
-        resolved = path.resolve()
+        check_name(path)
+        try:
+            resolved = path.resolve()
+        except (OSError, RuntimeError) as err:  # a symlink loop
+            raise UsageError(f"cannot resolve the output path ({err})", path) from err
         if resolved in seen:
             raise UsageError("output named twice", path, "give each output its own name")
         seen.add(resolved)
-        if path.exists() and not overwrite:
+        if os.path.lexists(path) and not overwrite:  # a dangling symlink counts as existing
             raise OutputExistsError("output exists", path, "pass --overwrite to replace it")
         if not resolved.parent.is_dir():
             raise UsageError("output folder does not exist", path.parent, "create it first")
+
+
+def check_name(path: Path) -> None:
+    """Refuse an output whose file name (or a folder's) is longer than the file system allows.
+
+    Raises
+    ------
+    UsageError
+        A path component over :data:`MAX_NAME_BYTES` bytes.
+    """
+    for part in (path.name, *path.parent.parts):
+        if len(os.fsencode(part)) > MAX_NAME_BYTES:
+            raise UsageError(
+                f"name too long ({len(os.fsencode(part))} bytes, at most {MAX_NAME_BYTES})",
+                path,
+                "use a shorter file name",
+            )
+
+
+def check_contained(path: str | os.PathLike[str], root: str | os.PathLike[str]) -> Path:
+    """``path``, proven to lie under the folder ``root`` once both are resolved (symlinks and
+    ``..`` followed): the last check before an output is written.
+
+    Raises
+    ------
+    UsageError
+        ``path`` resolves outside ``root``.
+    """
+    target = Path(path)
+    try:
+        resolved = target.resolve()
+        top = Path(root).resolve()
+    except (OSError, RuntimeError) as err:
+        raise UsageError(f"cannot resolve the output path ({err})", target) from err
+    if resolved != top and top not in resolved.parents:
+        raise UsageError(
+            f"output would be written outside the output folder {top}",
+            target,
+            "use names without path separators or '..'",
+        )
+    return target
+
+
+def stale_temporaries(target: Path) -> list[Path]:
+    """Temporary files an earlier, killed process left beside ``target``: names of
+    :func:`atomic_paths`' and the output group's schemes for this very target, older than this
+    process."""
+    prefix = re.escape(f".{target.name}.")
+    pattern = re.compile(
+        f"{prefix}{_TMP_RANDOM}(\\.tmp{re.escape(target.suffix)}|\\.bak\\.tmp)", re.DOTALL
+    )
+    found = []
+    try:
+        entries = list(os.scandir(target.parent))
+    except OSError:
+        return []
+    for entry in entries:
+        if not pattern.fullmatch(entry.name):
+            continue
+        try:
+            st = entry.stat(follow_symlinks=False)
+        except OSError:
+            continue
+        if st.st_mtime < PROCESS_START and entry.is_file(follow_symlinks=False):
+            found.append(Path(entry.path))
+    return found
+
+
+def remove_stale_temporaries(target: Path) -> None:
+    """Remove :func:`stale_temporaries` of ``target`` (a SIGKILL's leftovers)."""
+    for stale in stale_temporaries(target):
+        with contextlib.suppress(OSError):
+            stale.unlink()
 
 
 @contextlib.contextmanager
@@ -62,26 +157,55 @@ def atomic_paths(
     """
     targets = [Path(p) for p in paths]
     for target in targets:
-        if target.exists() and not overwrite:
+        if os.path.lexists(target) and not overwrite:
             raise OutputExistsError("output exists", target, "pass --overwrite to replace it")
+        check_name(target)
     tmps: list[Path] = []
     try:
         for target in targets:
-            fd, name = tempfile.mkstemp(
-                prefix=f".{target.name}.", suffix=f".tmp{target.suffix}", dir=target.parent
-            )
+            remove_stale_temporaries(target)
+            try:
+                fd, name = tempfile.mkstemp(
+                    prefix=f".{target.name}.", suffix=f".tmp{target.suffix}", dir=target.parent
+                )
+            except OSError as err:
+                raise OutputWriteError(_renamed(err), target) from err
             os.close(fd)
             tmps.append(Path(name))
-        yield tmps
-        mode = _file_mode()
-        for tmp, target in zip(tmps, targets, strict=True):
-            os.chmod(tmp, mode)
-            _commit(tmp, target)
+        try:
+            yield tmps
+            mode = _file_mode()
+            for tmp, target in zip(tmps, targets, strict=True):
+                os.chmod(tmp, mode)
+                _commit(tmp, target)
+        except OSError as err:
+            raise _output_error(err, tmps, targets) from err
     except BaseException:
         for tmp in tmps:
             with contextlib.suppress(FileNotFoundError):
                 tmp.unlink()
         raise
+
+
+def _output_error(err: OSError, tmps: list[Path], targets: list[Path]) -> OccfuseError | OSError:
+    """An OS error while outputs were written, naming the file it happened to: the output for a
+    write error (a full disk) or an error on a temporary, else the file the OS names."""
+    names = {str(t): target for t, target in zip(tmps, targets, strict=True)}
+    named = names.get(str(err.filename)) if err.filename is not None else None
+    if named is None and err.filename is None and is_write_error(err):
+        named = targets[0] if len(targets) == 1 else Path(os.path.commonpath(targets))
+    if named is not None:
+        return OutputWriteError(_renamed(err), named)
+    if err.filename is not None:
+        return os_error(err)
+    if err.errno is None:  # raised by our own writing code ("cannot write ..."): the output's
+        return OccfuseError(str(err), targets[0] if len(targets) == 1 else None)
+    return err
+
+
+def _renamed(err: OSError) -> OSError:
+    """``err`` without its file name (a temporary's, which would mean nothing to the user)."""
+    return OSError(err.errno, err.strerror)
 
 
 @contextlib.contextmanager

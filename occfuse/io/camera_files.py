@@ -243,7 +243,9 @@ def load_camera(path: str | os.PathLike[str]) -> CameraFile:
         doc = yaml.safe_load(p.read_text(encoding="utf-8"))
     except FileNotFoundError as err:
         raise ConfigError("no such file", p, "check the --camera path") from err
-    except (OSError, yaml.YAMLError) as err:
+    except RecursionError as err:  # PyYAML composes nested collections recursively
+        raise ConfigError("camera file nested too deeply", p) from err
+    except (OSError, UnicodeDecodeError, yaml.YAMLError) as err:
         raise ConfigError(f"cannot read camera file: {err}", p) from err
     if not isinstance(doc, dict):
         raise ConfigError("camera file is not a mapping", p)

@@ -40,7 +40,7 @@ from typing import IO
 
 import numpy as np
 
-from occfuse.errors import LogFormatError
+from occfuse.errors import LogFormatError, escape
 from occfuse.io.log_writer import LogWriter, yaw_quaternion
 from occfuse.types import LaserScan, PoseStamped, Transform
 
@@ -71,11 +71,11 @@ class ImportReport:
         written = ", ".join(f"{n} {k}" for k, n in sorted(self.written.items())) or "nothing"
         text = f"{self.lines} lines; wrote {written}"
         if self.malformed:
-            where = "; ".join(f"line {n}: {why}" for n, why in self.malformed_lines)
+            where = "; ".join(f"line {n}: {escape(why)}" for n, why in self.malformed_lines)
             text += f"; skipped {self.malformed} malformed line(s) ({where})"
         if self.unknown:
             text += "; ignored unknown types " + ", ".join(
-                f"{k} x{n}" for k, n in sorted(self.unknown.items())
+                f"{escape(k)} x{n}" for k, n in sorted(self.unknown.items())
             )
         return text
 

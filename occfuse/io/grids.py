@@ -287,9 +287,31 @@ def _read_npz(path: Path) -> dict[str, NDArray[Any]]:
         return {key: _npz_member(data, key, path) for key in NPZ_KEYS}
 
 
+MAX_NPZ_MEMBER_BYTES = 1 << 30
+"""The largest array read from a grid ``.npz`` (1 GiB: a float32 grid of 16384 x 16384 cells,
+820 m a side at 5 cm). The npy header's shape and dtype are checked before any data is read, so
+a deflate bomb (MBs that inflate to GiB) is refused without inflating it."""
+
+
 def _npz_member(data: np.lib.npyio.NpzFile, key: str, path: Path) -> NDArray[Any]:
-    """One array of the archive; an object array (which needs pickle) is an error."""
+    """One array of the archive; an object array (which needs pickle) is an error, and so is
+    one whose header claims more than :data:`MAX_NPZ_MEMBER_BYTES`."""
     try:
+        assert data.zip is not None  # (an open NpzFile)
+        with data.zip.open(f"{key}.npy") as member:
+            version = np.lib.format.read_magic(member)
+            if version == (1, 0):
+                shape, _fortran, dtype = np.lib.format.read_array_header_1_0(member)
+            else:
+                shape, _fortran, dtype = np.lib.format.read_array_header_2_0(member)
+        nbytes = int(np.prod(shape, dtype=object)) * dtype.itemsize
+        if nbytes > MAX_NPZ_MEMBER_BYTES:
+            raise GridError(
+                f"key {key!r} claims {nbytes} bytes (shape {shape}), more than occfuse reads "
+                f"({MAX_NPZ_MEMBER_BYTES >> 20} MiB)",
+                path,
+                "a damaged or hostile file; save the grid again",
+            )
         return data[key]
     except _ZIP_ERRORS as err:
         raise GridError(f"key {key!r} is unreadable ({err})", path, _NPZ_HINT) from err
@@ -462,6 +484,8 @@ def _read_yaml(path: Path) -> dict[str, Any]:
     """The YAML document at ``path``, which must be a mapping (``yaml.safe_load``)."""
     try:
         doc = yaml.safe_load(path.read_text(encoding="utf-8"))
+    except RecursionError as err:  # PyYAML composes nested collections recursively
+        raise GridError("unreadable YAML (nested too deeply)", path, _YAML_HINT) from err
     except (OSError, UnicodeDecodeError, yaml.YAMLError) as err:
         raise GridError(f"unreadable YAML ({err})", path, _YAML_HINT) from err
     if not isinstance(doc, dict):

@@ -72,12 +72,17 @@ class LogWriter:
         return self
 
     def __exit__(self, exc_type: Any, exc: Any, tb: Any) -> None:
-        try:
-            if exc_type is None:
+        if exc_type is None:
+            try:  # finishing writes the summary: a full disk here must not commit the file
                 self._writer.finish()
-        finally:
+                self._stream.close()
+            except BaseException as err:
+                self._stream.close()
+                self._ctx.__exit__(type(err), err, err.__traceback__)
+                raise
+        else:
             self._stream.close()
-            self._ctx.__exit__(exc_type, exc, tb)
+        self._ctx.__exit__(exc_type, exc, tb)
 
     # -- generic -----------------------------------------------------------------------------
 

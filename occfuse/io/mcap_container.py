@@ -24,7 +24,7 @@ from typing import Any, BinaryIO
 
 from mcap.data_stream import ReadDataStream
 from mcap.records import Channel, Chunk, Footer, Message, Schema
-from mcap.stream_reader import MAGIC_SIZE, StreamReader, get_chunk_data_stream
+from mcap.stream_reader import MAGIC_SIZE, StreamReader
 
 from occfuse.errors import LogFormatError
 
@@ -35,6 +35,69 @@ _FOOTER_RECORD = 1 + 8 + 8 + 8 + 4
 _OP_CHUNK, _OP_MESSAGE, _OP_SCHEMA, _OP_CHANNEL, _OP_FOOTER, _OP_DATA_END = 6, 5, 3, 4, 2, 15
 _RECORD = struct.Struct("<BQ")  # opcode, length
 _MESSAGE = struct.Struct("<HIQQ")  # channel id, sequence, log time, publish time
+
+MAX_CHUNK_BYTES = 256 << 20
+"""The largest uncompressed chunk read (256 MiB). Writers cut chunks at a few MiB; a chunk is
+larger only when one message is (a raw 4K RGB image is 25 MB, a dense point cloud some
+100 MB). A chunk claiming more is refused before anything is decompressed, and decompression
+streams and stops one byte past the claim, so a compression bomb (a few kB of zstd that
+inflate to GiB) costs about twice the claimed size at most (the chunk and its messages),
+never what it would inflate to."""
+
+
+class ChunkTooLargeError(ValueError):
+    """A chunk claims, or decompresses to, more than :data:`MAX_CHUNK_BYTES`."""
+
+
+def chunk_data(chunk: Chunk, limit: int = MAX_CHUNK_BYTES) -> bytes:
+    """The decompressed bytes of ``chunk``, checked against its claimed size and CRC.
+
+    Decompression streams and never produces more than ``min(claimed size, limit) + 1`` bytes.
+
+    Raises
+    ------
+    ChunkTooLargeError
+        The claimed uncompressed size is over ``limit``.
+    ValueError
+        An unknown compression, data that decompresses to another size than claimed, or a
+        CRC mismatch.
+    """
+    size = int(chunk.uncompressed_size)
+    if size > limit:
+        raise ChunkTooLargeError(
+            f"chunk claims {size} bytes uncompressed, more than occfuse reads ({limit >> 20} MiB)"
+        )
+    if chunk.compression == "zstd":
+        import zstandard
+
+        with zstandard.ZstdDecompressor().stream_reader(io.BytesIO(chunk.data)) as reader:
+            data = _read_up_to(reader, size + 1)
+    elif chunk.compression == "lz4":
+        import lz4.frame
+
+        data = lz4.frame.LZ4FrameDecompressor().decompress(chunk.data, max_length=size + 1)
+    elif chunk.compression == "":
+        data = bytes(chunk.data)
+    else:
+        raise ValueError(f"unsupported chunk compression {chunk.compression!r}")
+    if len(data) != size:
+        more = "more" if len(data) > size else f"{len(data)}"
+        raise ValueError(f"chunk decompresses to {more} bytes, not the {size} it claims")
+    if chunk.uncompressed_crc != 0 and zlib.crc32(data) != chunk.uncompressed_crc:
+        raise ValueError("chunk data fails its CRC check")
+    return data
+
+
+def _read_up_to(reader: Any, n: int) -> bytes:
+    """Up to ``n`` bytes from a stream (which may return fewer per call)."""
+    parts, left = [], n
+    while left > 0:
+        block = reader.read(min(left, 1 << 24))
+        if not block:
+            break
+        parts.append(block)
+        left -= len(block)
+    return b"".join(parts)
 
 
 def _parse_chunk(data: bytes, wanted: set[int] | None) -> list[Any]:
@@ -336,8 +399,13 @@ class McapFile:
             if len(head) < 9 or head[0] != _OP_CHUNK:
                 raise ValueError("no chunk record at this offset")
             chunk = Chunk.read(ReadDataStream(f))
-            stream, size = get_chunk_data_stream(chunk, validate_crc=True)
-            return _parse_chunk(stream.read(size), wanted)
+            return _parse_chunk(chunk_data(chunk), wanted)
+        except ChunkTooLargeError as err:
+            raise LogFormatError(
+                f"chunk at byte {offset}: {err}",
+                self.path,
+                "a damaged or hostile file; rerun with --salvage to skip this chunk",
+            ) from err
         except Exception as err:  # damaged bytes raise anything
             raise LogFormatError(
                 f"damaged chunk at byte {offset}: {type(err).__name__}: {err}",

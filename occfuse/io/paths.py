@@ -129,6 +129,8 @@ def read_path_json(path: StrPath) -> PathFile:
         raise PathFormatError("not an occfuse path file (format, found or waypoints)", p, _HINT)
     if not np.isfinite(world).all():
         raise PathFormatError("waypoints hold NaN or infinite coordinates", p, _HINT)
+    if found and len(cells) == 0:
+        raise PathFormatError("found: true but no waypoints", p, _HINT)
     return PathFile(found, cells, world, doc)
 
 

@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+import contextlib
 import itertools
 import logging
+import os
 import signal
 import time
 import traceback
@@ -13,9 +15,9 @@ from pathlib import Path
 from typing import Any
 
 from occfuse import __version__
-from occfuse.errors import OccfuseError, UsageError
+from occfuse.errors import OccfuseError, Terminated, UsageError
 from occfuse.io import jsonout
-from occfuse.io.atomic import write_text_atomic
+from occfuse.io.atomic import output_group, write_text_atomic
 from occfuse.pipeline.jobs import Job, code_identity, input_hash, is_done
 
 log = logging.getLogger(__name__)
@@ -56,8 +58,17 @@ def execute(job: Job, runner: JobRunner) -> JobOutcome:
             for k, v in job.inputs.items()
         },
     }
+    # Until its new manifest is written the job is not done: an interrupt or a kill midway
+    # through a rerun must not leave new files under the old manifest's "ok".
+    (out / "manifest.json").unlink(missing_ok=True)
     try:
-        result = runner(job)
+        with output_group() as files:
+            try:
+                result = runner(job)
+            except BaseException as err:
+                if not isinstance(err, Exception):  # interrupted: the job's files as they were
+                    files.rollback()
+                raise
         manifest["status"] = "ok"
         manifest["seconds_per_stage"] = result.pop("_timings", {})
         manifest.update(result)
@@ -139,23 +150,40 @@ def _dispatch(
                         for job in itertools.islice(queue, 1)
                     )
                     yield fut.result()
-        except BaseException:
+        except BaseException as err:
+            if isinstance(err, Terminated):  # SIGTERM reached this process alone: stop the
+                _interrupt_workers(pool)  # running jobs as Ctrl-C would (they roll back)
             pool.shutdown(wait=True, cancel_futures=True)
             raise
+
+
+def _interrupt_workers(pool: Any) -> None:
+    """Send SIGINT to the pool's worker processes (a job running there stops and cleans up)."""
+    for proc in list(getattr(pool, "_processes", {}).values()):
+        with contextlib.suppress(OSError, AttributeError):
+            os.kill(proc.pid, signal.SIGINT)
 
 
 def _ignore_sigint() -> None:
     """Pool workers ignore Ctrl-C while idle (multiprocessing would print a traceback)."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)  # not the parent's handler, which it inherits
+
+
+def _raise_terminated(signum: int, frame: Any) -> None:
+    raise Terminated()
 
 
 def _interruptible(runner: Callable[[Job], JobOutcome], job: Job) -> JobOutcome:
-    """Run one job in a pool worker with Ctrl-C enabled: it stops the job, not the worker."""
+    """Run one job in a pool worker with Ctrl-C and SIGTERM enabled: they stop the job (its
+    files rolled back), not the worker."""
     signal.signal(signal.SIGINT, signal.default_int_handler)
+    signal.signal(signal.SIGTERM, _raise_terminated)
     try:
         return runner(job)
     finally:
         signal.signal(signal.SIGINT, signal.SIG_IGN)
+        signal.signal(signal.SIGTERM, signal.SIG_DFL)
 
 
 def _dispatch_dask(

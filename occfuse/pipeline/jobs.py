@@ -12,8 +12,9 @@ from typing import Any
 
 from occfuse import __version__
 from occfuse.config import to_dict
+from occfuse.io.atomic import check_contained
 from occfuse.io.hashing import file_sha256
-from occfuse.pipeline.config import Pipeline, slug
+from occfuse.pipeline.config import Pipeline, folder_name
 
 _HASHES: dict[tuple[str, int, int], str] = {}
 
@@ -78,9 +79,9 @@ def make_jobs(
                 "goal": sit.goal,
                 "situation_label": sit.label or sname,
             }
-            job = Job(
-                sname, to_dict(m), params, files, str(out / "jobs" / slug(sname) / slug(m.label))
-            )
+            folder = out / "jobs" / folder_name(sname, "situation") / folder_name(m.label, "label")
+            check_contained(folder, out / "jobs")
+            job = Job(sname, to_dict(m), params, files, str(folder))
             job.key = job_key(job)
             jobs.append(job)
     return jobs

@@ -19,7 +19,7 @@ from typing import Any
 import cv2
 import numpy as np
 
-from occfuse.io.atomic import write_bytes_atomic, write_text_atomic
+from occfuse.io.atomic import check_contained, write_bytes_atomic, write_text_atomic
 from occfuse.io.grids import load_grid
 from occfuse.pipeline.config import Pipeline
 from occfuse.pipeline.jobs import Job
@@ -191,12 +191,12 @@ def _figures(pipe: Pipeline, jobs: list[Job], out: Path) -> list[Path]:
             sheet = np.vstack(
                 [np.hstack(tiles[i : i + per_row]) for i in range(0, len(tiles), per_row)]
             )
-            path = out / f"montage_{sname}.png"
+            path = check_contained(out / f"montage_{sname}.png", out)
             write_bytes_atomic(path, cv2.imencode(".png", sheet)[1].tobytes())
             files.append(path)
         best = _best(sit_jobs)
         if best is not None and (Path(best.out_dir) / "potential.png").exists():
-            path = out / f"potential_{sname}.png"
+            path = check_contained(out / f"potential_{sname}.png", out)
             write_bytes_atomic(path, (Path(best.out_dir) / "potential.png").read_bytes())
             files.append(path)
     return files

@@ -9,7 +9,7 @@ import os
 from collections.abc import Callable
 from pathlib import Path
 
-from occfuse.errors import LogFormatError, UsageError
+from occfuse.errors import LogFormatError, OccfuseError, UsageError
 from occfuse.io.atomic import check_outputs
 from occfuse.io.carmen import READ_ERRORS, ImportReport, convert, open_text
 from occfuse.io.log_writer import LogWriter
@@ -43,6 +43,8 @@ def import_carmen_to_files(
                     "or TRUEPOS line could be read",
                     path,
                 )
+    except OccfuseError:  # (an output that cannot be written is also an OSError)
+        raise
     except READ_ERRORS as err:
         raise LogFormatError(f"cannot read: {err}", path) from err
     return report

@@ -11,7 +11,7 @@ import numpy as np
 
 from occfuse.core.grid import Grid, GridSpec
 from occfuse.core.planning.planner import Plan, PlanParams, cell_of, plan
-from occfuse.errors import NoPathError
+from occfuse.errors import NoPathError, UsageError
 from occfuse.io.atomic import check_outputs
 from occfuse.io.grids import load_grid
 from occfuse.io.hashing import file_sha256
@@ -138,6 +138,12 @@ def _ends(
 ) -> tuple[tuple[int, int], tuple[int, int], tuple[float, float], tuple[float, float]]:
     """Start and goal cells and world points."""
     if cells:
+        for name, value in (("start", start), ("goal", goal)):
+            if any(v != int(v) for v in value):
+                raise UsageError(
+                    f"--{name} {value[0]:g},{value[1]:g}: cells are whole numbers ROW,COL",
+                    hint="drop --cells to give metres",
+                )
         s, g = (int(start[0]), int(start[1])), (int(goal[0]), int(goal[1]))
         sm, gm = (spec.cell_to_world(*s), spec.cell_to_world(*g))
         return s, g, (float(sm[0]), float(sm[1])), (float(gm[0]), float(gm[1]))

@@ -133,17 +133,29 @@ def test_other_code_reruns_every_job(tmp_path: Path, monkeypatch: pytest.MonkeyP
 
 
 def test_a_failing_job_does_not_stop_the_others(tmp_path: Path) -> None:
+    bad = tmp_path / "bad.mcap"
+    bad.write_bytes(b"\x89MCAP0\r\n" + b"\0" * 64)  # an MCAP magic, then damage
+    text = SMALL.replace(f"{SAMPLES}/low_obstacles.mcap", str(bad))
+    path = write(tmp_path, text)
+    result = CliRunner().invoke(cli, ["run", str(path), "-o", str(tmp_path / "out")])
+    assert result.exit_code == 1
+    assert result.stderr.count("failed: ") == 2
+    assert "bad.mcap" in result.stderr
+    table = (tmp_path / "out" / "table.md").read_text()
+    assert table.count("failed") == 2 and "| laser |" in table
+
+
+def test_a_camera_method_without_a_camera_file_stops_before_any_job(tmp_path: Path) -> None:
     text = SMALL.replace(
         "    - {label: laser, sensors: [laser]}",
         "    - {label: laser, sensors: [laser]}\n    - {label: camera, sensors: [camera]}",
     )  # no camera file given
     path = write(tmp_path, text)
     result = CliRunner().invoke(cli, ["run", str(path), "-o", str(tmp_path / "out")])
-    assert result.exit_code == 1
-    assert result.stderr.count("failed: ") == 2
+    assert result.exit_code == 2
+    assert "matrix.methods[1].sensors" in result.stderr
     assert "inputs.calibration.camera" in result.stderr
-    table = (tmp_path / "out" / "table.md").read_text()
-    assert table.count("failed") == 2 and "| laser |" in table
+    assert not (tmp_path / "out").exists()
 
 
 def test_dask_local_cluster_runs_the_same_jobs(tmp_path: Path) -> None:

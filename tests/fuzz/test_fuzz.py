@@ -449,7 +449,7 @@ def test_an_image_claiming_too_many_pixels_is_a_decode_error() -> None:
     data = bytearray(jpeg_bytes(textured_image()))
     sof = data.index(b"\xff\xc0")
     data[sof + 5 : sof + 9] = b"\xff\xff\xff\xff"
-    with pytest.raises(OccfuseError, match="cannot decode jpeg"):
+    with pytest.raises(OccfuseError, match="claims 65535x65535 pixels"):
         _ = Image(T0, "camera", "jpeg", bytes(data)).bgr
 
 

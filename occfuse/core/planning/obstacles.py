@@ -86,7 +86,9 @@ def soften(
         return blocked.astype(np.float64)
     step = resolution_m / safe_distance_m
     dist = ndimage.distance_transform_cdt(~blocked, metric="chessboard")
-    return np.clip(1.0 - step * dist, 0.0, 1.0)
+    # below 1 on free cells even when step * dist rounds 1 - step * dist to 1 (a huge safe
+    # distance): 1 - M' must stay > 0 there, or the solvers see no free cell
+    return np.where(blocked, 1.0, np.clip(1.0 - step * dist, 0.0, np.nextafter(1.0, 0.0)))
 
 
 def components(free: NDArray[np.bool_]) -> NDArray[np.int32]:
