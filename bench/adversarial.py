@@ -74,7 +74,7 @@ def one_line(run: Run, codes: tuple[int, ...], *needles: str) -> str | None:
         return f"internal error: {run.err.strip()[-300:]!r}"
     if CONTROL.search(run.err):
         return "control characters on stderr"
-    if codes != (0,) and len(lines) != 1:
+    if run.rc != 0 and len(lines) != 1:
         return f"{len(lines)} error lines: {run.err.strip()[-300:]!r}"
     for needle in needles:
         if needle not in run.err:
@@ -265,8 +265,21 @@ attempt(3, "SIGTERM build-grid")(
 )
 attempt(3, "SIGTERM fuse")(
     _terminate(
-        ["fuse", LOG, "--sensors", "sonar,laser", "--resolution", "0.02", "-o", "f.npz"],
-        ["f.npz"],
+        [
+            "fuse",
+            LOG,
+            "--sensors",
+            "sonar,laser",
+            "--method",
+            "two-grid",
+            "-c",
+            str(ROOT / "bench" / "fine-grid.yaml"),
+            "-o",
+            "f.npz",
+            "--png",
+            "f.png",
+        ],
+        ["f.npz", "f.png"],
         1.5,
     )
 )
@@ -292,6 +305,7 @@ def _run_term(tmp: Path) -> str | None:
     if first.rc != 0:
         return f"first run: exit {first.rc}: {first.err[-200:]!r}"
     before = snapshot(tmp / "OUT" / "jobs")
+    shutil.rmtree(tmp / "OUT" / "cache")  # so that the jobs build their grids again
     proc = subprocess.Popen(
         [sys.executable, "-m", "occfuse", "run", str(p), "-o", "OUT", "--overwrite", "-j", "2"],
         cwd=tmp,
@@ -300,7 +314,11 @@ def _run_term(tmp: Path) -> str | None:
         stderr=subprocess.PIPE,
         text=True,
     )
-    time.sleep(3.0)
+    manifests = [tmp / "OUT" / "jobs" / j / "manifest.json" for j in ("a/laser", "a/sonar")]
+    deadline = time.monotonic() + 60
+    while all(m.exists() for m in manifests) and time.monotonic() < deadline:
+        time.sleep(0.05)  # until a job has started again (its manifest is removed then)
+    time.sleep(0.1)
     proc.send_signal(signal.SIGTERM)
     out, err = proc.communicate(timeout=120)
     why = one_line(Run(proc.returncode, out, err, 0, 0), (143,), "error: terminated")
@@ -559,10 +577,13 @@ def _one_stamp(tmp: Path) -> str | None:
     from tests.support.logs import T0, scan_items, write_with_occfuse
 
     items = scan_items(40)
-    same = [(topic, getattr(v, "stamp_ns", None) and _restamp(v, T0), t) for topic, v, t in items]
+    same = [it._replace(value=_restamp(it.value, T0)) for it in items]
     write_with_occfuse(tmp / "s.mcap", same)
-    run = occfuse("build-grid", "s.mcap", "--sensor", "laser", "-o", "g.npz", cwd=tmp)
-    why = one_line(run, (0, 1))
+    (tmp / "c.yaml").write_text("laser: {mount: {x: 0}}\n")
+    run = occfuse(
+        "build-grid", "s.mcap", "--sensor", "laser", "-c", "c.yaml", "-o", "g.npz", cwd=tmp
+    )
+    why = one_line(run, (0,))
     return why or (None if "stamp" in run.err else f"no warning: {run.err.strip()[-200:]!r}")
 
 

@@ -450,6 +450,7 @@ class _Build:
         shared = any(ly.out is self.filter_map for ly in self.laser_layers)
         self.own_filter_map = None if shared else self.filter_map
         self.max_gap = int(config.poses.max_gap * 1e9)
+        self.scan_stamps: tuple[int, int, int] = (-1, 0, 0)  # last stamp, scans, repeats
         self.ring: list[RangeReading] = []
 
     def run(self, progress: Callable[[float], None] | None) -> dict[str, BuildResult]:
@@ -483,6 +484,12 @@ class _Build:
             if progress is not None and i % 200 == 0 and t_end > t_start:
                 progress(min(max((msg_stamp(msg) - t_start) / (t_end - t_start), 0.0), 1.0))
         self.flush()
+        if self.scan_stamps[2]:  # one pose for many scans: the map shrinks to that pose's view
+            log.warning(
+                "%s: %d of %d laser scans repeat the stamp of the scan before (a driver "
+                "stamping every scan alike?); they are all placed at that stamp's pose",
+                self.log_path, self.scan_stamps[2], self.scan_stamps[1],
+            )  # fmt: skip
         inputs = [{"path": str(self.log_path), "sha256": file_sha256(self.log_path)}]
         results = {}
         for ly in self.layers:
@@ -518,6 +525,8 @@ class _Build:
         return results
 
     def scan(self, scan: LaserScan) -> None:
+        last, n, repeats = self.scan_stamps
+        self.scan_stamps = (scan.stamp_ns, n + 1, repeats + (scan.stamp_ns == last))
         pose = self.track.pose_at(scan.stamp_ns, self.max_gap)
         for ly in self.laser_layers:
             ly.health["laser"].messages += 1
