@@ -182,20 +182,21 @@ attempt(6, "'. ' sanitised to '.'")(_names(["ok"], [". "], "becomes the folder")
 
 def _bomb(command: str, **kw: object) -> Try:
     def go(tmp: Path) -> str | None:
+        def args(log: Path) -> list[str]:
+            extra = ["--sensor", "laser", "-o", "g.npz"] if command == "build-grid" else []
+            return [command, str(log), *extra]
+
         ok = mcap_bomb(tmp / "ok.mcap", 1 << 20)
-        base = occfuse("info", str(ok), cwd=tmp)
+        base = occfuse(*args(ok), cwd=tmp)  # the same command on a 1 MB log: imports and all
         bomb = mcap_bomb(tmp / "bomb.mcap", **kw)  # type: ignore[arg-type]
-        args = [command, str(bomb)] + (
-            ["--sensor", "laser", "-o", "g.npz"] if command == "build-grid" else []
-        )
-        run = occfuse(*args, cwd=tmp)
+        run = occfuse(*args(bomb), cwd=tmp)
         why = one_line(run, (1,), "bomb.mcap")
         extra_mb, extra_s = run.rss_mb - base.rss_mb, run.secs - base.secs
         if why is None and extra_mb > 100:
             why = f"{extra_mb:.0f} MB more than a 1 MB log"
         if why is None and extra_s > 0.5:
             why = f"{extra_s:.2f} s more than a 1 MB log"
-        print(f"    {command} {kw}: exit {run.rc}, +{extra_mb:.0f} MB, +{extra_s:.2f} s")
+        print(f"    {command} {kw}: exit {run.rc}, {extra_mb:+.0f} MB, {extra_s:+.2f} s")
         return why
 
     return go
