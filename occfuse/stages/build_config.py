@@ -11,6 +11,7 @@ from dataclasses import dataclass, field
 from occfuse.config import load_yaml, parse_section
 from occfuse.core.sensors.camera.model import CameraRangeModel
 from occfuse.core.sensors.camera.visibility import VisibilityParams
+from occfuse.core.sensors.footprint import FootprintParams
 from occfuse.core.sensors.laser import LaserModel
 from occfuse.core.sensors.sonar import SonarModel
 from occfuse.core.sensors.sonar_filter import SonarFilter
@@ -112,6 +113,8 @@ class BuildConfig:
     sonar: SonarSection = field(default_factory=SonarSection)
     filter: SonarFilter = field(default_factory=SonarFilter)
     camera: CameraOptions = field(default_factory=CameraOptions)
+    # the robot's disc along its trajectory is free (core/sensors/footprint.py)
+    footprint: FootprintParams = field(default_factory=FootprintParams)
 
 
 def load_build_config(path: str | os.PathLike[str] | None) -> BuildConfig:

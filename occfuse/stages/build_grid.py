@@ -32,6 +32,7 @@ from occfuse.core.fusion.methods import Source
 from occfuse.core.grid import Grid, GridSpec
 from occfuse.core.mapping import LogOddsMap
 from occfuse.core.poses import PoseTrack
+from occfuse.core.sensors.footprint import clear_footprint, footprint_mask
 from occfuse.core.sensors.laser import ReadingStats, integrate_scan, is_blind
 from occfuse.core.sensors.sonar import classify_ranges, integrate_readings, sane_geometry
 from occfuse.core.sensors.sonar_filter import DECISIONS, FREE_ONLY, REMOVE, classify_reading
@@ -483,6 +484,10 @@ class _Build:
             if progress is not None and i % 200 == 0 and t_end > t_start:
                 progress(min(max((msg_stamp(msg) - t_start) / (t_end - t_start), 0.0), 1.0))
         self.flush()
+        if self.config.footprint.enabled:  # the robot was where it drove: free under its disc
+            mask = footprint_mask(self.spec, track.xy, self.config.footprint.radius)
+            for ly in self.layers:
+                clear_footprint(ly.out, mask)
         inputs = [{"path": str(self.log_path), "sha256": file_sha256(self.log_path)}]
         results = {}
         for ly in self.layers:
@@ -584,9 +589,8 @@ class _Build:
                 use, mark, counts = filtered
                 for name, n in counts.items():
                     h.filter[name] = h.filter.get(name, 0) + n
-            stats = integrate_readings(
-                ly.out, poses[use], ranges[use], fov[use], rmin[use], rmax[use], model, mark[use]
-            )
+            sel = (poses[use], ranges[use], fov[use], rmin[use], rmax[use])  # surfaces: see sonar
+            stats = integrate_readings(ly.out, *sel, model, mark[use], len(ly.source.sensors) > 1)
             h.readings.add(stats)
             if ly.source.filter_sonar:
                 h.filter["removed"] = h.filter.get("removed", 0) + int((~use).sum())

@@ -13,6 +13,7 @@ from click.testing import CliRunner
 from occfuse.cli.main import cli
 from occfuse.core.evaluation import grid_quality
 from occfuse.core.grid import Grid, align_to
+from occfuse.core.sensors.footprint import FootprintParams
 from occfuse.io.grids import load_grid
 from occfuse.io.log_writer import LogWriter, yaw_quaternion
 from occfuse.stages.build_config import BuildConfig
@@ -37,6 +38,9 @@ def grids() -> dict[str, Grid]:
         grid = build_grid(SAMPLES / f"{log}.mcap", sensors, filter_sonar=filt).grid
         pattern = load_grid(SAMPLES / f"{log}.pattern.npz")
         out[name] = align_to(grid, pattern.spec)
+    no_footprint = BuildConfig(footprint=FootprintParams(enabled=False))
+    grid = build_grid(SAMPLES / "doorway.mcap", ["sonar"], no_footprint).grid
+    out["door_sonar_alone"] = align_to(grid, load_grid(SAMPLES / "doorway.pattern.npz").spec)
     return out
 
 
@@ -79,7 +83,9 @@ def test_filtered_one_grid_keeps_the_low_boxes(grids: dict[str, Grid]) -> None:
 def test_raw_sonar_closes_the_door_and_filtered_sonar_laser_opens_it(
     grids: dict[str, Grid],
 ) -> None:
-    assert passable_door_columns(grids["door_sonar"]) == 0
+    assert passable_door_columns(grids["door_sonar_alone"]) == 0  # the sonar's own evidence
+    # the robot's footprint opens only the corridor it drove (0.4 m: 8 or 9 columns of 18)
+    assert passable_door_columns(grids["door_sonar"]) <= 9
     assert passable_door_columns(grids["door_one_filtered"]) >= 15  # of 18
 
 

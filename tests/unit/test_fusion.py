@@ -179,13 +179,16 @@ def test_occfuse_evidence_hand_computed() -> None:
     )
 
 
-def test_occfuse_evidence_with_an_unknown_sonar_is_two_grid_of_the_rest() -> None:
+def test_occfuse_evidence_with_an_unknown_sonar_is_the_laser_near_its_obstacles() -> None:
+    """Unknown sonar: two-grid of camera and laser away from the laser's obstacles, the
+    (modified) laser within ``acc`` of them (the camera's blur there is dropped)."""
     rng = np.random.default_rng(5)
     laser, camera = rng.uniform(0, 1, (8, 8)), rng.uniform(0, 1, (8, 8))
     unknown = np.full((8, 8), 0.5)
+    near = neighbourhood_max(laser, 1) > T
     np.testing.assert_allclose(
         occfuse_evidence([unknown, camera, laser], threshold=T, acc=1),
-        two_grid([camera, laser], threshold=T),
+        np.where(near, modify(laser, T), two_grid([camera, laser], threshold=T)),
         atol=1e-6,
     )
 

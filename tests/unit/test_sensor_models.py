@@ -378,3 +378,52 @@ def test_probability_of_an_extreme_clamp_is_exact_and_quiet() -> None:
         warnings.simplefilter("error")
         p = m.probability()
     assert p[0, 0] == 0.0 and p[0, 1] == pytest.approx(0.98) and p[0, 2] == 0.5
+
+
+# --- the robot's footprint and the sonar's surface-aware free cones ----------------------------
+
+
+def test_footprint_clears_the_swept_disc_only() -> None:
+    from occfuse.core.sensors.footprint import clear_footprint, footprint_mask
+
+    spec = GridSpec((0.0, 0.0), 0.1, (20, 40))
+    xy = np.array([[0.5, 1.0], [3.5, 1.0]])
+    mask = footprint_mask(spec, xy, 0.2, max_jump=5.0)
+    cx = (np.arange(40) + 0.5) * 0.1
+    cy = (np.arange(20) + 0.5) * 0.1
+    gx, gy = np.meshgrid(cx, cy)
+    dist = np.hypot(gx - np.clip(gx, 0.5, 3.5), gy - 1.0)  # to the segment
+    expected = dist <= 0.2 + 1e-9
+    # samples every half cell: the disc's edge is exact up to the sampling's sagitta
+    assert (mask <= expected).all() and (mask >= (dist <= 0.2 - 0.01)).all()
+    m = LogOddsMap(spec)
+    m.logodds[:] = 2.0
+    assert clear_footprint(m, mask) == int(mask.sum())
+    assert np.allclose(m.probability()[mask], 0.02, atol=1e-6) and (m.logodds[~mask] == 2).all()
+    # a jump (a gap in the log) is not bridged
+    far = footprint_mask(spec, np.array([[0.5, 1.0], [3.5, 1.0]]), 0.2, max_jump=1.0)
+    assert far[10, 20] == np.False_ and far[10, 5] and far[10, 35]
+
+
+def test_sonar_free_cone_respects_a_surface_already_in_the_grid() -> None:
+    wall_col = SPEC.world_to_cell(np.array([1.0]), np.array([0.0]))
+    r, c = int(wall_col[0][0]), int(wall_col[1][0])
+    results = {}
+    for surfaces in (False, True):
+        m = LogOddsMap(SPEC)
+        m.logodds[r, c] = 3.0  # a laser wall 1 m ahead, which the sonar's reading crosses
+        integrate_readings(
+            m,
+            np.array([[0.0, 0.0, 0.0]]),
+            np.array([2.0]),
+            np.array([math.radians(27)]),
+            np.array([0.15]),
+            np.array([10.0]),
+            SonarModel(),
+            None,
+            surfaces,
+        )
+        results[surfaces] = float(m.logodds[r, c])
+    assert results[False] < 3.0  # Elfes: the free cone lowers the wall
+    # it hardly speaks against it: its share is 2·(1 - P) = 0.095 of Elfes' at P = 0.953
+    assert 3.0 - results[True] == pytest.approx(0.095 * (3.0 - results[False]), rel=0.01)

@@ -225,8 +225,12 @@ def occfuse_evidence(
     """Evidence-aware fusion (occfuse's own rule): a sensor clears only what it can see.
 
     ``grids[0]`` is the wide-beam sensor (the sonar, filtered by the laser when the laser is
-    available); ``grids[1:]`` are the precise sensors (camera, laser), fused among themselves by
-    :func:`two_grid` into ``A`` (a precise obstacle above ``T`` stays 1). Then, per cell:
+    available); ``grids[1:]`` are the precise sensors (camera, laser), least accurate first,
+    fused among themselves into ``A`` by the same turn-round: starting from the most accurate
+    (eq. 18-modified), each less accurate one is Bayes-fused (eq. 19, modified) in only where it
+    lies farther than ``acc`` cells from every obstacle the more accurate ones hold above ``T``
+    (the camera's depth blur around the laser's walls is dropped, a box the camera sees below
+    the laser's plane is kept; a precise obstacle above ``T`` stays 1). Then, per cell:
 
     1. within ``acc`` cells of a precise obstacle (``max over the window of max_k P_k > T``,
        eq. 20 applied to the precise grids): ``A``. A precise sensor has mapped that surface;
@@ -250,9 +254,17 @@ def occfuse_evidence(
     arrays = _arrays(grids, "occfuse-evidence", minimum=2)
     wide, precise = _float(arrays[0]), [_float(p) for p in arrays[1:]]
     modified = [modify(p, t) for p in precise]
-    fused_precise = bayes_all(modified)
-    explained = neighbourhood_max(reduce(np.maximum, precise), a) > t
-    unexplained = bayes_all([modify(wide, ts), *modified])
+    # the precise sensors among themselves, by the same rule: from the most accurate down, a
+    # more accurate sensor explains the surfaces it maps, and a less accurate one (the camera,
+    # whose depth error grows with the distance) adds evidence only away from them
+    fused_precise: NDArray[np.float64] = np.asarray(modified[-1], np.float64)
+    mapped = precise[-1]
+    for raw, mod in zip(reversed(precise[:-1]), reversed(modified[:-1]), strict=True):
+        near = neighbourhood_max(mapped, a) > t
+        fused_precise = np.where(near, fused_precise, bayes_all([mod, fused_precise]))
+        mapped = np.maximum(mapped, raw)
+    explained = neighbourhood_max(mapped, a) > t
+    unexplained = bayes_all([modify(wide, ts), fused_precise])
     return _out(np.where(explained, fused_precise, unexplained))
 
 

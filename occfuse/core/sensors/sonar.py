@@ -15,8 +15,15 @@ and the log-odds evidence is ``l_free·E_r·E_a`` (negative) in the empty region
 beyond the maximum range (a specular dropout more often than open space) follows an explicit
 policy: ``ignore`` it (default) or ``clear`` the cone to ``clear_range`` without marking
 anything. Readings below ``R_min``, NaN or negative, and readings with a field of view outside
-(0, π) or a non-finite pose, are skipped and counted. Clamping in
-:class:`~occfuse.core.mapping.LogOddsMap` keeps every cell changeable (no absorbing states).
+(0, π) or a non-finite pose, are skipped and counted.
+
+With ``surface_aware`` (default) a reading's free evidence respects the surfaces a precise
+sensor has put into the same grid (one grid of sonar and laser or camera). A sonar misses
+surfaces: a smooth wall seen obliquely reflects the pulse away, and the echo then comes from
+farther (multipath) or not at all, so the free cone of such a reading crosses the wall. Its free
+evidence on a cell fades with the occupancy the grid already holds there, ``min(1, 2·(1 − P))``:
+none against a surface the laser has mapped, full on unknown and free cells. In a grid of the
+sonar alone the test is off: the sonar's own arcs are what its free cones must correct.
 """
 
 from __future__ import annotations
@@ -45,6 +52,8 @@ class SonarModel:
     clear_range: float = 3.0  # m, with max_range_policy "clear"
     max_range_margin: float = 0.05  # m: readings within this of max_range count as max range
     weight: float = 1.0
+    surface_aware: bool = True  # in a grid with a precise sensor: no free evidence against its
+    # surfaces (a smooth wall seen obliquely is one the sonar cannot hear)
 
     def __post_init__(self) -> None:
         if not 0.5 < self.p_occ < 1.0 or not 0.0 < self.p_free < 0.5:
@@ -98,12 +107,15 @@ def integrate_readings(
     max_range: np.ndarray,
     model: SonarModel,
     mark: np.ndarray | None = None,
+    surfaces: bool = False,
 ) -> ReadingStats:
     """Update ``grid`` with sonar readings.
 
     ``poses`` (k, 3) sensor poses (x, y, θ) in the world; ``ranges``, ``fov`` (rad),
     ``min_range``, ``max_range`` (k,). ``mark`` (k,) bool: False integrates a reading's free
     cone only (used by the sonar filter for readings that the laser already maps).
+    ``surfaces``: ``grid`` holds a precise sensor's surfaces too, which the free cones respect
+    when ``model.surface_aware`` (see the module's docstring).
     """
     r = np.asarray(ranges, np.float64)
     echo, maxr = classify_ranges(
@@ -134,6 +146,7 @@ def integrate_readings(
             model,
             lf,
             lo if (echo[k] and mark[k]) else 0.0,
+            surfaces and model.surface_aware,
         )
     return stats
 
@@ -203,6 +216,7 @@ def _cone(
     model: SonarModel,
     lf: float,
     lo: float,
+    surfaces: bool = False,
 ) -> None:
     """Add one reading's evidence (Elfes' model) on the window around its cone."""
     eps = max(model.range_noise_abs, model.range_noise_rel * r)
@@ -217,6 +231,8 @@ def _cone(
         free = lf * (1.0 - ((di - r_min) / (empty_end - r_min)) ** 2)
     else:  # no cell lies nearer than R - eps and at least R_min
         free = np.zeros_like(di)
+    if surfaces:  # a sonar misses surfaces (specular, multipath): see _map_occupancy
+        free = free * np.minimum(1.0, 2.0 * (1.0 - _map_occupancy(grid, cone)))
     if lo != 0.0:
         occupied = lo * np.maximum(1.0 - ((di - r) / eps) ** 2, 0.0)  # (never above 1)
         val = np.where(empty, free, occupied)
@@ -226,3 +242,21 @@ def _cone(
     delta = np.zeros(cone.inside.shape, np.float32)
     delta[cone.inside] = val
     grid.add(cone.r0, cone.c0, delta)
+
+
+def _map_occupancy(grid: LogOddsMap, cone: Cone) -> np.ndarray:
+    """The occupancy probability the map holds so far in each cell of ``cone`` (0.5 unknown).
+
+    A sonar hears a smooth surface only near normal incidence: seen obliquely, the wall beside
+    a door reflects the pulse away, and the echo comes from farther (multipath) or not at all.
+    So a reading whose free cone crosses a surface that the map already holds (the laser's wall
+    in one grid) says nothing against that surface: its free evidence there fades with the
+    map's occupancy, ``min(1, 2·(1 - P))`` (full on unknown and free cells, none on certain
+    surfaces).
+    """
+    h, w = cone.inside.shape
+    rows, cols = grid.spec.shape
+    win = np.zeros((h, w), np.float32)
+    rb, cb = min(cone.r0 + h, rows), min(cone.c0 + w, cols)
+    win[: rb - cone.r0, : cb - cone.c0] = grid.logodds[cone.r0 : rb, cone.c0 : cb]
+    return 1.0 / (1.0 + np.exp(-win[cone.inside].astype(np.float64)))

@@ -1,0 +1,105 @@
+"""The robot's own footprint as evidence: where the robot was, there was no obstacle.
+
+A robot that drove along a trajectory was physically there, so every cell under its disc along
+the way was free at that time, whatever the range sensors made of it (a sonar arc smeared over
+the trajectory, a camera that took a shadow for an obstacle). Nav2's costmap clears the
+footprint in the same way. :func:`footprint_mask` rasterises the swept disc; :func:`clear_footprint`
+sets those cells of a :class:`~occfuse.core.mapping.LogOddsMap` to its free clamp.
+
+The trajectory is densified so that consecutive samples lie at most half a cell apart; a cell
+is under the footprint when its centre lies within ``radius`` of a sample. Everything is
+vectorised over samples and window offsets (in chunks, so memory stays bounded on long logs).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from occfuse.core.grid import GridSpec
+from occfuse.core.mapping import LogOddsMap
+
+_CHUNK = 8192  # samples per vectorised step
+
+
+@dataclass(frozen=True)
+class FootprintParams:
+    """The robot's footprint: a disc of ``radius`` (m); ``enabled`` switches the evidence off."""
+
+    radius: float = 0.2
+    enabled: bool = True
+
+    def __post_init__(self) -> None:
+        if not (math.isfinite(self.radius) and self.radius > 0):
+            raise ValueError("footprint radius must be a positive number of metres")
+
+
+def densify(xy: np.ndarray, step: float) -> np.ndarray:
+    """The polyline ``xy`` (n, 2) resampled so that consecutive points are at most ``step`` apart.
+
+    The original points are kept; jumps longer than ``max_jump`` are not bridged (see
+    :func:`footprint_mask`).
+    """
+    xy = np.asarray(xy, np.float64).reshape(-1, 2)
+    if xy.shape[0] < 2:
+        return xy
+    seg = np.diff(xy, axis=0)
+    n = np.maximum(np.ceil(np.hypot(seg[:, 0], seg[:, 1]) / step).astype(np.int64), 1)
+    owner = np.repeat(np.arange(seg.shape[0]), n)
+    first = np.cumsum(n) - n
+    frac = (np.arange(int(n.sum())) - first[owner]) / n[owner]
+    pts = xy[owner] + frac[:, None] * seg[owner]
+    return np.vstack([pts, xy[-1:]])
+
+
+def footprint_mask(
+    spec: GridSpec, xy: np.ndarray, radius: float, max_jump: float = 1.0
+) -> np.ndarray:
+    """Cells of ``spec`` whose centre lies within ``radius`` of the trajectory ``xy`` (n, 2).
+
+    Consecutive poses farther apart than ``max_jump`` (m: a localisation jump, a gap in the
+    log) are not joined: only the poses themselves clear their discs there.
+    """
+    res = spec.resolution_m
+    rows, cols = spec.shape
+    mask = np.zeros((rows, cols), bool)
+    xy = np.asarray(xy, np.float64).reshape(-1, 2)
+    xy = xy[np.isfinite(xy).all(axis=1)]
+    if xy.shape[0] == 0:
+        return mask
+    # split at jumps, densify each piece
+    if xy.shape[0] > 1:
+        jumps = np.flatnonzero(np.hypot(*np.diff(xy, axis=0).T) > max_jump) + 1
+        pieces = np.split(xy, jumps)
+    else:
+        pieces = [xy]
+    pts = np.vstack([densify(p, res / 2.0) for p in pieces])
+    ox, oy = spec.origin_m
+    k = math.ceil(radius / res) + 1
+    off = np.arange(-k, k + 1)
+    dr, dc = (a.ravel() for a in np.meshgrid(off, off, indexing="ij"))
+    for i in range(0, pts.shape[0], _CHUNK):
+        p = pts[i : i + _CHUNK]
+        c0 = np.floor((p[:, 0] - ox) / res).astype(np.int64)
+        r0 = np.floor((p[:, 1] - oy) / res).astype(np.int64)
+        rr = r0[:, None] + dr[None, :]
+        cc = c0[:, None] + dc[None, :]
+        cx = ox + (cc + 0.5) * res - p[:, 0:1]
+        cy = oy + (rr + 0.5) * res - p[:, 1:2]
+        hit = (cx * cx + cy * cy <= radius * radius) & (rr >= 0) & (rr < rows)
+        hit &= (cc >= 0) & (cc < cols)
+        mask[rr[hit], cc[hit]] = True
+    return mask
+
+
+def clear_footprint(grid: LogOddsMap, mask: np.ndarray) -> int:
+    """Set the cells of ``mask`` to the map's free clamp; returns how many cells it cleared.
+
+    The robot's presence is the strongest free evidence a log holds, so it overrides what the
+    range sensors said (as far as the clamp allows: the cell stays changeable).
+    """
+    lo = np.float32(np.log(grid.clamp_min / (1.0 - grid.clamp_min)))
+    grid.logodds[mask] = lo
+    return int(mask.sum())
