@@ -64,4 +64,5 @@ matrix:
     - {label: "camera+sonar, two grids", sensors: [camera, sonar], method: two-grid}
     - {label: "camera+sonar, two grids, different accuracy", sensors: [camera, sonar], method: two-grid-acc}
     - {label: "ours: occfuse-evidence, sonar+laser", sensors: [sonar, laser], method: occfuse-evidence}
+    - {label: "ours: occfuse-evidence, camera+sonar", sensors: [camera, sonar], method: occfuse-evidence}
     - {label: "ours: occfuse-evidence, sonar+laser+camera", sensors: [sonar, laser, camera], method: occfuse-evidence}

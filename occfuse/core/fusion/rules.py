@@ -230,10 +230,13 @@ def occfuse_evidence(
     (eq. 18-modified), each less accurate one is Bayes-fused (eq. 19, modified) in only where it
     lies farther than ``acc`` cells from every obstacle the more accurate ones hold above ``T``
     (the camera's depth blur around the laser's walls is dropped, a box the camera sees below
-    the laser's plane is kept; a precise obstacle above ``T`` stays 1). Then, per cell:
+    the laser's plane is kept; a precise obstacle above ``T`` stays 1). Then, per cell, where
+    "precise obstacle" means one of the most accurate sensor (``grids[-1]``: the laser when it
+    is there; the camera's depth error grows with the square of the distance and is the
+    sonar's at a few metres, so it does not explain the sonar away):
 
-    1. within ``acc`` cells of a precise obstacle (``max over the window of max_k P_k > T``,
-       eq. 20 applied to the precise grids): ``A``. A precise sensor has mapped that surface;
+    1. within ``acc`` cells of a precise obstacle (``max over the window of P > T``, eq. 20
+       applied to that grid): ``A``. A precise sensor has mapped that surface;
        the wide beam's evidence around it is the same surface blurred, so it is dropped;
     2. elsewhere: eq. 19 of ``P_mod(S; T_s)`` and ``A``, where ``P_mod(S; T_s)`` is eq. 18 with
        the stricter ``T_s = max(evidence_threshold, T)``. A wide-beam obstacle above ``T_s`` is
@@ -263,7 +266,7 @@ def occfuse_evidence(
         near = neighbourhood_max(mapped, a) > t
         fused_precise = np.where(near, fused_precise, bayes_all([mod, fused_precise]))
         mapped = np.maximum(mapped, raw)
-    explained = neighbourhood_max(mapped, a) > t
+    explained = neighbourhood_max(precise[-1], a) > t  # by the most accurate sensor only
     unexplained = bayes_all([modify(wide, ts), fused_precise])
     return _out(np.where(explained, fused_precise, unexplained))
 
