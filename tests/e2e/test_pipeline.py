@@ -171,16 +171,34 @@ def test_unreachable_scheduler_is_a_usage_error(tmp_path: Path) -> None:
     assert result.exit_code == 2 and "Dask scheduler" in result.stderr
 
 
-@pytest.fixture(scope="module")
-def table1(tmp_path_factory: pytest.TempPathFactory) -> dict[tuple[str, str], dict]:
-    out = tmp_path_factory.mktemp("table1")
-    summary = run_pipeline(ROOT / "configs" / "paper-table1.yaml", out, workers=2)
+DIAMETER_CELLS = 4.0  # the paper's criterion: a usable grid keeps the robot's diameter
+OURS = (
+    "ours: occfuse-evidence, sonar+laser",
+    "ours: occfuse-evidence, camera+sonar",
+    "ours: occfuse-evidence, sonar+laser+camera",
+)
+COLUMNS = ("normal", "doorway", "low_obstacles")
+PAPER_COLUMN = {"normal": "normal env.", "doorway": "doorways", "low_obstacles": "low obstacles"}
+
+
+def run_table(config: Path, out: Path) -> tuple[dict[tuple[str, str], dict], str]:
+    summary = run_pipeline(config, out, workers=2)
     assert summary.failures == []
     rows = {}
     for r in csv.DictReader((out / "table.csv").open()):
         rows[(r["method"], r["situation"])] = r
     shutil.rmtree(out / "cache")
-    return rows
+    return rows, (out / "table.md").read_text()
+
+
+@pytest.fixture(scope="module")
+def table1_run(tmp_path_factory: pytest.TempPathFactory) -> tuple[dict, str]:
+    return run_table(ROOT / "configs" / "paper-table1.yaml", tmp_path_factory.mktemp("table1"))
+
+
+@pytest.fixture(scope="module")
+def table1(table1_run: tuple[dict, str]) -> dict[tuple[str, str], dict]:
+    return table1_run[0]
 
 
 def min_safety(rows: dict, method: str, situation: str) -> float:
@@ -192,17 +210,93 @@ def ok(rows: dict, method: str, situation: str, radius_cells: float = 2.0) -> bo
     return min_safety(rows, method, situation) >= radius_cells  # nan (no path) is not ok
 
 
+def usable(rows: dict, method: str, situation: str) -> bool:
+    """The paper's verdict on our grid: minimum safety >= the diameter (no path fails)."""
+    return ok(rows, method, situation, DIAMETER_CELLS - 1e-9)
+
+
+def disagreements(rows: dict) -> set[tuple[str, str]]:
+    """Cells of Table I whose verdict (the paper's criterion) differs from the paper's."""
+    from occfuse.pipeline.report import PAPER_TABLE1
+
+    return {
+        (method, s)
+        for method, cols in PAPER_TABLE1.items()
+        for s in COLUMNS
+        if usable(rows, method, s) != (cols[PAPER_COLUMN[s]][0] >= DIAMETER_CELLS)
+    }
+
+
 def test_table1_shows_the_papers_findings(table1: dict) -> None:
     assert not ok(table1, "laser", "low_obstacles")  # the laser collides with the low boxes
     assert not ok(table1, "sonar", "doorway")  # the sonar fails at the doorway
     best = "sonar+laser, two grids and filtration, different accuracy"
-    for situation in ("normal", "doorway", "low_obstacles"):
-        assert ok(table1, best, situation), situation
+    for situation in COLUMNS:
+        assert usable(table1, best, situation), situation
     assert ok(table1, "camera+sonar, one grid", "low_obstacles")
+    # the camera alone and both one-grid sonar+laser rows cross the door (the paper's 7 cells)
+    for method in ("camera", "sonar+laser, one grid", "sonar+laser, one grid and filtration"):
+        assert usable(table1, method, "doorway"), method
+
+
+def test_table1_agrees_with_the_paper_in_29_of_36_cells(table1_run: tuple[dict, str]) -> None:
+    rows, md = table1_run
+    assert "**Agreement with the paper: 29 of 36 cells.**" in md
+    assert disagreements(rows) == {
+        # the sonar's arc from a corner at the edge of its cone lies over the start or goal
+        ("sonar", "normal"),
+        ("sonar+laser, two grids", "normal"),
+        ("sonar+laser, two grids, different accuracy", "normal"),
+        ("camera+sonar, two grids, different accuracy", "normal"),
+        # the door narrowed by the sonar's arc and the camera's depth blur
+        ("camera+sonar, one grid", "doorway"),
+        # better than the paper
+        ("sonar+laser, one grid", "low_obstacles"),
+        ("sonar+laser, two grids and filtration", "normal"),
+    }
+
+
+def check_ours(rows: dict, variants: tuple[str, ...] = OURS) -> None:
+    """Our method passes every column with the given sensor sets, at least as safe as the best
+    paper row there, and the three-sensor variant at least as safe as sonar+laser."""
+    from occfuse.pipeline.report import PAPER_TABLE1
+
+    for situation in COLUMNS:
+        best = max(
+            (min_safety(rows, m, situation) for m in PAPER_TABLE1),
+            key=lambda v: -math.inf if math.isnan(v) else v,
+        )
+        for ours in variants:
+            assert usable(rows, ours, situation), (ours, situation)
+            assert min_safety(rows, ours, situation) >= best - 1e-9, (ours, situation)
+        three, two = OURS[2], OURS[0]
+        assert min_safety(rows, three, situation) >= min_safety(rows, two, situation) - 1e-9
 
 
 def test_our_method_is_at_least_as_safe_as_the_papers_best(table1: dict) -> None:
-    ours = "ours: occfuse-evidence, sonar+laser"
-    best = "sonar+laser, two grids and filtration, different accuracy"
-    for situation in ("normal", "doorway", "low_obstacles"):
-        assert min_safety(table1, ours, situation) >= min_safety(table1, best, situation) - 1e-9
+    # (camera+sonar alone is not there yet in the office: the sonar's arc from the desk's edge
+    # blocks the normal room's goal, and the camera's view does not outvote it; see README)
+    check_ours(table1, (OURS[0], OURS[2]))
+    assert usable(table1, OURS[1], "doorway") and usable(table1, OURS[1], "low_obstacles")
+
+
+@pytest.mark.slow
+def test_the_findings_hold_in_a_second_building(tmp_path: Path) -> None:
+    """The lab of configs/worlds/lab.yaml, its logs simulated here, the same matrix."""
+    from occfuse.stages.simulate import simulate_file
+
+    logs = tmp_path / "logs"
+    logs.mkdir()
+    for name in ("lab_normal", "lab_doorway", "lab_low_obstacles"):
+        simulate_file(ROOT / "configs" / "worlds" / f"{name}.yaml", logs / f"{name}.mcap", 0)
+    text = (ROOT / "configs" / "second-building.yaml").read_text()
+    text = text.replace("../out/second-building/logs/", f"{logs}/")
+    text = text.replace("../sample_logs/", f"{SAMPLES}/")
+    text = text.replace("output: ../out/second-building", f"output: {tmp_path / 'out'}")
+    rows, md = run_table(write(tmp_path, text, "second.yaml"), tmp_path / "out")
+    assert not ok(rows, "laser", "low_obstacles")
+    assert not usable(rows, "sonar", "doorway")
+    for situation in COLUMNS:
+        assert usable(rows, "sonar+laser, two grids and filtration, different accuracy", situation)
+    check_ours(rows)
+    assert len(disagreements(rows)) <= 6 and "Agreement with the paper: 30 of 36" in md
