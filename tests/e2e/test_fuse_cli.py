@@ -15,9 +15,11 @@ from click.testing import CliRunner
 from occfuse.cli.fuse import fuse
 from occfuse.cli.main import _Group
 from occfuse.core.grid import Grid, GridSpec, align_to
+from occfuse.core.sensors.footprint import FootprintParams
 from occfuse.errors import EXIT_DATA, EXIT_USAGE
 from occfuse.io.grids import load_grid, save_grid
 from occfuse.io.hashing import file_sha256
+from occfuse.stages.build_config import BuildConfig
 from occfuse.stages.build_grid import build_grid
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -51,7 +53,10 @@ def grids(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
         ("low_obstacles", "laser", ["laser"], False),
     ]:
         path = out / f"{log}.{name}.npz"
-        save_grid(build_grid(SAMPLES / f"{log}.mcap", sensors, None, filt).grid, path)
+        # the sensors' own evidence: without the robot's footprint, which frees the corridor
+        # the robot drove through the door in every grid
+        config = BuildConfig(footprint=FootprintParams(enabled=False))
+        save_grid(build_grid(SAMPLES / f"{log}.mcap", sensors, config, filt).grid, path)
         paths[f"{log}.{name}"] = path
     return paths
 
@@ -143,7 +148,20 @@ def test_a_log_is_one_table_row(grids: dict[str, Path], tmp_path: Path) -> None:
     """From the log: the grids are built as build-grid builds them, then fused."""
     out = tmp_path / "row.npz"
     log = SAMPLES / "doorway.mcap"
-    r = run(log, "--sensors", "laser,sonar", "--method", "two-grid-filtered", "-o", out, "--layers")
+    config = tmp_path / "c.yaml"
+    config.write_text("footprint: {enabled: false}\n")  # as the fixture's grids
+    r = run(
+        log,
+        "--sensors",
+        "laser,sonar",
+        "--method",
+        "two-grid-filtered",
+        "-o",
+        out,
+        "--layers",
+        "-c",
+        config,
+    )
     assert r.exit_code == 0, r.output
     fused = load_grid(out)
     assert widest_opening_m(fused) >= ROBOT_DIAMETER
