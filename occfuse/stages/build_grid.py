@@ -30,6 +30,7 @@ from occfuse.core.frames import compose, compose_one
 from occfuse.core.fusion.methods import Source
 from occfuse.core.grid import Grid, GridSpec
 from occfuse.core.mapping import LogOddsMap
+from occfuse.core.sensors.footprint import clear_footprint, footprint_mask
 from occfuse.core.sensors.laser import ReadingStats, integrate_scan, is_blind
 from occfuse.core.sensors.sonar import classify_ranges, integrate_readings, sane_geometry
 from occfuse.core.sensors.sonar_filter import DECISIONS, FREE_ONLY, REMOVE, classify_reading
@@ -388,6 +389,10 @@ class _Build:
                 "stamping every scan alike?); they are all placed at that stamp's pose",
                 self.log_path, self.scan_stamps[2], self.scan_stamps[1],
             )  # fmt: skip
+        if self.config.footprint.enabled:  # the robot was where it drove: free under its disc
+            mask = footprint_mask(self.spec, track.xy, self.config.footprint.radius)
+            for ly in self.layers:
+                clear_footprint(ly.out, mask)
         inputs = [{"path": str(self.log_path), "sha256": file_sha256(self.log_path)}]
         results = {}
         for ly in self.layers:
@@ -493,9 +498,8 @@ class _Build:
                 use, mark, counts = filtered
                 for name, n in counts.items():
                     h.filter[name] = h.filter.get(name, 0) + n
-            stats = integrate_readings(
-                ly.out, poses[use], ranges[use], fov[use], rmin[use], rmax[use], model, mark[use]
-            )
+            sel = (poses[use], ranges[use], fov[use], rmin[use], rmax[use])  # surfaces: see sonar
+            stats = integrate_readings(ly.out, *sel, model, mark[use], len(ly.source.sensors) > 1)
             h.readings.add(stats)
             if ly.source.filter_sonar:
                 h.filter["removed"] = h.filter.get("removed", 0) + int((~use).sum())
