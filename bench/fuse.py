@@ -12,9 +12,14 @@ Two pairs of 2000 x 2000 grids (a sonar-like and a laser-like one each):
 For each pair it prints the best of ``--repeat`` wall times for
 
 * each rule of ``FUSION_RULES`` on the arrays (``two-grid``, ``two-grid-acc``,
-  ``occfuse-evidence``; ``acc`` = 2 cells, a 5 x 5 window),
+  ``occfuse-evidence``; ``acc`` = 2 cells, a 5 x 5 window), beside the peer: the same rule
+  written as a plain numpy float32 expression (``scipy.ndimage.maximum_filter`` for eq. 20),
+  and the ratio (target: at most 1.3);
 * the whole ``occfuse fuse A.npz B.npz --method M -o F.npz`` stage (load, hash, align, fuse,
-  write the compressed .npz) for the same methods,
+  write the compressed .npz) for the same methods, beside the peer: ``np.load`` of both
+  files, the numpy rule and ``np.savez_compressed`` of the same keys (zlib's default level 6;
+  occfuse deflates grids of a million cells or more at level 1, so both output sizes are
+  printed), and the ratio (target: at most 1.3),
 
 and, from a log (``--log``, default ``sample_logs/doorway.mcap``), ``fuse LOG --sensors
 sonar,laser --method two-grid-filtered-acc`` as it was (each source grid built on its own: the
@@ -22,7 +27,7 @@ log opened, read and hashed once per source, the laser map built twice) and as i
 source in one pass, the filter's laser map the laser source's own grid), with the log opens,
 reads and hashes each made, and a check that both give the same fused grid.
 
-Measures and prints; never fails on time. Target: the stage under 1 s per method.
+Measures and prints; never fails on time.
 
 Run: ``PYTHONPATH=. python bench/fuse.py [--size N] [--repeat R]``
 """
@@ -45,7 +50,6 @@ from occfuse.stages.fuse import FusionOptions, fuse_to_files
 from occfuse.stages.outputs import GridOutputs
 
 ROOT = Path(__file__).resolve().parents[1]
-TARGET_S = 1.0
 METHOD_OF_RULE = {
     "two-grid": "two-grid",
     "two-grid-acc": "two-grid-acc",
@@ -163,28 +167,79 @@ def bench_log(log: Path, repeat: int) -> None:
     print(f"  after / before {t_after / t_before:.2f}; same fused grid: {same}")
 
 
+# --- the peer: each rule as one would write it in plain numpy, float32 throughout -----------
+
+T, ACC, T_S = 0.75, 2, 0.9
+
+
+def np_modify(p: np.ndarray, t: float = T) -> np.ndarray:
+    """Eq. 18 in float32."""
+    stretched = np.minimum((p + np.float32(t - 1.0)) / np.float32(2.0 * t - 1.0), 1.0)
+    return np.where(p > t, np.float32(1.0), np.where(p >= 0.5, stretched, p))
+
+
+def np_bayes(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Eq. 19 in float32, 1 where 0 / 0."""
+    num = a * b
+    den = num + (1.0 - a) * (1.0 - b)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return np.where(den > 0, num / den, np.float32(1.0))
+
+
+def np_near(p: np.ndarray) -> np.ndarray:
+    """Eq. 20's test."""
+    from scipy import ndimage
+
+    return ndimage.maximum_filter(p, size=2 * ACC + 1, mode="nearest") > T
+
+
+NUMPY_RULES: dict[str, Callable[[np.ndarray, np.ndarray], np.ndarray]] = {
+    "two-grid": lambda s, las: np_bayes(np_modify(s), np_modify(las)),
+    "two-grid-acc": lambda s, las: np.where(
+        np_near(s), np_bayes(np_modify(s), np_modify(las)), las
+    ),
+    "occfuse-evidence": lambda s, las: np.where(
+        np_near(las), np_modify(las), np_bayes(np_modify(s, T_S), np_modify(las))
+    ),
+}
+
+
+def numpy_file_to_file(rule: str, a: Path, b: Path, out: Path) -> None:
+    """The peer of the stage: ``np.load`` both, the numpy rule, ``np.savez_compressed``."""
+    with np.load(a) as da, np.load(b) as db:
+        fused = NUMPY_RULES[rule](da["occupancy"], db["occupancy"])
+        keys = {k: da[k] for k in ("resolution", "origin", "frame_id", "meta")}
+    np.savez_compressed(out, occupancy=fused, **keys)
+
+
 def bench(kind: str, sonar: np.ndarray, laser: np.ndarray, repeat: int) -> None:
-    """Print the timings of every rule and stage on one pair of grids."""
+    """Print the timings of every rule and stage on one pair of grids, beside numpy's."""
     rows, cols = sonar.shape
     print(f"{kind}: 2 x {rows} x {cols} float32, best of {repeat}")
+    print(f"  {'':5s} {'':18s} {'occfuse':>10s} {'numpy':>10s} {'ratio':>6s}")
     for name, rule in FUSION_RULES.items():
-        secs = best_of(lambda rule=rule: rule([sonar, laser], threshold=0.75, acc=2), repeat)
-        print(f"  rule  {name:18s} {secs * 1e3:8.1f} ms")
+        secs = best_of(lambda rule=rule: rule([sonar, laser], threshold=T, acc=ACC), repeat)
+        peer = best_of(lambda name=name: NUMPY_RULES[name](sonar, laser), repeat)
+        print(f"  rule  {name:18s} {secs * 1e3:7.1f} ms {peer * 1e3:7.1f} ms {secs / peer:6.2f}")
     spec = GridSpec((0.0, 0.0), 0.05, sonar.shape)
     with tempfile.TemporaryDirectory() as tmp:
         a, b, out = Path(tmp) / "a.npz", Path(tmp) / "b.npz", Path(tmp) / "f.npz"
         save_grid(Grid(sonar, spec, meta={"sensors": ["sonar"]}), a)
         save_grid(Grid(laser, spec, meta={"sensors": ["laser"]}), b)
-        for method in METHOD_OF_RULE.values():
+        peer_out = Path(tmp) / "peer.npz"
+        for rule, method in METHOD_OF_RULE.items():
             secs = best_of(
                 lambda m=method: fuse_to_files(
                     [a, b], GridOutputs(out, overwrite=True), FusionOptions(method=m)
                 ),
                 repeat,
             )
-            verdict = "ok" if secs < TARGET_S else f"over the {TARGET_S:.0f} s target"
-            size = out.stat().st_size / 1e6
-            print(f"  stage {method:18s} {secs * 1e3:8.1f} ms  ({verdict}; output {size:.1f} MB)")
+            peer = best_of(lambda r=rule: numpy_file_to_file(r, a, b, peer_out), repeat)
+            size, peer_size = out.stat().st_size / 1e6, peer_out.stat().st_size / 1e6
+            print(
+                f"  stage {method:18s} {secs * 1e3:7.1f} ms {peer * 1e3:7.1f} ms "
+                f"{secs / peer:6.2f}  (output {size:.1f} MB, numpy's {peer_size:.1f} MB)"
+            )
 
 
 if __name__ == "__main__":

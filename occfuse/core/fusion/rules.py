@@ -7,7 +7,13 @@ it. All rules share one signature::
     rule(grids: Sequence[ndarray], *, threshold: float, acc: int) -> ndarray (float32)
 
 Unused keywords are accepted and ignored, so a caller can pass the same parameters to any rule.
-This module is pure (numpy, and scipy.ndimage for eq. 20).
+This module is pure (numpy, and OpenCV's dilation for eq. 20's test).
+
+Speed. Each rule's cell-wise part is evaluated in blocks of rows (:func:`_by_rows`) that fit in
+the processor's cache, with exactly the operations and dtypes of the whole-array expressions,
+so the results are bit-identical to them; eq. 20's test ``max over the window > T`` is the
+dilation of the cells ``> T`` (a maximum exceeds ``T`` iff one of the values does), done on a
+``uint8`` mask.
 
 Symbols follow the paper (Štěpán, Kulich, Přeučil, "Robust Data Fusion with Occupancy Grid"):
 ``P`` a cell's probability of being occupied, ``T`` the threshold ``T_Occ``, ``acc`` the
@@ -37,7 +43,7 @@ Conventions this module fixes where the paper is silent
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from functools import reduce
 from typing import Any, Protocol
 
@@ -135,6 +141,44 @@ def neighbourhood_max(p: ArrayLike, acc: int = DEFAULT_ACC) -> NDArray[np.floati
     return out
 
 
+_BLOCK_CELLS = 1 << 15  # cells of one block of :func:`_by_rows` (float64 temporaries ~256 kB)
+
+
+def _by_rows(
+    shape: tuple[int, ...],
+    dtype: type[np.generic],
+    cellwise: Callable[[slice], NDArray[Any]],
+) -> NDArray[Any]:
+    """``cellwise`` evaluated on blocks of rows: ``out[rows] = cellwise(rows)``.
+
+    ``cellwise`` must be cell-wise (each output cell depends only on the same cell of its
+    inputs); the whole-array result is then the same, bit for bit, with its temporaries kept in
+    cache instead of allocated grid-sized.
+    """
+    out = np.empty(shape, dtype)
+    step = max(1, _BLOCK_CELLS // max(1, int(np.prod(shape[1:]))))
+    for r0 in range(0, shape[0], step):
+        rows = slice(r0, min(r0 + step, shape[0]))
+        out[rows] = cellwise(rows)
+    return out
+
+
+def _near_above(p: NDArray[Any], t: float, a: int) -> NDArray[np.bool_]:
+    """Eq. 20's test ``neighbourhood_max(p, a) > t`` as the dilation of ``p > t``.
+
+    The maximum over a window exceeds ``t`` iff one of its values does (the comparison made in
+    ``p``'s own dtype either way), and the window is cut at the border in both.
+    """
+    import cv2  # here, not at the top: keeps `occfuse --help` quick
+
+    above = _by_rows(p.shape, np.uint8, lambda rows: p[rows] > t)
+    if a == 0:
+        return above.view(np.bool_)
+    kernel = np.ones((2 * a + 1, 2 * a + 1), np.uint8)
+    out: NDArray[np.bool_] = cv2.dilate(above, kernel).view(np.bool_)
+    return out
+
+
 def _arrays(grids: Sequence[ArrayLike], rule: str, minimum: int = 1) -> list[NDArray[Any]]:
     """The grids as float arrays of one shape, or a :class:`UsageError`."""
     arrays = [np.asarray(g) for g in grids]
@@ -175,14 +219,24 @@ def two_grid(
     """
     t = check_threshold(threshold)
     arrays = _arrays(grids, "two-grid")
-    return _out(bayes_all([modify(a, t) for a in arrays]))
+    return _by_rows(
+        arrays[0].shape, np.float32, lambda r: _out(bayes_all([modify(a[r], t) for a in arrays]))
+    )
 
 
-def _acc_step(less: NDArray[Any], more: NDArray[Any], t: float, a: int) -> NDArray[Any]:
+def _acc_step(
+    less: NDArray[Any], more: NDArray[Any], t: float, a: int, last: bool = False
+) -> NDArray[Any]:
     """Eq. 20-21 for one pair: Bayes of the modified grids where ``P_neigh(less) > T``, else
-    the more accurate grid's own value."""
-    near = neighbourhood_max(less, a) > t
-    return np.where(near, bayes(modify(less, t), modify(more, t)), more)
+    the more accurate grid's own value (float64, or the rule's float32 output if ``last``)."""
+    near = _near_above(less, t, a)
+
+    def cellwise(r: slice) -> NDArray[Any]:
+        step = np.where(near[r], bayes(modify(less[r], t), modify(more[r], t)), more[r])
+        return _out(step) if last else step
+
+    dtype = np.float32 if last else np.result_type(np.float64, more.dtype)
+    return _by_rows(less.shape, dtype, cellwise)
 
 
 def two_grid_acc(
@@ -210,8 +264,11 @@ def two_grid_acc(
     most accurate (e.g. sonar, camera, laser).
     """
     t, a = check_threshold(threshold), check_acc(acc)
-    arrays = _arrays(grids, "two-grid-acc", minimum=2)
-    return _out(reduce(lambda f, g: _acc_step(f, g, t, a), (_float(x) for x in arrays)))
+    arrays = [_float(x) for x in _arrays(grids, "two-grid-acc", minimum=2)]
+    fused = arrays[0]
+    for k, more in enumerate(arrays[1:], start=2):
+        fused = _acc_step(fused, more, t, a, last=k == len(arrays))
+    return fused
 
 
 def occfuse_evidence(
@@ -249,11 +306,20 @@ def occfuse_evidence(
     ts = max(check_threshold(evidence_threshold), t)
     arrays = _arrays(grids, "occfuse-evidence", minimum=2)
     wide, precise = _float(arrays[0]), [_float(p) for p in arrays[1:]]
-    modified = [modify(p, t) for p in precise]
-    fused_precise = bayes_all(modified)
-    explained = neighbourhood_max(reduce(np.maximum, precise), a) > t
-    unexplained = bayes_all([modify(wide, ts), *modified])
-    return _out(np.where(explained, fused_precise, unexplained))
+    strongest = _by_rows(
+        precise[0].shape,
+        np.result_type(*precise),
+        lambda r: reduce(np.maximum, [p[r] for p in precise]),
+    )
+    explained = _near_above(strongest, t, a)
+
+    def cellwise(r: slice) -> NDArray[np.float32]:
+        modified = [modify(p[r], t) for p in precise]
+        fused_precise = bayes_all(modified)
+        unexplained = bayes_all([modify(wide[r], ts), *modified])
+        return _out(np.where(explained[r], fused_precise, unexplained))
+
+    return _by_rows(wide.shape, np.float32, cellwise)
 
 
 FUSION_RULES: dict[str, FusionRule] = {
