@@ -48,7 +48,7 @@ from functools import reduce
 from typing import Any, Protocol
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike, DTypeLike, NDArray
 
 from occfuse.core.fusion.params import (
     DEFAULT_ACC,
@@ -146,7 +146,7 @@ _BLOCK_CELLS = 1 << 15  # cells of one block of :func:`_by_rows` (float64 tempor
 
 def _by_rows(
     shape: tuple[int, ...],
-    dtype: type[np.generic],
+    dtype: DTypeLike,
     cellwise: Callable[[slice], NDArray[Any]],
 ) -> NDArray[Any]:
     """``cellwise`` evaluated on blocks of rows: ``out[rows] = cellwise(rows)``.
