@@ -300,6 +300,8 @@ class Grid:
 
 def _check_probabilities(occ: NDArray[np.float32]) -> None:
     """Raise :class:`GridError` unless every value is finite and in [0, 1]."""
+    if occ.size == 0 or (occ.min() >= 0.0 and occ.max() <= 1.0):  # NaN fails: no copy if fine
+        return
     bad = ~np.isfinite(occ)
     if bad.any():
         raise GridError(f"occupancy holds NaN or infinite values in {_bad_cells(bad)}")

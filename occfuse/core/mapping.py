@@ -85,6 +85,8 @@ class LogOddsMap:
     ) -> tuple[np.ndarray, tuple[int, int, int, int]] | None:
         """The grid view under a window at (r0, c0) and the window's rows/cols inside the grid."""
         rows, cols = self.spec.shape
+        if self.logodds.shape != (rows, cols):
+            raise RuntimeError("LogOddsMap: the map was spent by to_grid")
         h, w = shape
         ra, ca = max(r0, 0), max(c0, 0)
         rb, cb = min(r0 + h, rows), min(c0 + w, cols)
@@ -95,22 +97,42 @@ class LogOddsMap:
     def probability(self) -> np.ndarray:
         """Occupancy probabilities, float32; exactly 0.5 where nothing was observed.
 
-        ``1 / (1 + exp(-l))`` computed in float32 in place (a 1 cm grid of a building has tens
-        of millions of cells). ``exp`` overflows to inf only for a clamp below about 1e-38,
-        where P is 0 in float32 anyway, and 1 / (1 + inf) gives just that.
+        ``1 / (1 + exp(-l))`` computed in float32 (a 1 cm grid of a building has tens of
+        millions of cells), by blocks of rows so that no temporary is grid-sized. ``exp``
+        overflows to inf only for a clamp below about 1e-38, where P is 0 in float32 anyway,
+        and 1 / (1 + inf) gives just that.
         """
-        p = self.logodds.astype(np.float32, copy=True)
-        np.negative(p, out=p)
+        return _probability(self.logodds, np.empty_like(self.logodds))
+
+    def to_grid(self, meta: dict | None = None, frame_id: str = "map") -> Grid:
+        """The map as a :class:`~occfuse.core.grid.Grid` of probabilities; spends the map.
+
+        The log-odds are turned into probabilities in place (the grid takes over the array), so
+        a map's conversion needs no second grid-sized array; the map is empty afterwards (its
+        ``logodds`` has no cells), and a later ``add`` raises a ``RuntimeError``.
+        """
+        p = _probability(self.logodds, self.logodds)
+        self.logodds = np.zeros((0, 0), np.float32)
+        return Grid(p, self.spec, frame_id, dict(meta or {}))
+
+
+_BLOCK_CELLS = 1 << 16  # cells of one block of the probability conversion
+
+
+def _probability(logodds: np.ndarray, out: np.ndarray) -> np.ndarray:
+    """``1 / (1 + exp(-l))`` in float32 into ``out`` (which may be ``logodds``), 0.5 where 0."""
+    assert logodds.flags.c_contiguous and out.flags.c_contiguous
+    flat_l, flat_p = logodds.reshape(-1), out.reshape(-1)
+    for a in range(0, flat_l.size, _BLOCK_CELLS):
+        lo, p = flat_l[a : a + _BLOCK_CELLS], flat_p[a : a + _BLOCK_CELLS]
+        unseen = lo == 0.0
+        np.negative(lo, out=p)
         with np.errstate(over="ignore"):
             np.exp(p, out=p)
         p += np.float32(1.0)
         np.reciprocal(p, out=p)
-        p[self.logodds == 0.0] = 0.5
-        return p
-
-    def to_grid(self, meta: dict | None = None, frame_id: str = "map") -> Grid:
-        """The map as a :class:`~occfuse.core.grid.Grid` of probabilities."""
-        return Grid(self.probability(), self.spec, frame_id, dict(meta or {}))
+        p[unseen] = 0.5
+    return out
 
 
 def window_of(

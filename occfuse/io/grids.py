@@ -49,7 +49,7 @@ import zlib
 from collections.abc import Callable
 from os import PathLike
 from pathlib import Path
-from typing import Any, NamedTuple
+from typing import IO, Any, NamedTuple
 
 import cv2
 import numpy as np
@@ -231,7 +231,25 @@ def _write_npz(path: Path, arrays: dict[str, NDArray[Any]]) -> None:
             info.create_system = 3  # unix, whatever the host, for identical bytes everywhere
             info.external_attr = 0o644 << 16
             with archive.open(info, "w", force_zip64=True) as member:
-                np.lib.format.write_array(member, array, allow_pickle=False)
+                _write_npy(member, array)
+
+
+_CHUNK_BYTES = 1 << 20  # a large member is handed to the compressor in pieces of this size
+
+
+def _write_npy(member: IO[bytes], array: NDArray[Any]) -> None:
+    """``np.lib.format.write_array`` without its 16 MB copy of a large array (same bytes).
+
+    A large C-contiguous array gets the same version 1.0 header, then its buffer in 1 MB
+    pieces (a zipfile member is not a real file, so ``write_array`` copies 16 MB pieces).
+    """
+    if array.nbytes < _FAST_DEFLATE_BYTES or not array.flags.c_contiguous or array.dtype.hasobject:
+        np.lib.format.write_array(member, array, allow_pickle=False)
+        return
+    np.lib.format.write_array_header_1_0(member, np.lib.format.header_data_from_array_1_0(array))
+    data = array.data.cast("B")
+    for start in range(0, len(data), _CHUNK_BYTES):
+        member.write(data[start : start + _CHUNK_BYTES])
 
 
 def load_npz(path: StrPath) -> Grid:

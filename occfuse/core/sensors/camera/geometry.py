@@ -20,10 +20,13 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import cv2
 import numpy as np
-from scipy import sparse
+
+if TYPE_CHECKING:
+    from scipy import sparse
 
 # ---- distortion (eq. 1-3) ------------------------------------------------------------------
 
@@ -410,6 +413,8 @@ def build_floor_lookup(
     data = np.concatenate([1.0 / counts[cell[pix]], np.ones(len(fill_cells))])
     rows = np.concatenate([cell[pix], fill_cells])
     cols = np.concatenate([pix, pix_fill])
+    from scipy import sparse  # here: a laser or sonar build never loads scipy (~20 MB)
+
     matrix = sparse.csr_matrix((data.astype(np.float32), (rows, cols)), shape=(n_cells, n_pix))
     in_view = (np.diff(matrix.indptr) > 0).reshape(shape)
     angles, cells, steps = _beams(
