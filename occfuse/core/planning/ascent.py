@@ -32,12 +32,12 @@ def ascend(
     stride = free.shape[1] + 2
     lu = np.pad(log_u, 1, constant_values=-np.inf).ravel()
     fr = np.pad(free, 1).ravel()
-    succ = _successors(lu, fr, stride)
     s, g = (start[0] + 1) * stride + start[1] + 1, (goal[0] + 1) * stride + goal[1] + 1
     path, completed, cur = [s], 0, s
     lists: tuple[list[float], list[bool]] | None = None
+    moves = _moves(stride)
     while cur != g:
-        nxt = int(succ[cur])
+        nxt = _successor(lu, fr, cur, moves)
         if nxt >= 0:
             path.append(nxt)
             cur = nxt
@@ -52,22 +52,29 @@ def ascend(
     return np.c_[flat // stride - 1, flat % stride - 1], completed
 
 
-def _successors(lu: NDArray[np.float64], fr: NDArray[np.bool_], stride: int) -> NDArray[np.int64]:
-    """For every free cell the 8-neighbour of strictly largest value, or -1."""
-    idx = np.flatnonzero(fr)
-    best, succ = lu[idx].copy(), np.full(lu.size, -1, dtype=np.int64)
-    arg = np.full(len(idx), -1, dtype=np.int64)
-    moves: list[tuple[int, tuple[int, int] | None]] = [(o, None) for o in (1, -1, stride, -stride)]
-    moves += [(dr + dc, (dr, dc)) for dr in (stride, -stride) for dc in (1, -1)]
-    for off, sides in moves:
-        nb = idx + off
-        val = np.where(fr[nb], lu[nb], -np.inf)
-        if sides is not None:
-            val[~(fr[idx + sides[0]] & fr[idx + sides[1]])] = -np.inf
-        better = val > best
-        best[better], arg[better] = val[better], nb[better]
-    succ[idx] = arg
-    return succ
+def _moves(stride: int) -> list[tuple[int, int, int]]:
+    """The 8 moves, straight ones first: (offset, side 1, side 2); the sides are 0 if straight."""
+    moves = [(o, 0, 0) for o in (1, -1, stride, -stride)]
+    return moves + [(dr + dc, dr, dc) for dr in (stride, -stride) for dc in (1, -1)]
+
+
+def _successor(
+    lu: NDArray[np.float64], fr: NDArray[np.bool_], cur: int, moves: list[tuple[int, int, int]]
+) -> int:
+    """The free 8-neighbour of strictly largest value (ties to the earlier move), or -1.
+
+    A diagonal move needs both cells beside it free. Asked only for the cells the walk visits,
+    so the walk costs the path's length, not the grid's.
+    """
+    best, arg = float(lu[cur]), -1
+    for off, side1, side2 in moves:
+        nb = cur + off
+        if not fr[nb] or (side1 and not (fr[cur + side1] and fr[cur + side2])):
+            continue
+        val = float(lu[nb])
+        if val > best:
+            best, arg = val, nb
+    return arg
 
 
 def _search_up(lu: list[float], fr: list[bool], stride: int, cur: int, goal: int) -> list[int]:

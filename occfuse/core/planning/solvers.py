@@ -28,35 +28,76 @@ Solver = Callable[[NDArray[np.bool_], NDArray[np.float64], Cell, Cell], Field]
 def solve_fast(
     free: NDArray[np.bool_], factor: NDArray[np.float64], goal: Cell, start: Cell
 ) -> Field:
-    """``exact`` on a tube of cells around the path planned on a coarser grid.
+    """``exact`` on a tube of cells around a path refined from coarse to fine.
 
-    The coarse grid has blocks of ``k x k`` cells (at most ``_COARSE_SIDE`` blocks a side), a
+    The coarsest grid has blocks of ``k x k`` cells (at most ``_COARSE_SIDE`` blocks a side), a
     block free when any of its cells is free (so that no connection is lost) with the largest
-    ``1 - M'`` of its cells. The coarse path, widened by ``_TUBE`` blocks (more, until start
-    and goal are connected in it), is the domain of the fine exact solve; U = 0 outside it.
+    ``1 - M'`` of its cells; ``exact`` on it gives a coarse path. Then, level by level with
+    blocks half as large (down to single cells), ``exact`` is solved only on the tube of
+    ``_TUBE`` blocks of the previous level around the previous level's path (wider, until start
+    and goal are connected in it), which gives the next path. The field returned is the exact
+    one of the last (finest) tube, U = 0 outside it.
     """
     k = math.ceil(max(free.shape) / _COARSE_SIDE)
     labels = components(free)
     if k == 1 or labels[goal] != labels[start] or goal == start:
         return solve_exact(free, factor, goal)
-    mine = labels == labels[goal]
-    cfree, cfactor = _coarsen(mine, factor, k)
-    cgoal, cstart = (goal[0] // k, goal[1] // k), (start[0] // k, start[1] // k)
-    coarse = solve_exact(cfree, cfactor, cgoal)
-    cpath, _ = ascend(coarse.log_u, cfree, cstart, cgoal)
-    on_path = np.zeros(cfree.shape, bool)
-    on_path[cpath[:, 0], cpath[:, 1]] = True
-    near = ndimage.distance_transform_edt(~on_path)
+    domain = labels == labels[goal]
+    iterations = 0
+    while k > 1:
+        cfree, cfactor = _coarsen(domain, factor, k)
+        cgoal, cstart = (goal[0] // k, goal[1] // k), (start[0] // k, start[1] // k)
+        coarse = solve_exact(cfree, cfactor, cgoal)
+        iterations += coarse.iterations
+        cpath, _ = ascend(coarse.log_u, cfree, cstart, cgoal)
+        domain = _tube(cpath, cfree.shape, k, domain, start, goal)
+        k //= 2
+    fine = solve_exact(free, factor, goal, domain=domain)
+    return Field(fine.log_u, iterations + fine.iterations)
+
+
+def _tube(
+    cpath: NDArray[np.int64],
+    cshape: tuple[int, int],
+    k: int,
+    mine: NDArray[np.bool_],
+    start: Cell,
+    goal: Cell,
+) -> NDArray[np.bool_]:
+    """The cells of ``mine`` within ``_TUBE`` blocks of ``k`` cells of a coarse path (more, until
+    start and goal are connected in it)."""
     width = _TUBE
-    while width < max(cfree.shape):
-        tube = np.repeat(np.repeat(near <= width, k, axis=0), k, axis=1)
-        domain = tube[: free.shape[0], : free.shape[1]] & mine
+    while width < max(cshape):
+        near = _near_path(cpath, cshape, width)
+        tube = np.repeat(np.repeat(near, k, axis=0), k, axis=1)
+        domain = tube[: mine.shape[0], : mine.shape[1]] & mine
         lab = components(domain)
         if lab[start] == lab[goal]:
-            fine = solve_exact(free, factor, goal, domain=domain)
-            return Field(fine.log_u, coarse.iterations + fine.iterations)
+            return domain
         width *= 2
-    return solve_exact(free, factor, goal)
+    return mine
+
+
+def _near_path(cpath: NDArray[np.int64], cshape: tuple[int, int], width: int) -> NDArray[np.bool_]:
+    """Cells whose centre lies within ``width`` of a path cell's centre.
+
+    The path's cells each mark the disc of that radius around them (the path is short beside
+    the grid); a distance transform of the grid when that would be more work.
+    """
+    i, j = np.mgrid[-width : width + 1, -width : width + 1]
+    inside = i * i + j * j <= width * width
+    di, dj = i[inside], j[inside]
+    if len(cpath) * len(di) > cshape[0] * cshape[1]:
+        on_path = np.zeros(cshape, bool)
+        on_path[cpath[:, 0], cpath[:, 1]] = True
+        out: NDArray[np.bool_] = ndimage.distance_transform_edt(~on_path) <= width
+        return out
+    rows = (cpath[:, :1] + di).ravel()
+    cols = (cpath[:, 1:] + dj).ravel()
+    keep = (rows >= 0) & (rows < cshape[0]) & (cols >= 0) & (cols < cshape[1])
+    near = np.zeros(cshape, bool)
+    near[rows[keep], cols[keep]] = True
+    return near
 
 
 def _coarsen(
