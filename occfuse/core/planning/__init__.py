@@ -27,10 +27,11 @@ and U > 0 exactly on the goal's 4-connected component. Solvers (:data:`SOLVERS`)
     window. The result satisfies the equations to about 1e-12 relative in every cell, however
     small U is (a 2048 maze reaches U ~ 1e-83500).
 ``fast``
-    ``exact`` on a tube of cells around the path planned (by ``exact``) on a grid of blocks of
-    ``k x k`` cells, at most 256 blocks a side. The field is the exact one of that smaller
-    domain (U = 0 outside the tube), so it is still a harmonic navigation function; it differs
-    from ``exact`` away from the route.
+    A path planned (by ``exact``) on a grid of blocks of ``k x k`` cells, at most 256 blocks a
+    side, refined level by level with blocks half as large down to single cells: each level
+    solves ``exact`` only on the tube of 6 blocks of the previous level around the previous
+    path. The field is the exact one of the last tube (U = 0 outside it), so it is still a
+    harmonic navigation function; it differs from ``exact`` away from the route.
 ``paper-gs``
     The paper's Gauss-Seidel iteration (red-black order, vectorised) from ``U = 0`` with as many
     iterations as the grid's longer side. It underflows and stops short on long corridors; the
