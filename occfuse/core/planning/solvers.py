@@ -106,11 +106,12 @@ def _coarsen(
     """Blocks of ``k x k`` cells: free if any cell is, with the largest factor of their cells."""
     rows, cols = free.shape
     shape = (-(-rows // k), k, -(-cols // k), k)
-    f = np.zeros((shape[0] * k, shape[2] * k), bool)
-    f[:rows, :cols] = free
-    fa = np.zeros(f.shape)
-    fa[:rows, :cols] = np.where(free, factor, 0.0)
-    return np.asarray(f.reshape(shape).any(axis=(1, 3))), fa.reshape(shape).max(axis=(1, 3))
+    fa = np.where(free, factor, 0.0)
+    if (rows, cols) != (shape[0] * k, shape[2] * k):  # pad to whole blocks
+        pad = ((0, shape[0] * k - rows), (0, shape[2] * k - cols))
+        free, fa = np.pad(free, pad), np.pad(fa, pad)
+    cfree = np.asarray(free.reshape(shape).any(axis=(1, 3)))
+    return cfree, fa.reshape(shape).max(axis=(1, 3))
 
 
 def solve_paper_gs(
