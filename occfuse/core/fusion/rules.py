@@ -172,7 +172,7 @@ def _near_above(p: NDArray[Any], t: float, a: int) -> NDArray[np.bool_]:
     import cv2  # here, not at the top: keeps `occfuse --help` quick
 
     above = _by_rows(p.shape, np.uint8, lambda rows: p[rows] > t)
-    if a == 0:
+    if a == 0 or above.size == 0:
         return above.view(np.bool_)
     kernel = np.ones((2 * a + 1, 2 * a + 1), np.uint8)
     out: NDArray[np.bool_] = cv2.dilate(above, kernel).view(np.bool_)
