@@ -1,10 +1,11 @@
 """The whole raw Intel Research Lab log (13,631 scans): import and map, timed.
 
 Target (issue: Real robot logs): import + laser map in under 60 s on this machine.
-Needs the shared data folder (../shared/data/real/ beside the checkout, or a path argument).
+Needs the raw CARMEN log (``intel.clf.bz2``, the Radish / Freiburg benchmark's), given as the
+argument; it is not shipped (``sample_logs/real/`` holds the corrected log, already imported).
 Prints figures; never fails on time.
 
-    python bench/real_log.py [path/to/intel.clf.bz2]
+    python bench/real_log.py path/to/intel.clf.bz2
 """
 
 from __future__ import annotations
@@ -18,14 +19,12 @@ from occfuse.stages.build_config import BuildConfig, GridSection
 from occfuse.stages.build_grid import build_grid
 from occfuse.stages.import_carmen import import_carmen_to_files as import_carmen
 
-DEFAULT = Path(__file__).resolve().parents[2] / "shared" / "data" / "real" / "intel.clf.bz2"
-
 
 def main() -> None:
-    src = Path(sys.argv[1]) if len(sys.argv) > 1 else DEFAULT
-    if not src.is_file():
-        print(f"no log at {src}; give the path to intel.clf.bz2")
+    if len(sys.argv) < 2 or not Path(sys.argv[1]).is_file():
+        print("usage: python bench/real_log.py path/to/intel.clf.bz2 (the raw CARMEN log)")
         return
+    src = Path(sys.argv[1])
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp) / "intel.mcap"
         t0 = time.perf_counter()
