@@ -265,10 +265,16 @@ def test_committed_sample_logs_are_what_the_worlds_make(tmp_path: Path) -> None:
     write_samples(tmp_path, previews=False)
     for log in LOGS:
         assert_same_messages(tmp_path / f"{log}.mcap", SAMPLES / f"{log}.mcap")
-        for suffix in (".pattern.npz", ".pattern.pgm", ".pattern.yaml"):  # exact rasterising
+        for suffix in (".pattern.pgm", ".pattern.yaml"):  # exact rasterising, plain files
             assert (tmp_path / f"{log}{suffix}").read_bytes() == (
                 SAMPLES / f"{log}{suffix}"
             ).read_bytes(), log + suffix
+        # the npz's arrays exactly; not its zip bytes, which Python's zipfile writes a little
+        # differently from one patch release to another (3.11.2 and 3.11.7 differ)
+        got_npz, want_npz = (np.load(d / f"{log}.pattern.npz") for d in (tmp_path, SAMPLES))
+        assert sorted(got_npz.files) == sorted(want_npz.files), log
+        for key in want_npz.files:
+            assert np.array_equal(got_npz[key], want_npz[key]), f"{log}.pattern.npz: {key}"
     for truth in [f"{log}.truth.yaml" for log in LOGS] + ["calib_pattern.truth.yaml"]:
         got, want = (yaml.safe_load((d / truth).read_text()) for d in (tmp_path, SAMPLES))
         assert_close_value(got, want, truth)  # its plumb_bob is a least-squares fit
