@@ -162,8 +162,10 @@ def build_grid(
         )
     health = {k: v.as_dict() for k, v in result.health.items()}
     if as_json:
-        click.echo(jsonout.dumps({"output": output, "health": health}, indent=2))
+        doc = {"output": output, "poses": result.poses, "health": health}
+        click.echo(jsonout.dumps(doc, indent=2))
         return
+    click.echo(f"poses: {_describe(result.poses)}", err=True)
     for name, h in health.items():
         if name == "camera":
             click.echo(f"camera: {jsonout.dumps(h)}", err=True)
@@ -178,3 +180,14 @@ def build_grid(
             err=True,
         )
     click.echo(f"wrote {shown(output)}", err=True)
+
+
+def _describe(poses: dict[str, object]) -> str:
+    """The pose source in a few words (its warning is logged when the build starts)."""
+    kind = poses.get("source")
+    if kind == "tf":
+        return f"TF {poses.get('fixed_frame')} -> {poses.get('base_frame')}"
+    if kind in ("topic", "odom"):
+        what = "odometry topic" if kind == "odom" else "pose topic"
+        return f"{what} {poses.get('topic')}"
+    return "static (a stationary sensor)" if kind == "static" else "-"

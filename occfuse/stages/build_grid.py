@@ -68,6 +68,11 @@ class BuildResult:
     config: BuildConfig
     debug_images: dict[str, np.ndarray] = field(default_factory=dict)
 
+    @property
+    def poses(self) -> dict[str, Any]:
+        """Where the poses came from (source, topic or frames, a warning), as recorded."""
+        return dict(self.grid.meta.get("poses") or {})
+
     def health_dicts(self) -> dict[str, dict[str, Any]]:
         """The health as plain data (what the grid's provenance records)."""
         return {k: v.as_dict() for k, v in self.health.items()}
