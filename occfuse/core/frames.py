@@ -62,3 +62,53 @@ def mount_2d(tr: Transform) -> Pose:
 def static_of(static: Mapping[str, Transform], frame: str) -> Transform | None:
     """The static transform whose child is ``frame``, if any."""
     return static.get(frame)
+
+
+Quaternion = tuple[float, float, float, float]  # x, y, z, w
+
+
+def quat_multiply(a: Quaternion, b: Quaternion) -> Quaternion:
+    """The rotation ``a`` then ``b`` in ``a``'s frame (Hamilton product ``a * b``)."""
+    ax, ay, az, aw = a
+    bx, by, bz, bw = b
+    return (
+        aw * bx + ax * bw + ay * bz - az * by,
+        aw * by - ax * bz + ay * bw + az * bx,
+        aw * bz + ax * by - ay * bx + az * bw,
+        aw * bw - ax * bx - ay * by - az * bz,
+    )
+
+
+def quat_rotate(q: Quaternion, v: tuple[float, float, float]) -> tuple[float, float, float]:
+    """``v`` rotated by the unit quaternion ``q``."""
+    x, y, z, w = q
+    vx, vy, vz = v
+    # t = 2 q_vec x v; v' = v + w t + q_vec x t
+    tx, ty, tz = 2 * (y * vz - z * vy), 2 * (z * vx - x * vz), 2 * (x * vy - y * vx)
+    return (
+        vx + w * tx + (y * tz - z * ty),
+        vy + w * ty + (z * tx - x * tz),
+        vz + w * tz + (x * ty - y * tx),
+    )
+
+
+def static_chain_3d(
+    static: Mapping[str, Transform], base: str, frame: str
+) -> tuple[tuple[float, float, float], Quaternion] | None:
+    """The 3-D pose (translation, rotation) of ``frame`` in ``base`` along static transforms,
+    when ``frame`` hangs below ``base`` (None otherwise)."""
+    chain: list[Transform] = []
+    f = frame
+    while f != base:
+        tr = static.get(f)
+        if tr is None or len(chain) > 64:
+            return None
+        chain.append(tr)
+        f = tr.parent
+    t: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    q: Quaternion = (0.0, 0.0, 0.0, 1.0)
+    for tr in reversed(chain):  # from base down to the frame
+        dx, dy, dz = quat_rotate(q, tr.translation)
+        t = (t[0] + dx, t[1] + dy, t[2] + dz)
+        q = quat_multiply(q, tr.rotation)
+    return t, q

@@ -16,6 +16,7 @@ from typing import Any
 import cv2
 import numpy as np
 
+from occfuse.core.frames import static_chain_3d
 from occfuse.core.mapping import LogOddsMap
 from occfuse.core.sensors.camera.geometry import CameraGeometry, mount_from_optical
 from occfuse.core.sensors.camera.pipeline import (
@@ -29,7 +30,7 @@ from occfuse.core.sensors.camera.profiles import (
     HistogramProfile,
     fit_gaussian,
 )
-from occfuse.errors import ConfigError, LogFormatError, UsageError
+from occfuse.errors import ConfigError, LogFormatError, OccfuseError, UsageError
 from occfuse.io.atomic import atomic_path
 from occfuse.io.camera_files import (
     CameraFile,
@@ -63,12 +64,34 @@ def _first_camera_info(reader: LogReader) -> CameraInfo:
     raise LogFormatError(f"no CameraInfo message on {topic}", reader.path)
 
 
-def _tf_mount(reader: LogReader, frame: str = "camera") -> Mount | None:
-    tr = read_static_transforms(reader).get(frame)
-    if tr is None:
-        return None
-    pitch, yaw = mount_from_optical(tr.rotation)
-    x, y, z = tr.translation
+def _image_frame(reader: LogReader) -> str:
+    """The frame of the log's camera images (``camera`` when none says)."""
+    try:
+        topic = reader.select_topic("image")
+    except OccfuseError:
+        return "camera"
+    for _, msg in reader.read(topic):
+        if isinstance(msg, Image) and msg.frame_id:
+            return msg.frame_id
+        break
+    return "camera"
+
+
+def _tf_mount(reader: LogReader, frame: str | None = None, base: str = "base_link") -> Mount | None:
+    """The camera's mount from the static TF tree: the optical frame's pose in ``base`` along
+    a chain of any depth (``base_link -> camera_link -> camera_optical_frame``)."""
+    static = read_static_transforms(reader)
+    frame = frame or _image_frame(reader)
+    pose = static_chain_3d(static, base, frame)
+    if pose is None and base == "base_link":
+        pose = static_chain_3d(static, "base_footprint", frame)
+    if pose is None:
+        tr = static.get(frame)  # mounted elsewhere: its own transform, as older logs need
+        if tr is None:
+            return None
+        pose = (tr.translation, tr.rotation)
+    (x, y, z), q = pose
+    pitch, yaw = mount_from_optical(q)
     return Mount(x, y, z, yaw, pitch)
 
 

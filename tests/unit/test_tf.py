@@ -64,3 +64,22 @@ def test_a_transform_that_never_changes_on_tf_is_static() -> None:
     tree = TfTree.from_transforms(trs)
     assert tree.edges["laser"].static
     assert tree.static_pose("base", "laser") == (0.1, 0.0, 0.0)
+
+
+def test_a_3d_static_chain_composes_translation_and_rotation() -> None:
+    from occfuse.core.frames import quat_multiply, static_chain_3d
+
+    def qz(yaw: float) -> tuple[float, float, float, float]:
+        return (0.0, 0.0, math.sin(yaw / 2), math.cos(yaw / 2))
+
+    link = Transform(0, "base_link", "camera_link", (0.1, 0.2, 0.7), qz(math.pi / 2), True)
+    pitch = (0.0, math.sin(0.25), 0.0, math.cos(0.25))  # 0.5 rad about y
+    optical = Transform(0, "camera_link", "camera", (0.05, 0.0, 0.0), pitch, True)
+    static = {"camera_link": link, "camera": optical}
+    chain = static_chain_3d(static, "base_link", "camera")
+    assert chain is not None
+    (x, y, z), q = chain
+    # camera_link is turned 90 degrees left: its x axis is base_link's y
+    assert np.allclose((x, y, z), (0.1, 0.25, 0.7))
+    assert np.allclose(q, quat_multiply(qz(math.pi / 2), pitch))
+    assert static_chain_3d(static, "map", "camera") is None
