@@ -148,6 +148,19 @@ def _provenance(
     }
 
 
+def _with_floor(
+    method: FusionMethod, params: dict[str, Any], sensors: Sequence[Sequence[str]]
+) -> dict[str, Any]:
+    """``params`` and, for occfuse-evidence, which grids see the floor (a camera's alone).
+
+    The camera observes the floor itself, so its free evidence says nothing stands there, a
+    low box included; the laser's and the sonar's say so only in their own planes.
+    """
+    if method.rule != "occfuse-evidence":
+        return params
+    return {**params, "sees_floor": [list(s) == ["camera"] for s in sensors]}
+
+
 def _latest_stamp(grids: Sequence[Grid]) -> dict[str, int]:
     """``{"stamp_ns": …}``, the latest of the grids' stamps (the last reading fused), or ``{}``
     when no grid has one (grid files from elsewhere)."""
@@ -172,7 +185,8 @@ def fuse_grid_files(
     grids = [g for g, _ in loaded]
     _check_grid_inputs(method, grids, names)
     assert method.rule is not None
-    grid, sources = fuse_grids(grids, names, method.rule, params)
+    sensors = [g.meta.get("sensors") or [] for g in grids]
+    grid, sources = fuse_grids(grids, names, method.rule, _with_floor(method, params, sensors))
     inputs = [
         {
             "path": str(p),
@@ -224,7 +238,10 @@ def fuse_log(
     if method.rule is None:
         grid, by_name = grids[0], {names[0]: grids[0]}
     else:
-        grid, by_name = fuse_grids(grids, names, method.rule, params)
+        by_sensors = [src.sensors for src in sources]
+        grid, by_name = fuse_grids(
+            grids, names, method.rule, _with_floor(method, params, by_sensors)
+        )
     inputs = [dict(grids[0].meta["inputs"][0])]  # the log, as hashed by the build
     if uses_camera:
         assert camera is not None

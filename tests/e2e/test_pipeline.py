@@ -300,10 +300,12 @@ def check_ours(rows: dict, variants: tuple[str, ...] = OURS) -> None:
 
 @pytest.mark.slow
 def test_our_method_is_at_least_as_safe_as_the_papers_best(table1: dict) -> None:
-    # (camera+sonar alone is not there yet in the office: the sonar's arc from the desk's edge
-    # blocks the normal room's goal, and the camera's view does not outvote it; see README)
     check_ours(table1, (OURS[0], OURS[2]))
-    assert usable(table1, OURS[1], "doorway") and usable(table1, OURS[1], "low_obstacles")
+    # camera+sonar passes every column; at the low obstacles it is as safe as a plan on the
+    # pattern itself (5.66 cells), below the best paper row (7.0), which gets there only by
+    # blowing the box up with sonar blur (see README)
+    for situation in COLUMNS:
+        assert usable(table1, OURS[1], situation), situation
 
 
 @pytest.mark.slow

@@ -193,6 +193,35 @@ def test_occfuse_evidence_with_an_unknown_sonar_is_the_laser_near_its_obstacles(
     )
 
 
+def test_occfuse_evidence_a_floor_camera_clears_what_it_sees_as_floor() -> None:
+    """A strong sonar obstacle where a floor camera holds the floor free, away from the
+    camera's own obstacles, is cleared; near them (its depth blur), or with a precise grid that
+    does not see the floor (the laser), it stays."""
+    sonar = np.full((5, 9), 0.3)
+    camera = np.full((5, 9), 0.02)
+    camera[2, 1] = 0.98  # an obstacle the camera sees
+    sonar[2, 2] = 0.95  # within acc of it: explained, as before
+    sonar[2, 5] = 0.95  # a rim arc on floor the camera sees: cleared
+    sonar[2, 7] = 0.95  # ... unless the camera's free evidence is weak
+    camera[2, 7] = 0.3
+    plain = occfuse_evidence([sonar, camera], threshold=T, acc=1, evidence_threshold=0.9)
+    seen = occfuse_evidence(
+        [sonar, camera], threshold=T, acc=1, evidence_threshold=0.9, sees_floor=[False, True]
+    )
+    assert plain[2, 5] == 1.0 and plain[2, 7] == 1.0
+    assert seen[2, 5] == pytest.approx(0.02, abs=1e-6)  # the camera alone
+    assert seen[2, 7] == 1.0
+    mask = np.ones((5, 9), bool)
+    mask[2, 5] = False
+    np.testing.assert_array_equal(seen[mask], plain[mask])
+    np.testing.assert_array_equal(
+        occfuse_evidence([sonar, camera], threshold=T, acc=1, sees_floor=[False, False]),
+        occfuse_evidence([sonar, camera], threshold=T, acc=1),
+    )
+    with pytest.raises(UsageError, match="sees_floor"):
+        occfuse_evidence([sonar, camera], sees_floor=[True])
+
+
 # --- properties ---------------------------------------------------------------------------------
 
 special = st.sampled_from([0.0, 1.0, 0.5, DEFAULT_THRESHOLD, T, 0.02, 0.98])

@@ -277,6 +277,7 @@ def occfuse_evidence(
     threshold: float = DEFAULT_THRESHOLD,
     acc: int = DEFAULT_ACC,
     evidence_threshold: float = DEFAULT_EVIDENCE_THRESHOLD,
+    sees_floor: Sequence[bool] | None = None,
     **params: Any,
 ) -> NDArray[np.float32]:
     """Evidence-aware fusion (occfuse's own rule): a sensor clears only what it can see.
@@ -301,6 +302,16 @@ def occfuse_evidence(
        evidence cannot clear it and it ends at 1. Weaker wide-beam evidence (one far arc seen
        from a few poses) is only stretched over ``[0.5, T_s]`` and the precise sensors' free
        evidence outvotes it.
+    3. but where a precise grid flagged in ``sees_floor`` (one flag per grid: a camera watching
+       the floor) holds the cell free, ``P < 1 - T``, farther than ``acc`` cells from that
+       grid's own obstacles, the wide beam's obstacle evidence is dropped however strong (its
+       ``P_mod`` capped at 0.5; its free evidence is kept). The camera sees the floor itself:
+       anything standing there, a box below the laser's plane included, would have hidden it,
+       so a strong wide-beam obstacle there is an echo from elsewhere in the cone (an edge at
+       the cone's rim, smeared along the arc by many poses). The laser's free evidence holds
+       only in its plane and is not flagged; within ``acc`` of the camera's own obstacles its
+       free cells may be its depth blur and do not count. A transparent wall (the camera sees
+       the floor behind it) is the case this gives up.
 
     Compared with eq. 20-21, the neighbourhood test is turned round: the paper cancels the
     sonar where the *sonar* saw no obstacle near the cell (which keeps every sonar arc, since
@@ -308,6 +319,7 @@ def occfuse_evidence(
     it, and asks for more evidence where nothing explains it.
 
     An all-unknown ``grids[0]`` gives :func:`two_grid` of the precise grids; not symmetric.
+    Without ``sees_floor`` (all ``False``) step 3 never applies.
     """
     t, a = check_threshold(threshold), check_acc(acc)
     ts = max(check_threshold(evidence_threshold), t)
@@ -317,6 +329,11 @@ def occfuse_evidence(
     # more accurate sensor explains the surfaces it maps, and a less accurate one (the camera,
     # whose depth error grows with the distance) adds evidence only away from them
     explained = _near_above(precise[-1], t, a)  # by the most accurate sensor only
+    floor = _floor_flags(sees_floor, len(arrays))
+    seen_floor = np.zeros(wide.shape, np.bool_)
+    for p, flag in zip(precise, floor[1:], strict=True):
+        if flag:  # seen as floor, away from this sensor's own obstacles (its depth blur)
+            seen_floor |= (p < 1.0 - t) & ~_near_above(p, t, a)
     nears = []
     mapped = precise[-1]
     for raw in reversed(precise[:-1]):
@@ -328,10 +345,24 @@ def occfuse_evidence(
         fused_precise: NDArray[np.float64] = np.asarray(modified[-1], np.float64)
         for near, mod in zip(nears, reversed(modified[:-1]), strict=True):
             fused_precise = np.where(near[r], fused_precise, bayes_all([mod, fused_precise]))
-        unexplained = bayes_all([modify(wide[r], ts), fused_precise])
+        wide_mod = modify(wide[r], ts)
+        np.putmask(wide_mod, seen_floor[r] & (wide_mod > 0.5), 0.5)  # its obstacle evidence
+        unexplained = bayes_all([wide_mod, fused_precise])
         return _out(np.where(explained[r], fused_precise, unexplained))
 
     return _by_rows(wide.shape, np.float32, cellwise)
+
+
+def _floor_flags(sees_floor: Sequence[bool] | None, n: int) -> list[bool]:
+    """``sees_floor`` as one flag per grid (all ``False`` when not given), or a UsageError."""
+    if sees_floor is None:
+        return [False] * n
+    flags = [bool(f) for f in sees_floor]
+    if len(flags) != n:
+        raise UsageError(
+            f"fusion rule occfuse-evidence: sees_floor has {len(flags)} flag(s) for {n} grids"
+        )
+    return flags
 
 
 FUSION_RULES: dict[str, FusionRule] = {
