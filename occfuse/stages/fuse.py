@@ -270,12 +270,26 @@ def fuse_log(
     return FuseResult(Grid(grid.occupancy, grid.spec, grid.frame_id, meta), by_name, health)
 
 
+_LOG_MAGIC = (b"\x89MCAP", b"#ROSBAG", b"SQLite format 3\x00")
+
+
 def is_log(path: PathLike) -> bool:
-    """Whether ``path`` names a log (a log file or a rosbag2 folder), not a grid."""
+    """Whether ``path`` names a log (a log file or a rosbag2 folder), not a grid.
+
+    By suffix (``.mcap``, ``.bag``, ``.db3``), else by the file's first bytes, so a recorder's
+    ``run.bag.active`` or a log without a suffix is a log too.
+    """
     p = Path(path)
-    return p.suffix.lower() in (".mcap", ".bag", ".db3") or (
-        p.is_dir() and (p / "metadata.yaml").is_file()
-    )
+    if p.suffix.lower() in (".mcap", ".bag", ".db3"):
+        return True
+    if p.is_dir():
+        return (p / "metadata.yaml").is_file()
+    try:
+        with p.open("rb") as f:
+            head = f.read(16)
+    except OSError:
+        return False
+    return head.startswith(_LOG_MAGIC)
 
 
 def load_fuse_config(path: PathLike | None) -> tuple[BuildConfig, FusionSection]:

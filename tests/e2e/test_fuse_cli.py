@@ -351,3 +351,15 @@ def test_the_same_grid_twice_keeps_two_layers(grids: dict[str, Path], tmp_path: 
     assert r.exit_code == 0, r.output
     with np.load(out, allow_pickle=False) as data:
         assert list(data["layer_names"]) == [str(laser), f"{laser}#2"]
+
+
+def test_a_log_without_its_suffix_is_fused_as_a_log(tmp_path: Path) -> None:
+    """A recorder's ``run.bag.active`` (or any log without a suffix) is known by its bytes."""
+    from occfuse.stages.fuse import is_log
+
+    log = tmp_path / "doorway.mcap.active"
+    log.write_bytes((SAMPLES / "doorway.mcap").read_bytes())
+    assert is_log(log) and is_log(SAMPLES / "doorway.mcap")
+    grid = tmp_path / "g.npz"
+    grid.write_bytes(b"PK\x03\x04not a log")
+    assert not is_log(grid) and not is_log(tmp_path / "missing")
