@@ -122,6 +122,8 @@ def _print_table(s: LogInfo) -> None:
                 if where
                 else m.get("error", "-")
             )
+            if where and "pitch" in where:  # a camera: its height and downward pitch too
+                at += f" z {where['z']:.3f} pitch {math.degrees(where['pitch']):.2f} deg down"
             console.print(f"mount of {m['frame']} ({topic}): {at}")
     if s.salvage:
         console.print(f"[yellow]salvage:[/yellow] {s.salvage}")

@@ -14,6 +14,8 @@ from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
 from typing import Any
 
+from occfuse.core.frames import static_chain_3d
+from occfuse.core.sensors.camera.geometry import mount_from_optical
 from occfuse.core.tf import TfTree
 from occfuse.errors import OccfuseError
 from occfuse.io import decode as dec
@@ -213,11 +215,22 @@ def _what_build_grid_uses(
         return
     summary.pose_source = {**poses.source.as_dict(), "text": poses.source.describe()}
     mounts = Mounts(poses.tree, poses.source.base_frame, {}, reader.path)
+    static = {tr.child: tr for tr in transforms if tr.static}
     for t in topics.values():
         if t.kind not in (dec.LASER, dec.SONAR, dec.IMAGE):
             continue
         for frame in t.frames:
             row: dict[str, Any] = {"topic": t.topic, "frame": frame}
+            if t.kind == dec.IMAGE:  # a camera's optical frame: where it looks, in 3-D
+                chain = static_chain_3d(static, poses.source.base_frame, frame)
+                if chain is None:
+                    row["error"] = f"no static TF chain {poses.source.base_frame} -> {frame}"
+                else:
+                    (x, y, z), q = chain
+                    pitch, yaw = mount_from_optical(q)
+                    row["mount"] = {"x": x, "y": y, "z": z, "yaw": yaw, "pitch": pitch}
+                summary.mounts.append(row)
+                continue
             try:
                 x, y, yaw = mounts.get(frame, t.kind)
                 row["mount"] = {"x": x, "y": y, "yaw": yaw}
