@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import math
 import os
+from array import array
 from collections.abc import Iterable
 from dataclasses import dataclass, field
 
@@ -132,45 +133,11 @@ class TfTree:
     def from_transforms(
         cls, transforms: Iterable[Transform], source: str | os.PathLike[str] | None = None
     ) -> TfTree:
-        """The tree of a log's TF messages (static ones: the last sent wins).
-
-        Dynamic transforms with NaN or infinite values are dropped (a static one is kept, so
-        that a lookup through it can say so). A frame given two parents is a broken tree
-        (:class:`LogFormatError` naming ``source``, the log).
-        """
-        static: dict[str, tuple[str, tuple[float, float, float]]] = {}
-        series: dict[tuple[str, str], list[tuple[int, float, float, float]]] = {}
+        """The tree of a log's TF messages (see :class:`TfBuilder`)."""
+        builder = TfBuilder(source)
         for tr in transforms:
-            finite = bool(np.isfinite((*tr.translation, *tr.rotation)).all())
-            p = tr.to_2d()
-            if tr.static:  # (kept even when not finite: a mount lookup names it)
-                old = static.get(tr.child)
-                if old is not None and old[0] != tr.parent:
-                    raise _two_parents(tr.child, old[0], tr.parent, source)
-                static[tr.child] = (tr.parent, (p.x, p.y, p.yaw))
-            elif finite:
-                series.setdefault((tr.parent, tr.child), []).append((tr.stamp_ns, p.x, p.y, p.yaw))
-        tree = cls()
-        for child, (parent, pose) in static.items():
-            tree._add(Edge(parent, child, True, np.zeros(1, np.int64), np.array([pose])), source)
-        for (parent, child), rows in series.items():
-            if child in static and static[child][0] == parent:
-                continue  # sent on both: the static one stands
-            stamps = np.fromiter((r[0] for r in rows), np.int64, len(rows))
-            order = np.argsort(stamps, kind="stable")
-            stamps = stamps[order]
-            poses = np.array([r[1:] for r in rows], np.float64)[order]
-            keep = np.append(stamps[1:] != stamps[:-1], True)  # the last of a repeated stamp
-            stamps, poses = stamps[keep], poses[keep]
-            spread = np.ptp(poses[:, :2], axis=0).max() if poses.shape[0] > 1 else 0.0
-            yaw_spread = np.abs(_wrap(poses[:, 2] - poses[0, 2])).max()
-            constant = spread < _CONSTANT and yaw_spread < _CONSTANT
-            edge = Edge(parent, child, bool(constant), stamps, poses)
-            if constant:
-                edge.stamps_ns, edge.poses = stamps[:1], poses[:1]
-            tree._add(edge, source)
-        tree._check_acyclic(source)
-        return tree
+            builder.add(tr)
+        return builder.build()
 
     def _add(self, edge: Edge, source: str | os.PathLike[str] | None) -> None:
         old = self.edges.get(edge.child)
@@ -282,6 +249,62 @@ class TfTree:
         chain = self.chain(target, source) or []
         parts = [e.stamps_ns for e, _ in chain if not e.static]
         return np.unique(np.concatenate(parts)) if parts else np.zeros(0, np.int64)
+
+
+class TfBuilder:
+    """Collects a log's transforms as they stream by, into typed arrays per edge (32 bytes a
+    dynamic transform, not a Transform object), then builds the :class:`TfTree`.
+
+    Static transforms: the last sent wins. Dynamic transforms with NaN or infinite values are
+    dropped (a static one is kept, so that a lookup through it can say so). A frame given two
+    parents is a broken tree (:class:`LogFormatError` naming ``source``, the log).
+    """
+
+    def __init__(self, source: str | os.PathLike[str] | None = None) -> None:
+        self.source = source
+        self.static: dict[str, tuple[str, tuple[float, float, float]]] = {}
+        self.series: dict[tuple[str, str], tuple[array[int], array[float]]] = {}
+
+    def add(self, tr: Transform) -> None:
+        """Take one transform."""
+        p = tr.to_2d()
+        if tr.static:  # (kept even when not finite: a mount lookup names it)
+            old = self.static.get(tr.child)
+            if old is not None and old[0] != tr.parent:
+                raise _two_parents(tr.child, old[0], tr.parent, self.source)
+            self.static[tr.child] = (tr.parent, (p.x, p.y, p.yaw))
+        elif all(math.isfinite(v) for v in (*tr.translation, *tr.rotation)):
+            key = (tr.parent, tr.child)
+            rows = self.series.get(key)
+            if rows is None:
+                rows = self.series[key] = (array("q"), array("d"))
+            rows[0].append(tr.stamp_ns)
+            rows[1].extend((p.x, p.y, p.yaw))
+
+    def build(self) -> TfTree:
+        """The tree of everything taken."""
+        tree = TfTree()
+        for child, (parent, pose) in self.static.items():
+            edge = Edge(parent, child, True, np.zeros(1, np.int64), np.array([pose]))
+            tree._add(edge, self.source)
+        for (parent, child), (stamp_rows, pose_rows) in self.series.items():
+            if child in self.static and self.static[child][0] == parent:
+                continue  # sent on both: the static one stands
+            stamps = np.frombuffer(stamp_rows, np.int64)
+            order = np.argsort(stamps, kind="stable")
+            stamps = stamps[order]
+            poses = np.frombuffer(pose_rows, np.float64).reshape(-1, 3)[order]
+            keep = np.append(stamps[1:] != stamps[:-1], True)  # the last of a repeated stamp
+            stamps, poses = stamps[keep], poses[keep]
+            spread = np.ptp(poses[:, :2], axis=0).max() if poses.shape[0] > 1 else 0.0
+            yaw_spread = np.abs(_wrap(poses[:, 2] - poses[0, 2])).max()
+            constant = spread < _CONSTANT and yaw_spread < _CONSTANT
+            edge = Edge(parent, child, bool(constant), stamps, poses)
+            if constant:
+                edge.stamps_ns, edge.poses = stamps[:1], poses[:1]
+            tree._add(edge, self.source)
+        tree._check_acyclic(self.source)
+        return tree
 
 
 @dataclass(frozen=True, eq=False)

@@ -16,7 +16,7 @@ from typing import Any
 
 from occfuse.core.frames import static_chain_3d
 from occfuse.core.sensors.camera.geometry import mount_from_optical
-from occfuse.core.tf import TfTree
+from occfuse.core.tf import TfBuilder
 from occfuse.errors import OccfuseError
 from occfuse.io import decode as dec
 from occfuse.io.logs import LogReader
@@ -157,14 +157,20 @@ def log_info(
                 frames[raw.topic].add(frame)
         if progress is not None and i % 1000 == 0:
             progress(i)
-    everything: list[Transform] = []
+    tree = TfBuilder(reader.path)
+    tree_error: OccfuseError | None = None
+    static_tr: dict[str, Transform] = {}
     if tf_topics:
         for topic, transforms in reader.read(sorted(tf_topics)):
             for tr in transforms:
                 frames[topic].update((tr.parent, tr.child))
                 if tr.static:
                     static[(tr.parent, tr.child)] = _transform_dict(tr)
-            everything.extend(transforms)
+                    static_tr[tr.child] = tr
+                try:
+                    tree.add(tr)
+                except OccfuseError as err:  # a broken tree: shown, not fatal for info
+                    tree_error = tree_error or err
     for name, t in topics.items():
         t.frames = sorted(frames[name], key=natural_key)
     all_frames = sorted(set().union(*frames.values()), key=natural_key) if frames else []
@@ -181,19 +187,23 @@ def log_info(
         all_frames,
         report,
     )
-    _what_build_grid_uses(summary, reader, everything, topics)
+    _what_build_grid_uses(summary, reader, tree, static_tr, tree_error, topics)
     return summary
 
 
 def _what_build_grid_uses(
     summary: LogInfo,
     reader: LogReader,
-    transforms: list[Transform],
+    builder: TfBuilder,
+    static: dict[str, Transform],
+    tree_error: OccfuseError | None,
     topics: dict[str, TopicSummary],
 ) -> None:
     """The TF tree, and the pose source and sensor mounts build-grid would use by default."""
     try:
-        tree = TfTree.from_transforms(transforms, reader.path)
+        if tree_error is not None:
+            raise tree_error
+        tree = builder.build()
     except OccfuseError as err:
         summary.pose_source = {"source": None, "error": str(err)}
         return
@@ -215,7 +225,6 @@ def _what_build_grid_uses(
         return
     summary.pose_source = {**poses.source.as_dict(), "text": poses.source.describe()}
     mounts = Mounts(poses.tree, poses.source.base_frame, {}, reader.path)
-    static = {tr.child: tr for tr in transforms if tr.static}
     for t in topics.values():
         if t.kind not in (dec.LASER, dec.SONAR, dec.IMAGE):
             continue

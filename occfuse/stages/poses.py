@@ -20,11 +20,11 @@ from typing import Any
 import numpy as np
 
 from occfuse.core.poses import ConstantTrack, PoseTrack
-from occfuse.core.tf import TfTrack, TfTree
+from occfuse.core.tf import TfBuilder, TfTrack, TfTree
 from occfuse.errors import LogFormatError, UsageError
 from occfuse.io.logs import LogReader
 from occfuse.stages.build_config import MountSection, PoseSection
-from occfuse.types import PoseStamped, Transform
+from occfuse.types import PoseStamped
 
 log = logging.getLogger(__name__)
 
@@ -108,7 +108,7 @@ def load_poses(reader: LogReader, section: PoseSection) -> Poses:
     elif kind == "odom":
         pose_topic = reader.select_topic("odom", section.topic)
     poses, transforms = _read(reader, pose_topic, tf_topics)
-    tree = TfTree.from_transforms(transforms, reader.path)
+    tree = transforms.build()
     base = default_base_frame(tree, section)
     if kind in ("topic", "odom"):
         assert pose_topic is not None
@@ -178,17 +178,18 @@ def _tf_poses(reader: LogReader, tree: TfTree, fixed: str, base: str) -> Poses:
 
 def _read(
     reader: LogReader, pose_topic: str | None, tf_topics: list[str]
-) -> tuple[list[PoseStamped], list[Transform]]:
-    """The pose messages and every transform, in one pass over the log."""
+) -> tuple[list[PoseStamped], TfBuilder]:
+    """The pose messages and every transform (streamed into a tree builder), in one pass."""
     poses: list[PoseStamped] = []
-    transforms: list[Transform] = []
+    transforms = TfBuilder(reader.path)
     tf_set = set(tf_topics) - {pose_topic}
     wanted = ([pose_topic] if pose_topic else []) + sorted(tf_set)
     if not wanted:
         return poses, transforms
     for name, msg in reader.read(wanted):
         if name in tf_set:
-            transforms.extend(msg)
+            for tr in msg:
+                transforms.add(tr)
         elif isinstance(msg, PoseStamped):
             poses.append(msg)
     return poses, transforms
