@@ -3,6 +3,7 @@
 # crossed along x, a pillar, a shelf, a workbench and two 20 cm crates below the laser plane).
 # Its logs are simulated, not committed; make them first (about 10 s):
 #
+#   mkdir -p out/second-building/logs
 #   for s in lab_normal lab_doorway lab_low_obstacles; do
 #     occfuse simulate configs/worlds/$s.yaml -o out/second-building/logs/$s.mcap --seed 0
 #   done
