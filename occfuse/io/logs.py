@@ -6,7 +6,9 @@ the log: chunks are read one at a time from the chunk index (only chunks whose t
 overlap are held together). The containers are :mod:`occfuse.io.mcap_container`'s (MCAP files,
 rosbag2 folders in MCAP storage: records, chunks, CRCs, salvage) and
 :mod:`occfuse.io.rosbag_container`'s (ROS 1 bags V2.0, rosbag2 sqlite3 folders and ``.db3``
-files, read with rosbags); the decoding is :mod:`occfuse.io.decode`'s.
+files, read with rosbags, which also undoes rosbag2's zstd compression of sqlite3 bags) and
+:mod:`occfuse.io.rosbag2_zstd`'s (rosbag2's zstd compression of MCAP storage: whole
+``.mcap.zstd`` files streamed, or each message); the decoding is :mod:`occfuse.io.decode`'s.
 
 Damage is reported, not hidden: chunk and summary CRCs are checked (where the writer set them),
 and a truncated or damaged file raises a one-line :class:`~occfuse.errors.LogFormatError` naming
@@ -20,7 +22,7 @@ from __future__ import annotations
 import logging
 import os
 from collections.abc import Iterable, Iterator
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -31,6 +33,7 @@ from occfuse.errors import LogFormatError, TopicNotFoundError, UsageError
 from occfuse.io import decode as dec
 from occfuse.io import rosbag_container as rbc
 from occfuse.io.mcap_container import McapFile, SalvageReport
+from occfuse.io.rosbag2_zstd import ZstdMcapFile, decompress_message
 
 log = logging.getLogger(__name__)
 
@@ -69,9 +72,19 @@ class RawMessage:
     data: bytes
 
 
+def _message_compressed(path: Path) -> bool:
+    """Whether ``path`` is a rosbag2 folder whose messages are each zstd-compressed."""
+    try:
+        info = yaml.safe_load((path / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+        return str(info.get("compression_mode") or "").lower() == "message"
+    except (OSError, yaml.YAMLError, KeyError, TypeError, AttributeError):
+        return False
+
+
 def _open_log(path: Path, salvage: bool) -> list[Path] | rbc.RosbagSource:
-    """The MCAP files of a log (the file, or a rosbag2 folder's files in order), or the
-    rosbags source of a ROS 1 bag, a rosbag2 sqlite3 folder or a ``.db3`` file."""
+    """The MCAP files of a log (the file, or a rosbag2 folder's files in order: ``.mcap``, or
+    ``.mcap.zstd`` in rosbag2's file compression), or the rosbags source of a ROS 1 bag, a
+    rosbag2 sqlite3 folder or a ``.db3`` file."""
     if not path.exists():
         raise UsageError("no such file or folder", path, "check the path")
     if path.is_file():
@@ -81,6 +94,8 @@ def _open_log(path: Path, salvage: bool) -> list[Path] | rbc.RosbagSource:
             return rbc.RosbagSource(path, rbc.ROS1, [path], salvage)
         if kind == "sqlite3":
             return rbc.RosbagSource(path, "sqlite3", [path])
+        if kind == "" and path.name.lower().endswith(".mcap.zstd"):
+            return [path]  # one file of a rosbag2 bag in file compression, given by itself
         if kind != "mcap":
             raise _not_a_log(path)
         return [path]
@@ -94,6 +109,7 @@ def _open_log(path: Path, salvage: bool) -> list[Path] | rbc.RosbagSource:
         storage = info.get("storage_identifier", "")
         names = info.get("relative_file_paths") or []
         compression = info.get("compression_mode") or ""
+        fmt = info.get("compression_format") or ""
     except (yaml.YAMLError, KeyError, TypeError, AttributeError) as err:
         raise LogFormatError(f"unreadable metadata.yaml: {err}", meta_path) from err
     if storage not in ("mcap", "sqlite3"):
@@ -102,16 +118,19 @@ def _open_log(path: Path, salvage: bool) -> list[Path] | rbc.RosbagSource:
             path,
             "convert it with `ros2 bag convert` or rosbags-convert to MCAP storage",
         )
-    # rosbag2's own compression (whole .mcap.zstd files, or each message zstd'ed) would
-    # otherwise show as "not an MCAP file" or as undecodable messages; MCAP's chunk
-    # compression is another thing and is read as usual.
-    if str(compression).lower() in ("file", "message"):
+    # rosbag2's own compression (whole NAME.mcap.zstd / NAME.db3.zstd files, or each
+    # message zstd'ed) is read here; MCAP's chunk compression is another thing, read as usual.
+    mode = str(compression).lower()
+    if mode in ("file", "message") and str(fmt).lower() != "zstd":
         raise LogFormatError(
-            f"rosbag2 {compression}-compressed bags are not supported",
+            f"rosbag2 {mode}-compressed bag in format {fmt!r} is not supported, only zstd",
             path,
-            f"convert it to an uncompressed {storage} bag with `ros2 bag convert`",
+            f"decompress it with `ros2 bag decompress` or `ros2 bag convert` to an "
+            f"uncompressed {storage} bag",
         )
     ext = "*.mcap" if storage == "mcap" else "*.db3"
+    if mode == "file":
+        ext += ".zstd"
     files = [path / n for n in names] or sorted(path.glob(ext))
     missing = [f for f in files if not f.is_file()]
     if storage == "sqlite3":
@@ -121,7 +140,7 @@ def _open_log(path: Path, salvage: bool) -> list[Path] | rbc.RosbagSource:
                 path,
                 "copy the bag's .db3 files into the folder, or give one .db3 file by itself",
             )
-        return rbc.RosbagSource(path, "sqlite3", files)
+        return rbc.RosbagSource(path, "sqlite3", files, salvage)
     if missing or not files:
         raise LogFormatError(f"bag lists missing file {missing[0] if missing else '*.mcap'}", path)
     return files
@@ -130,6 +149,12 @@ def _open_log(path: Path, salvage: bool) -> list[Path] | rbc.RosbagSource:
 def _not_a_log(path: Path) -> LogFormatError:
     """The error for a file of none of the containers, worded after its suffix."""
     suffix = path.suffix.lower()
+    if suffix == ".zstd":
+        return LogFormatError(
+            "a zstd-compressed file of a rosbag2 bag, which occfuse reads with the bag",
+            path,
+            "give the bag's folder, with its metadata.yaml",
+        )
     if suffix == ".bag":
         what = "not a ROS 1 bag (no #ROSBAG magic at offset 0)"
     elif suffix == ".db3":
@@ -176,12 +201,17 @@ class LogReader:
         self.path = Path(path)
         self.salvage = salvage
         opened = _open_log(self.path, salvage)
+        path_is_dir = self.path.is_dir()
         self._bag: rbc.RosbagSource | None = None
         self._files: list[McapFile] = []
         if isinstance(opened, rbc.RosbagSource):
             self._bag = opened
         else:
-            self._files = [McapFile(p, salvage) for p in opened]
+            self._files = [
+                ZstdMcapFile(p, salvage) if p.name.endswith(".zstd") else McapFile(p, salvage)
+                for p in opened
+            ]
+        self._zstd_messages = self._bag is None and path_is_dir and _message_compressed(self.path)
         for f in self._files:
             if not f.channels:
                 f.scan_channels()
@@ -386,6 +416,19 @@ class LogReader:
         wanted = _wanted(topics)
         for fi, f in enumerate(self._files):
             for ch, schema, msg in f.messages(wanted, start, end):
+                if self._zstd_messages:
+                    try:
+                        msg = replace(msg, data=decompress_message(msg.data))
+                    except ValueError as err:
+                        if not self.salvage:
+                            raise LogFormatError(
+                                f"topic {ch.topic}, log time {msg.log_time} ns: {err}",
+                                f.path,
+                                "rerun with --salvage to skip damaged messages",
+                            ) from err
+                        self.undecodable += 1
+                        f.report.undecodable += 1
+                        continue
                 yield fi, ch, schema, msg
 
     def _decode(self, fi: int, ch: Channel, schema: Schema | None, msg: Message) -> Any:

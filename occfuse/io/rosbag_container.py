@@ -5,7 +5,10 @@
 message definitions, and its messages as stored (topic, type, log time, bytes) in log-time
 order, streamed. A ROS 1 bag is read from its index chunk by chunk (:mod:`occfuse.io.ros1_bag`;
 rosbags' reader would keep an index entry per message), a sqlite3 bag with rosbags' rosbag2
-reader, opened for each read (one cursor row at a time). Decoding is
+reader, opened for each read (one cursor row at a time). rosbags also undoes rosbag2's zstd
+compression: each message's, or a whole ``NAME.db3.zstd`` file's, which it decompresses into
+a temporary folder of the system's temp dir, removed when the reader closes (also on errors
+and on Ctrl-C or SIGTERM, which raise). Decoding is
 :mod:`occfuse.io.decode`'s (rosbags' deserialisers); :class:`occfuse.io.logs.LogReader` puts
 the two together, as for MCAP.
 
@@ -90,6 +93,7 @@ class RosbagSource:
         self.kind = kind
         self.files = files
         self.read_count = 0
+        self.salvage = salvage
         self.linear = salvage and kind == ROS1
         self.report = SalvageReport()
         self._conns: dict[int, ros1_bag.Connection] = {}
@@ -181,6 +185,12 @@ class RosbagSource:
                 except StopIteration:
                     return
                 except Exception as err:  # damaged bytes raise anything
+                    if _is_zstd_error(err):
+                        damaged = self._zstd_damaged(err, "message")
+                        if not self.salvage:
+                            raise damaged from err
+                        log.warning("%s; stopping there", damaged)
+                        return
                     raise self._damaged(err) from err
                 self.read_count += 1
                 yield conn.topic, conn.msgtype, t, data
@@ -261,6 +271,8 @@ class RosbagSource:
 
     def _sqlite_open_error(self, err: Exception) -> LogFormatError:
         text = str(err)
+        if _is_zstd_error(err):
+            return self._zstd_damaged(err, "file")
         if "missing tables" in text:
             return LogFormatError(
                 "not a rosbag2 database (no messages and topics tables)",
@@ -281,6 +293,19 @@ class RosbagSource:
             _RECOVER.format(name=db.name),
         )
 
+    def _zstd_damaged(self, err: Exception, what: str) -> LogFormatError:
+        """The error for zstd data that cannot be decompressed (rosbag2's compression)."""
+        zstd = [f for f in self.files if f.name.endswith(".zstd")]
+        files = zstd or self.files
+        where = files[0] if len(files) == 1 else self._db_named(str(err))
+        after = f" after {self.read_count} messages" if what == "message" else ""
+        return LogFormatError(
+            f"damaged zstd-compressed {what}{after}: {type(err).__name__}: {err}".rstrip("."),
+            where,
+            "copy the bag again from the robot"
+            + (", or rerun with --salvage to read the messages before it" if after else ""),
+        )
+
     def _db_named(self, text: str) -> Path:
         """The ``.db3`` file an error of rosbags' names, else the bag."""
         for f in self.files:
@@ -296,6 +321,11 @@ class RosbagSource:
             db,
             _RECOVER.format(name=db.name),
         )
+
+
+def _is_zstd_error(err: BaseException) -> bool:
+    """Whether rosbags failed to decompress rosbag2's zstd (damaged or cut data)."""
+    return type(err).__name__ == "ZstdError" or isinstance(err, EOFError)
 
 
 class _Opened:

@@ -535,7 +535,8 @@ def test_rosbag2_sqlite3_bag_is_read(tmp_path: Path) -> None:
 
 
 @pytest.mark.parametrize("mode", ["file", "message"])
-def test_rosbag2_compressed_bag_is_a_clear_error(tmp_path: Path, mode: str) -> None:
+def test_rosbag2_compression_other_than_zstd_is_a_clear_error(tmp_path: Path, mode: str) -> None:
+    # zstd-compressed bags are read (tests/integration/test_rosbag_logs.py); other formats not
     from rosbags.rosbag2 import StoragePlugin, Writer
     from rosbags.rosbag2.enums import CompressionFormat, CompressionMode
 
@@ -549,9 +550,15 @@ def test_rosbag2_compressed_bag_is_a_clear_error(tmp_path: Path, mode: str) -> N
             store.types["std_msgs/msg/String"](data="hi"), "std_msgs/msg/String"
         )
         w.write(conn, 1, data)
-    with pytest.raises(LogFormatError, match=f"rosbag2 {mode}-compressed bags") as err:
+    meta = bag / "metadata.yaml"
+    meta.write_text(meta.read_text().replace("compression_format: zstd", "compression_format: lz4"))
+    with pytest.raises(
+        LogFormatError, match=f"rosbag2 {mode}-compressed bag in format 'lz4'"
+    ) as err:
         LogReader(bag)
-    assert str(err.value).startswith(f"{bag}: ") and "ros2 bag convert" in str(err.value)
+    text = str(err.value)
+    assert text.startswith(f"{bag}: ") and "\n" not in text
+    assert "ros2 bag decompress" in text and "ros2 bag convert" in text
 
 
 def test_rosbag2_folder_problems(tmp_path: Path) -> None:

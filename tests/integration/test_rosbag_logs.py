@@ -457,3 +457,167 @@ def test_undecodable_bag_message_is_an_error_or_skipped_with_salvage(tmp_path: P
     assert len(list(log.read())) == 7
     assert log.salvage_report.undecodable == 1
     assert log.salvage_report.recovered == 8
+
+
+# ---------------------------------------------------------------------------------------------
+# rosbag2's own zstd compression (`ros2 bag record --compression-mode file|message`).
+
+COMPRESSED = [(s, m) for s in ("mcap", "sqlite3") for m in ("file", "message")]
+
+
+def write_rosbag2(folder: Path, items: list[Item], storage: str, mode: str | None = None) -> Path:
+    """``items`` as a rosbag2 folder in ``storage``, zstd-compressed by ``mode`` (or not)."""
+    from rosbags.rosbag2 import StoragePlugin, Writer
+    from rosbags.rosbag2.enums import CompressionFormat, CompressionMode
+
+    from tests.support.bags import cdr_mk
+
+    store = humble_store()
+    mk = cdr_mk(store)
+    w = Writer(folder, version=9, storage_plugin=StoragePlugin[storage.upper()])
+    if mode is not None:
+        w.set_compression(CompressionMode[mode.upper()], CompressionFormat.ZSTD)
+    conns: dict[str, Any] = {}
+    with w:
+        for it in items:
+            if it.topic not in conns:
+                conns[it.topic] = w.add_connection(it.topic, it.msgtype, typestore=store)
+            w.write(
+                conns[it.topic], it.log_time, store.serialize_cdr(ros_message(mk, it), it.msgtype)
+            )
+    return folder
+
+
+@pytest.mark.parametrize(("storage", "mode"), COMPRESSED)
+def test_compressed_bag_reads_as_the_uncompressed_one(
+    tmp_path: Path, storage: str, mode: str
+) -> None:
+    items = sample_items()
+    ref = write_rosbag2(tmp_path / "plain", items, storage)
+    bag = write_rosbag2(tmp_path / "z", items, storage, mode)
+    ext = ".mcap" if storage == "mcap" else ".db3"
+    with LogReader(bag) as log:
+        assert log.files == [bag / f"z{ext}{'.zstd' if mode == 'file' else ''}"]
+        scans = [v for _, v in log.read(log.select_topic("laser"))]
+        assert len(scans) > 0 and all(isinstance(v, LaserScan) for v in scans)
+        raw = [(m.topic, m.log_time, m.data) for m in log.raw_messages()]
+    with LogReader(ref) as log:
+        assert raw == [(m.topic, m.log_time, m.data) for m in log.raw_messages()]
+    got_topics, got = contents(bag)
+    want_topics, want = contents(ref)
+    assert got_topics == want_topics
+    assert len(got) == len(want) == len(items)
+    for (gt, gv), (wt, wv) in zip(got, want, strict=True):
+        assert gt == wt
+        assert_same_value(gv, wv)
+
+
+def test_compressed_bag_time_window_and_topic_reads(tmp_path: Path) -> None:
+    items = scan_items(10)
+    bag = write_rosbag2(tmp_path / "z", items, "mcap", "file")
+    t0 = items[0].log_time
+    with LogReader(bag) as log:
+        got = [v.stamp_ns for _, v in log.read("/pose", t0 + 250 * 1_000_000, t0 + 650 * 1_000_000)]
+    assert len(got) == 4 and all(isinstance(v, int) for v in got)
+
+
+@pytest.mark.slow
+def test_info_and_build_grid_of_compressed_bags(tmp_path: Path) -> None:
+    items = normal_slice(6.0)
+    grids, infos = {}, {}
+    for storage, mode in [("mcap", None), *COMPRESSED]:
+        name = f"{storage}-{mode}"
+        bag = write_rosbag2(tmp_path / name, items, storage, mode)
+        code, out, err = run("info", str(bag), "--json")
+        assert code == 0, err
+        info = json.loads(out)
+        infos[name] = (
+            [(t["topic"], t["count"], t["rate_hz"]) for t in info["topics"]],
+            info["duration_s"],
+        )
+        grid = tmp_path / f"{name}.npz"
+        code, _, err = run("build-grid", str(bag), "--sensor", "laser", "-o", str(grid))
+        assert code == 0, err
+        with np.load(grid, allow_pickle=False) as z:
+            grids[name] = (z["occupancy"], z["origin"], z["resolution"])
+    ref = grids.pop("mcap-None")
+    assert float(np.abs(ref[0] - 0.5).max()) > 0.4  # the grid has content
+    for name, got in grids.items():
+        assert infos[name] == infos["mcap-None"], name
+        for a, b in zip(got, ref, strict=True):
+            np.testing.assert_array_equal(a, b)
+
+
+def _damage_middle(path: Path) -> None:
+    data = bytearray(path.read_bytes())
+    mid = len(data) // 2
+    data[mid : mid + 16] = b"\xff" * 16
+    path.write_bytes(bytes(data))
+
+
+def read_error(bag: Path, named: Path, *phrases: str) -> str:
+    """Reading all of ``bag`` fails with one line naming ``named``."""
+    with pytest.raises(LogFormatError) as err:
+        list(LogReader(bag).read())
+    text = str(err.value)
+    assert "\n" not in text and text.startswith(f"{named}: "), text
+    for phrase in phrases:
+        assert phrase in text, text
+    return text
+
+
+@pytest.mark.parametrize("storage", ["mcap", "sqlite3"])
+def test_damaged_compressed_file_is_a_one_line_error(tmp_path: Path, storage: str) -> None:
+    bag = write_rosbag2(tmp_path / "z", scan_items(400), storage, "file")
+    (zfile,) = bag.glob("*.zstd")
+    _damage_middle(zfile)
+    one_line_error(bag, f"error: {zfile}: ", "damaged")
+
+
+def test_lone_compressed_files(tmp_path: Path) -> None:
+    items = scan_items(4)
+    mbag = write_rosbag2(tmp_path / "m", items, "mcap", "file")
+    code, out, err = run("info", str(mbag / "m.mcap.zstd"), "--json")
+    assert code == 0 and json.loads(out)["message_count"] == 8, err
+    sbag = write_rosbag2(tmp_path / "s", items, "sqlite3", "file")
+    one_line_error(sbag / "s.db3.zstd", "zstd-compressed file of a rosbag2 bag", "metadata.yaml")
+
+
+def test_salvage_of_a_truncated_compressed_mcap_file(tmp_path: Path) -> None:
+    # rosbags cuts chunks at 1 MiB: some 4 MiB, so that whole chunks precede the cut
+    bag = write_rosbag2(tmp_path / "z", scan_items(1500, beams=720), "mcap", "file")
+    (zfile,) = bag.glob("*.zstd")
+    zfile.write_bytes(zfile.read_bytes()[: zfile.stat().st_size * 2 // 3])
+    one_line_error(bag, f"error: {zfile}: ", "truncated", "--salvage")
+    log = LogReader(bag, salvage=True)
+    got = list(log.read())
+    report = log.salvage_report
+    assert 0 < len(got) == report.recovered < 3000
+    assert report.truncated_at is not None and report.lost is None
+
+
+def test_damaged_compressed_message_is_an_error_or_stops_with_salvage(tmp_path: Path) -> None:
+    bag = write_rosbag2(tmp_path / "z", scan_items(4), "sqlite3", "message")
+    with sqlite3.connect(bag / "z.db3") as db:
+        db.execute("UPDATE messages SET data = x'28b52ffdffff' WHERE id = 3")
+    read_error(bag, bag / "z.db3", "damaged zstd-compressed message after 2 messages")
+    log = LogReader(bag, salvage=True)
+    assert len(list(log.read())) == 2
+    assert (log.salvage_report.recovered, log.salvage_report.lost) == (2, 6)
+
+
+def test_damaged_compressed_mcap_message(tmp_path: Path) -> None:
+    from occfuse.io.rosbag2_zstd import decompress_message
+
+    with pytest.raises(ValueError, match="damaged zstd-compressed message"):
+        decompress_message(b"\x28\xb5\x2f\xfd\xff\xff")
+    bag = write_rosbag2(tmp_path / "z", scan_items(4), "mcap", "message")
+    (mfile,) = bag.glob("*.mcap")
+    data = bytearray(mfile.read_bytes())
+    frame = data.index(b"\x28\xb5\x2f\xfd", data.index(b"\x28\xb5\x2f\xfd") + 4)
+    data[frame + 4 : frame + 12] = b"\xff" * 8
+    mfile.write_bytes(bytes(data))
+    read_error(bag, mfile, "damaged zstd-compressed message", "--salvage")
+    log = LogReader(bag, salvage=True)
+    assert len(list(log.read())) == 7
+    assert log.salvage_report.undecodable == 1
