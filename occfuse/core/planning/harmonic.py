@@ -2,7 +2,11 @@
 
 See the ``exact`` solver in :mod:`occfuse.core.planning`: sparse direct solves of windows whose
 known boundary values are rescaled to 1e300, each cell accepted once a maximum-principle bound
-shows the truncation changes it by less than 1e-12 relative.
+shows the truncation changes it by less than 1e-12 relative. Windows are taken in order of the
+step distance from the goal (SuperLU's minimum degree ordering), or on grids of more than
+``_ESTIMATE_FROM`` cells a side in order of a coarse estimate of ``ln U`` (their far edges then
+lie near a level line of U, which keeps the bound tight; such windows are two-dimensional
+regions rather than bands, eliminated in nested dissection order).
 """
 
 from __future__ import annotations
@@ -17,12 +21,16 @@ from scipy.sparse import csgraph
 from scipy.sparse.linalg import splu
 
 from occfuse.core.planning.obstacles import Cell, components
+from occfuse.core.planning.ordering import nested_dissection
 
 _LN_TOP = math.log(1e300)  # the largest boundary value of a window is scaled to this
 _FLOOR = 1e-250  # window values below this are not trusted (too near underflow)
 _LN_TOL = math.log(1e12)  # accepted cells: truncation error below 1e-12 relative
 _TARGET = 1000.0  # nats of decay a window aims to span
 _NEW_CELLS = 250_000  # cells a window takes on at most (besides those left from the last one)
+_BIG_CELLS = 250_000  # the same for windows taken by the estimate
+_ESTIMATE_FROM = 512  # grids more cells a side than this take their windows by an estimate ...
+_COARSE_SIDE = 256  # ... of ln U on at most this many blocks a side
 
 
 @dataclass(frozen=True)
@@ -133,7 +141,33 @@ def _assemble(
     return matrix, np.c_[rhs, outer], scale[label]
 
 
-def _window(st: _State, cells: NDArray[np.int64]) -> NDArray[np.bool_]:
+def _solve(
+    matrix: sp.csc_matrix, rhs: NDArray[np.float64], perm: NDArray[np.int64] | None
+) -> NDArray[np.float64]:
+    """``matrix^-1 rhs`` by SuperLU without pivoting (the matrix is a symmetric M-matrix).
+
+    The elimination order is ``perm`` (cells), or SuperLU's minimum degree one when it is None.
+    """
+    if perm is None:
+        lu = splu(
+            matrix,
+            permc_spec="MMD_AT_PLUS_A",
+            diag_pivot_thresh=0.0,
+            options={"SymmetricMode": True},
+        )
+        return np.asarray(lu.solve(rhs))
+    lu = splu(
+        matrix[perm][:, perm].tocsc(),
+        permc_spec="NATURAL",
+        diag_pivot_thresh=0.0,
+        options={"SymmetricMode": True},
+    )
+    out = np.empty_like(rhs)
+    out[perm] = lu.solve(rhs[perm])
+    return out
+
+
+def _window(st: _State, cells: NDArray[np.int64], dissect: bool = False) -> NDArray[np.bool_]:
     """Solve one window, store the cells it settles and return which those are.
 
     ``v`` solves the window with the cells beyond it (``outer``) at 0, so ``v <= u``; ``h`` is
@@ -142,13 +176,14 @@ def _window(st: _State, cells: NDArray[np.int64]) -> NDArray[np.bool_]:
     ``m <= V / (1 - H)`` with ``V, H`` the maxima of ``v, h`` on the edge, and the truncation
     error of a cell is at most ``m · h``. (No accepted cell borders the cells beyond: the edge
     is never accepted, and the cells beyond a window only shrink from one window to the next.)
+    With ``dissect`` the window is eliminated in :func:`nested_dissection` order.
     """
     matrix, rhs, scale = _assemble(st, cells)
-    lu = splu(
-        matrix, permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0, options={"SymmetricMode": True}
-    )
     edge = rhs[:, 1] > 0
-    sol = lu.solve(rhs if edge.any() else rhs[:, :1])
+    perm = None
+    if dissect:
+        perm = nested_dissection(*np.divmod(cells, st.lat.stride))
+    sol = _solve(matrix, rhs if edge.any() else rhs[:, :1], perm)
     v = sol[:, 0]
     with np.errstate(divide="ignore"):
         log_v = np.log(v) - scale
@@ -192,9 +227,6 @@ def solve_exact(
     g = lat.flat(goal)
     labels = components(lat.free.reshape(lat.shape[0] + 2, -1)).ravel()
     inside = labels == labels[g]
-    cells, dist = _geodesic(lat, inside, g)
-    order = np.argsort(dist, kind="stable")
-    cells, dist = cells[order], dist[order]
     st = _State(
         lat,
         inside,
@@ -203,7 +235,19 @@ def solve_exact(
         np.full(inside.size, -1, dtype=np.int64),
     )
     st.log_u[g], st.accepted[g] = 0.0, True
-    level_of = np.zeros(inside.size, dtype=np.int64)
+    if domain is None and min(lat.shape) > _ESTIMATE_FROM:
+        windows = _by_estimate(st, free, factor, goal)
+    else:
+        windows = _by_distance(st, g)
+    return Field(lat.unpad(st.log_u), windows)
+
+
+def _by_distance(st: _State, g: int) -> int:
+    """Solve in windows of cells taken by their step distance from the goal; the windows."""
+    cells, dist = _geodesic(st.lat, st.inside, g)
+    order = np.argsort(dist, kind="stable")
+    cells, dist = cells[order], dist[order]
+    level_of = np.zeros(st.inside.size, dtype=np.int64)
     level_of[cells] = dist
     pending = np.empty(0, dtype=np.int64)
     start_at, top_level, span, windows = 1, 1, 32, 0
@@ -218,7 +262,73 @@ def solve_exact(
         top_level = int(dist[stop - 1]) + 1 if stop > start_at else top_level
         span = _next_span(span, level_of[window], st.log_u[window], ok, top_level)
         start_at = stop
-    return Field(lat.unpad(st.log_u), windows)
+    return windows
+
+
+def _by_estimate(
+    st: _State, free: NDArray[np.bool_], factor: NDArray[np.float64], goal: Cell
+) -> int:
+    """Solve in windows of cells taken by a coarse estimate of ``ln U``; the windows.
+
+    The estimate is ``exact`` on blocks of ``k x k`` cells (free if any of its cells is, with
+    their largest ``1 - M'``), so that a window's far edge follows a level line of ``U`` rather
+    than of the step distance; the order only decides which cells a window takes, not the
+    values it accepts (each is still bounded as in :func:`_window`).
+    """
+    k = math.ceil(max(free.shape) / _COARSE_SIDE)
+    cfree, cfactor = _coarsen(free, factor, k)
+    coarse = solve_exact(cfree, cfactor, (goal[0] // k, goal[1] // k))
+    rows, cols = free.shape
+    est = np.repeat(np.repeat(coarse.log_u, k, axis=0), k, axis=1)[:rows, :cols]
+    drop = -np.pad(est, 1, constant_values=-np.inf).ravel()  # estimated -ln U
+    cells = np.flatnonzero(st.inside & ~st.accepted)
+    order = np.argsort(drop[cells], kind="stable")
+    cells = cells[order]
+    key = drop[cells]
+    pending = np.empty(0, dtype=np.int64)
+    at, span, windows = 0, _TARGET / 2, coarse.iterations
+    while at < len(cells) or len(pending):
+        stop = at
+        if at < len(cells):
+            stop = int(np.searchsorted(key, key[at] + span, side="right"))
+            stop = max(min(stop, at + max(_BIG_CELLS, 2 * len(pending))), at + 1)
+        window = np.concatenate([pending, cells[at:stop]])
+        ok = _window(st, window, dissect=True)
+        windows += 1
+        if not ok.any() and stop == len(cells) == at:  # pragma: no cover - a bug
+            raise RuntimeError("exact solver: a window with nothing beyond it settled no cell")
+        pending = window[~ok]
+        span = _next_drop(span, drop[window], st.log_u[window], ok)
+        at = stop
+    return windows
+
+
+def _next_drop(
+    span: float, drop: NDArray[np.float64], log_u: NDArray[np.float64], ok: NDArray[np.bool_]
+) -> float:
+    """Estimated decay the next window should add so that it spans about ``_TARGET`` nats."""
+    if not ok.any():
+        return 2 * span
+    d, lu = drop[ok], log_u[ok]
+    extent = float(d.max() - d.min())
+    fall = float(lu.max() - lu.min())
+    if extent <= 0 or fall <= 0:
+        return 2 * span
+    return float(np.clip(_TARGET * extent / fall, span / 4, 4 * span))
+
+
+def _coarsen(
+    free: NDArray[np.bool_], factor: NDArray[np.float64], k: int
+) -> tuple[NDArray[np.bool_], NDArray[np.float64]]:
+    """Blocks of ``k x k`` cells: free if any cell is, with the largest factor of their cells."""
+    rows, cols = free.shape
+    shape = (-(-rows // k), k, -(-cols // k), k)
+    fa = np.where(free, factor, 0.0)
+    if (rows, cols) != (shape[0] * k, shape[2] * k):  # pad to whole blocks
+        pad = ((0, shape[0] * k - rows), (0, shape[2] * k - cols))
+        free, fa = np.pad(free, pad), np.pad(fa, pad)
+    cfree = np.asarray(free.reshape(shape).any(axis=(1, 3)))
+    return cfree, fa.reshape(shape).max(axis=(1, 3))
 
 
 def _band_end(dist: NDArray[np.int64], begin: int, level: int, max_cells: int) -> int:

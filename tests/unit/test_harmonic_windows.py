@@ -1,0 +1,133 @@
+"""The exact solver's windows (occfuse.core.planning.harmonic): orders and eliminations.
+
+Large grids take their windows in the order of a coarse estimate of ``ln U`` and eliminate them
+in nested dissection order; both are forced here on small grids (by lowering the thresholds)
+and must give the same field as windows in step-distance order with minimum degree.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import scipy.sparse as sp
+from scipy.sparse.linalg import spsolve
+
+from occfuse.core.planning import harmonic
+from occfuse.core.planning.harmonic import solve_exact
+from occfuse.core.planning.obstacles import components, prepare
+from occfuse.core.planning.ordering import nested_dissection
+from occfuse.core.planning.planner import PlanParams
+
+SOFT = PlanParams(robot_radius_m=0.0, safe_distance_m=3.0)  # eq. 27 over 3 cells
+
+
+def rooms(n: int = 90) -> np.ndarray:
+    """Rooms behind walls one cell thick (which coarse blocks see through), doors, boxes."""
+    rng = np.random.default_rng(3)
+    occ = np.zeros((n, n), np.float32)
+    occ[0], occ[-1], occ[:, 0], occ[:, -1] = 1, 1, 1, 1
+    for k in range(15, n - 5, 15):
+        occ[k, :] = 1
+        occ[:, k] = 1
+    for k in range(15, n - 5, 15):
+        for d in range(0, n - 10, 15):
+            occ[k, d + 5 : d + 9] = 0
+            occ[d + 8 : d + 11, k] = 0
+    for _ in range(12):
+        r, c = rng.integers(2, n - 6, size=2)
+        occ[r : r + 3, c : c + 3] = 1
+    return occ
+
+
+def _field(occ: np.ndarray, goal: tuple[int, int]) -> np.ndarray:
+    grid = prepare(occ, 1.0, SOFT)
+    return solve_exact(grid.free, grid.factor, goal).log_u
+
+
+def _reference(occ: np.ndarray, goal: tuple[int, int]) -> np.ndarray:
+    """U by one sparse solve of the whole component (float64: trusted above 1e-300)."""
+    grid = prepare(occ, 1.0, SOFT)
+    inside = components(grid.free) == components(grid.free)[goal]
+    inside[goal] = False
+    idx = -np.ones(occ.shape, np.int64)
+    cells = np.argwhere(inside)
+    idx[inside] = np.arange(len(cells))
+    n = len(cells)
+    rows, cols, vals = [np.arange(n)], [np.arange(n)], [4.0 / grid.factor[inside]]
+    rhs = np.zeros(n)
+    for dr, dc in ((1, 0), (-1, 0), (0, 1), (0, -1)):
+        nb = cells + np.array([dr, dc])
+        j = idx[nb[:, 0], nb[:, 1]]
+        keep = j >= 0
+        rows.append(np.flatnonzero(keep))
+        cols.append(j[keep])
+        vals.append(-np.ones(int(keep.sum())))
+        rhs[(nb[:, 0] == goal[0]) & (nb[:, 1] == goal[1])] += 1.0
+    a = sp.csr_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))))
+    u = np.zeros(occ.shape)
+    u[inside] = spsolve(a.tocsc(), rhs)
+    u[goal] = 1.0
+    return u
+
+
+def _assert_same(a: np.ndarray, b: np.ndarray) -> None:
+    assert np.array_equal(np.isneginf(a), np.isneginf(b))
+    fin = np.isfinite(a)
+    np.testing.assert_allclose(a[fin], b[fin], rtol=0, atol=1e-11)  # 1e-11 relative in U
+
+
+def test_nested_dissection_solves_a_window_as_minimum_degree_does() -> None:
+    grid = prepare(rooms(), 1.0, SOFT)
+    goal = (7, 7)
+    lat = harmonic._Lattice(grid.free, grid.factor)
+    g = lat.flat(goal)
+    labels = components(lat.free.reshape(lat.shape[0] + 2, -1)).ravel()
+    inside = labels == labels[g]
+    st = harmonic._State(
+        lat,
+        inside,
+        np.full(inside.size, -np.inf),
+        np.zeros(inside.size, bool),
+        np.full(inside.size, -1, dtype=np.int64),
+    )
+    st.log_u[g], st.accepted[g] = 0.0, True
+    cells = np.flatnonzero(inside & ~st.accepted)
+    matrix, rhs, _ = harmonic._assemble(st, cells[: len(cells) // 2])  # an edge: two columns
+    assert (rhs[:, 1] > 0).any()
+    window = cells[: len(cells) // 2]
+    by_nd = harmonic._solve(matrix, rhs, nested_dissection(*np.divmod(window, lat.stride)))
+    by_mmd = harmonic._solve(matrix, rhs, None)
+    assert by_nd.shape == rhs.shape
+    pos = by_mmd > 0
+    assert pos[:, 0].sum() > 1000 and pos[:, 1].sum() > 1000
+    rel = np.abs(by_nd[pos] - by_mmd[pos]) / by_mmd[pos]
+    assert rel.max() < 1e-12
+    assert np.abs(by_nd[~pos]).max(initial=0.0) < 1e-300
+    one = harmonic._solve(matrix, rhs[:, :1], nested_dissection(*np.divmod(window, lat.stride)))
+    assert (np.abs(one[:, 0] - by_nd[:, 0]) <= 1e-14 * by_nd[:, 0]).all()
+
+
+@pytest.mark.parametrize("goal", [(7, 7), (46, 52)])
+def test_windows_by_estimate_give_the_exact_field(
+    monkeypatch: pytest.MonkeyPatch, goal: tuple[int, int]
+) -> None:
+    occ = rooms()
+    by_distance = _field(occ, goal)
+    calls: list[bool] = []
+    window = harmonic._window
+
+    def counted(st: harmonic._State, cells: np.ndarray, dissect: bool = False) -> np.ndarray:
+        calls.append(dissect)
+        return window(st, cells, dissect)
+
+    monkeypatch.setattr(harmonic, "_window", counted)
+    monkeypatch.setattr(harmonic, "_ESTIMATE_FROM", 40)  # the grid is ordered by an estimate
+    monkeypatch.setattr(harmonic, "_COARSE_SIDE", 12)  # of 8 x 8 blocks (through the walls)
+    monkeypatch.setattr(harmonic, "_BIG_CELLS", 700)  # in several windows
+    by_estimate = _field(occ, goal)
+    assert sum(calls) >= 3  # windows by the estimate, in nested dissection order
+    _assert_same(by_estimate, by_distance)
+    u = _reference(occ, goal)
+    trusted = u > 1e-300
+    with np.errstate(divide="ignore"):
+        assert np.abs(np.log(u[trusted]) - by_estimate[trusted]).max() < 1e-9
