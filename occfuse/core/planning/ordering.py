@@ -11,7 +11,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
-LEAF = 64  # parts of at most this many cells are not cut further
+LEAF = 8  # parts of at most this many cells are not cut further
 
 
 def nested_dissection(
@@ -47,7 +47,8 @@ def nested_dissection(
         rspan = np.maximum.reduceat(r, starts) - np.minimum.reduceat(r, starts)
         cspan = np.maximum.reduceat(c, starts) - np.minimum.reduceat(c, starts)
         coord = np.where(np.repeat(rspan >= cspan, count), r, c)
-        order = np.lexsort((coord, pid))  # by part, then along the side to cut
+        # by part, then along the side to cut (stable: as np.lexsort((coord, pid)))
+        order = np.argsort(pid * (int(coord.max()) - int(coord.min()) + 1) + coord, kind="stable")
         idx, r, c, coord, pid = idx[order], r[order], c[order], coord[order], pid[order]
         rank = np.arange(len(idx)) - np.repeat(starts, count)
         cut = count > leaf
