@@ -276,7 +276,7 @@ def _by_estimate(
     values it accepts (each is still bounded as in :func:`_window`).
     """
     k = math.ceil(max(free.shape) / _COARSE_SIDE)
-    cfree, cfactor = _coarsen(free, factor, k)
+    cfree, cfactor = coarsen(free, factor, k)
     coarse = solve_exact(cfree, cfactor, (goal[0] // k, goal[1] // k))
     rows, cols = free.shape
     est = np.repeat(np.repeat(coarse.log_u, k, axis=0), k, axis=1)[:rows, :cols]
@@ -317,7 +317,7 @@ def _next_drop(
     return float(np.clip(_TARGET * extent / fall, span / 4, 4 * span))
 
 
-def _coarsen(
+def coarsen(
     free: NDArray[np.bool_], factor: NDArray[np.float64], k: int
 ) -> tuple[NDArray[np.bool_], NDArray[np.float64]]:
     """Blocks of ``k x k`` cells: free if any cell is, with the largest factor of their cells."""

@@ -14,7 +14,7 @@ from numpy.typing import NDArray
 from scipy import ndimage
 
 from occfuse.core.planning.ascent import ascend
-from occfuse.core.planning.harmonic import Field, solve_exact
+from occfuse.core.planning.harmonic import Field, coarsen, solve_exact
 from occfuse.core.planning.obstacles import Cell, components
 
 _COARSE_SIDE = 256  # fast: blocks a side of the coarse grid, at most
@@ -45,7 +45,7 @@ def solve_fast(
     domain = labels == labels[goal]
     iterations = 0
     while k > 1:
-        cfree, cfactor = _coarsen(domain, factor, k)
+        cfree, cfactor = coarsen(domain, factor, k)
         cgoal, cstart = (goal[0] // k, goal[1] // k), (start[0] // k, start[1] // k)
         coarse = solve_exact(cfree, cfactor, cgoal)
         iterations += coarse.iterations
@@ -98,20 +98,6 @@ def _near_path(cpath: NDArray[np.int64], cshape: tuple[int, int], width: int) ->
     near = np.zeros(cshape, bool)
     near[rows[keep], cols[keep]] = True
     return near
-
-
-def _coarsen(
-    free: NDArray[np.bool_], factor: NDArray[np.float64], k: int
-) -> tuple[NDArray[np.bool_], NDArray[np.float64]]:
-    """Blocks of ``k x k`` cells: free if any cell is, with the largest factor of their cells."""
-    rows, cols = free.shape
-    shape = (-(-rows // k), k, -(-cols // k), k)
-    fa = np.where(free, factor, 0.0)
-    if (rows, cols) != (shape[0] * k, shape[2] * k):  # pad to whole blocks
-        pad = ((0, shape[0] * k - rows), (0, shape[2] * k - cols))
-        free, fa = np.pad(free, pad), np.pad(fa, pad)
-    cfree = np.asarray(free.reshape(shape).any(axis=(1, 3)))
-    return cfree, fa.reshape(shape).max(axis=(1, 3))
 
 
 def solve_paper_gs(
