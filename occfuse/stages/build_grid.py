@@ -33,7 +33,7 @@ from occfuse.core.mapping import LogOddsMap
 from occfuse.core.sensors.footprint import clear_footprint, footprint_mask
 from occfuse.core.sensors.laser import ReadingStats, integrate_scan, is_blind
 from occfuse.core.sensors.sonar import classify_ranges, integrate_readings, sane_geometry
-from occfuse.core.sensors.sonar_filter import DECISIONS, FREE_ONLY, REMOVE, classify_reading
+from occfuse.core.sensors.sonar_filter import DECISIONS, FREE_ONLY, REMOVE, classify_readings
 from occfuse.errors import UsageError
 from occfuse.io.hashing import file_sha256
 from occfuse.io.logs import LogReader
@@ -529,20 +529,22 @@ class _Build:
             width = np.full(fov.shape, math.radians(model.beam_width_deg))
         lmap = self.filter_map
         # readings of corrupt geometry are left to integrate_readings, which counts them invalid
-        for k in np.flatnonzero((echo | maxr) & sane_geometry(poses, width)):
-            d = classify_reading(
-                lmap.logodds,
-                lmap.spec,
-                poses[k],
-                float(ranges[k]),
-                float(width[k]),
-                float(rmin[k]),
-                float(rmax[k]),
-                bool(maxr[k]),
-                params,
-            )
-            if d != REMOVE:
-                counts[DECISIONS[d]] = counts.get(DECISIONS[d], 0) + 1
-            use[k] = d != REMOVE
-            mark[k] = d != FREE_ONLY
+        pick = np.flatnonzero((echo | maxr) & sane_geometry(poses, width))
+        decided = classify_readings(
+            lmap.logodds,
+            lmap.spec,
+            poses[pick],
+            ranges[pick],
+            width[pick],
+            rmin[pick],
+            rmax[pick],
+            maxr[pick],
+            params,
+        )
+        kinds, first, n = np.unique(decided, return_index=True, return_counts=True)
+        for i in np.argsort(first):  # (the decisions in the order the readings first made them)
+            if kinds[i] != REMOVE:
+                counts[DECISIONS[int(kinds[i])]] = int(n[i])
+        use[pick] = decided != REMOVE
+        mark[pick] = decided != FREE_ONLY
         return use, mark, counts

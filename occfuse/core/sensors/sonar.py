@@ -28,6 +28,7 @@ sonar alone the test is off: the sonar's own arcs are what its free cones must c
 
 from __future__ import annotations
 
+import itertools
 import math
 from dataclasses import dataclass
 from typing import Literal
@@ -109,143 +110,262 @@ def integrate_readings(
     mark: np.ndarray | None = None,
     surfaces: bool = False,
 ) -> ReadingStats:
-    """Update ``grid`` with sonar readings.
+    """Update ``grid`` with sonar readings, all of them at once.
 
     ``poses`` (k, 3) sensor poses (x, y, θ) in the world; ``ranges``, ``fov`` (rad),
     ``min_range``, ``max_range`` (k,). ``mark`` (k,) bool: False integrates a reading's free
     cone only (used by the sonar filter for readings that the laser already maps).
     ``surfaces``: ``grid`` holds a precise sensor's surfaces too, which the free cones respect
     when ``model.surface_aware`` (see the module's docstring).
+
+    The readings of one call (a ring: one stamp) are one update, as a laser scan is: every
+    reading's evidence is computed on the map as it was before the call (which is what
+    ``surfaces`` reads), the evidence of all readings is summed cell by cell (in float32, in
+    the readings' order) and the sum is clamped once. Where no two cones share a cell this is
+    exactly the reading-by-reading update.
     """
-    r = np.asarray(ranges, np.float64)
-    echo, maxr = classify_ranges(
-        r, np.asarray(min_range), np.asarray(max_range), model.max_range_margin
-    )
+    r = np.asarray(ranges, np.float64).reshape(-1)
+    top = np.asarray(max_range, np.float64).reshape(-1)
+    r_min = np.asarray(min_range, np.float64).reshape(-1)
+    echo, maxr = classify_ranges(r, r_min, top, model.max_range_margin)
     width = (
         np.full(r.shape, math.radians(model.beam_width_deg))
         if model.beam_width_deg is not None
-        else np.asarray(fov, np.float64)
+        else np.asarray(fov, np.float64).reshape(-1)
     )
+    poses = np.asarray(poses, np.float64).reshape(-1, 3)
     sane = sane_geometry(poses, width)
     echo &= sane
     maxr &= sane
     stats = ReadingStats(int(echo.sum()), int(maxr.sum()), int((~echo & ~maxr).sum()))
     clear = maxr if model.max_range_policy == "clear" else np.zeros_like(maxr)
-    if mark is None:
-        mark = np.ones(r.shape, bool)
+    draw = np.flatnonzero(echo | clear)
+    if draw.size == 0:
+        return stats
+    marked = np.ones(r.shape, bool) if mark is None else np.asarray(mark, bool).reshape(-1)
     lf, lo = logit(model.p_free) * model.weight, logit(model.p_occ) * model.weight
-    for k in np.flatnonzero(echo | clear):
-        top = float(max_range[k])
-        rk = r[k] if echo[k] else (min(model.clear_range, top) if top > 0 else model.clear_range)
-        _cone(
-            grid,
-            poses[k],
-            rk,
-            float(width[k]),
-            float(min_range[k]),
-            model,
-            lf,
-            lo if (echo[k] and mark[k]) else 0.0,
-            surfaces and model.surface_aware,
-        )
+    is_echo = echo[draw]
+    top_d = top[draw]
+    with np.errstate(invalid="ignore"):
+        cleared = np.where(top_d > 0, np.minimum(model.clear_range, top_d), model.clear_range)
+    rk = np.where(is_echo, r[draw], cleared)
+    rel = model.range_noise_rel * rk
+    eps = np.where(rel > model.range_noise_abs, rel, model.range_noise_abs)  # (as max(a, b))
+    l_occ = np.where(is_echo & marked[draw], lo, 0.0)
+    cells = cone_cells(grid.spec, poses[draw], rk + eps, width[draw], r_min[draw])
+    if cells.flat.size == 0:
+        return stats
+    val = _evidence(
+        grid, cells, rk, eps, width[draw], r_min[draw], lf, l_occ, surfaces and model.surface_aware
+    )
+    _add_clamped(grid, cells.flat, val)
     return stats
 
 
 @dataclass(frozen=True, eq=False)
-class Cone:
-    """The cells of a window around one reading's cone.
+class Cones:
+    """The cells of many readings' cones, reading after reading.
 
-    ``r0``, ``c0``: grid cell of the window's (0, 0); ``inside`` (h, w) bool: cells whose centre
-    lies in the cone between ``r_min`` and ``reach``; ``d`` and ``phi``: distance (m) and bearing
-    off the axis (rad) of the inside cells, in ``inside``'s flat order.
+    ``owner`` (n,): the reading (its index in the call) a cell belongs to, non-decreasing;
+    ``flat`` (n,): the cell's flat index in the grid (``row * cols + col``), each at most once
+    per reading, in row-major order within a reading; ``d``: the distance (m) of the cell's
+    centre from the reading's apex; ``phi``: its bearing off the axis (rad), or None when not
+    asked for.
     """
 
-    r0: int
-    c0: int
-    inside: np.ndarray
+    owner: np.ndarray
+    flat: np.ndarray
     d: np.ndarray
-    phi: np.ndarray
+    phi: np.ndarray | None
+
+
+CHUNK_CELLS = 1 << 20  # window cells whose arrays are built at once (bounds the memory)
 
 
 def cone_cells(
-    spec: GridSpec, pose: np.ndarray, reach: float, width: float, r_min: float
-) -> Cone | None:
-    """The cells of ``spec`` inside a cone of ``width`` (rad) out to ``reach`` from ``pose``."""
-    half = width / 2.0
-    px, py, yaw = float(pose[0]), float(pose[1]), float(pose[2])
-    if (
-        not all(math.isfinite(v) for v in (px, py, yaw))
-        or not 0 < width < math.pi
-        or not 0 < reach <= 2 * ABSURD_RANGE_M
-    ):
-        return None  # no cone to draw: a max-range reading of a sensor whose max_range is inf...
-    # the window: the apex and seven points along the arc (as window_of, in plain floats: this
-    # runs once per reading, on a handful of numbers)
-    res, (ox, oy) = spec.resolution_m, spec.origin_m
-    xs, ys = [px], [py]
-    for i in range(7):
-        a = yaw - half + i * (width / 6.0)
-        xs.append(px + reach * math.cos(a))
-        ys.append(py + reach * math.sin(a))
+    spec: GridSpec,
+    poses: np.ndarray,
+    reach: np.ndarray,
+    width: np.ndarray,
+    r_min: np.ndarray,
+    bearing: bool = True,
+) -> Cones:
+    """The cells of ``spec`` inside each reading's cone of ``width`` (rad) out to ``reach``.
+
+    ``poses`` (k, 3); ``reach``, ``width``, ``r_min`` (k,). A cell is inside when its centre is
+    within half the width of the axis, no farther than ``reach`` and no nearer than ``r_min``.
+    Readings with a non-finite pose, a width outside (0, π) or a reach outside
+    (0, 2·ABSURD_RANGE_M] have no cells (no cone to draw: a max-range reading of a sensor whose
+    max_range is inf...). Each reading's cells are searched in a window around its cone (the
+    apex and seven points along the arc, padded by a cell, clipped to the grid); the windows of
+    all readings are laid out as one array of cells, by blocks of about ``CHUNK_CELLS``.
+    """
+    poses = np.asarray(poses, np.float64).reshape(-1, 3)
+    reach = np.asarray(reach, np.float64).reshape(-1)
+    width = np.asarray(width, np.float64).reshape(-1)
+    r_min = np.asarray(r_min, np.float64).reshape(-1)
+    px, py, yaw = poses[:, 0], poses[:, 1], poses[:, 2]
     rows, cols = spec.shape
-    c0 = max(math.floor((min(xs) - ox) / res) - 1, 0)
-    r0 = max(math.floor((min(ys) - oy) / res) - 1, 0)
-    c1 = min(math.floor((max(xs) - ox) / res) + 1, cols - 1)
-    r1 = min(math.floor((max(ys) - oy) / res) + 1, rows - 1)
-    if c1 < c0 or r1 < r0:
-        return None
-    dx = (ox + (c0 + np.arange(c1 - c0 + 1) + 0.5) * res - px)[None, :]
-    dy = (oy + (r0 + np.arange(r1 - r0 + 1) + 0.5) * res - py)[:, None]
-    c, s = math.cos(yaw), math.sin(yaw)
-    along = dx * c + dy * s
-    across = dy * c - dx * s
-    d = np.sqrt(dx * dx + dy * dy)  # the distance does not depend on the rotation
-    inside = (along > d * math.cos(half)) & (d <= reach) & (d >= r_min)
-    idx = np.flatnonzero(inside)
-    if idx.size == 0:
-        return None
-    return Cone(r0, c0, inside, d.ravel()[idx], np.arctan2(across.ravel()[idx], along.ravel()[idx]))
+    res, (ox, oy) = spec.resolution_m, spec.origin_m
+    with np.errstate(invalid="ignore", over="ignore"):
+        ok = (
+            np.isfinite(poses).all(axis=1)
+            & (width > 0)
+            & (width < math.pi)
+            & (reach > 0)
+            & (reach <= 2 * ABSURD_RANGE_M)
+        )
+        half = width / 2.0
+        a = (yaw - half)[:, None] + np.arange(7) * (width / 6.0)[:, None]
+        xs = px[:, None] + reach[:, None] * np.cos(a)
+        ys = py[:, None] + reach[:, None] * np.sin(a)
+        x_lo, x_hi = np.minimum(xs.min(axis=1), px), np.maximum(xs.max(axis=1), px)
+        y_lo, y_hi = np.minimum(ys.min(axis=1), py), np.maximum(ys.max(axis=1), py)
+        # the window, clipped to the grid in floats (a far pose must not overflow an int)
+        c0 = np.clip(np.floor((x_lo - ox) / res) - 1, 0, cols)
+        r0 = np.clip(np.floor((y_lo - oy) / res) - 1, 0, rows)
+        c1 = np.clip(np.floor((x_hi - ox) / res) + 1, -1, cols - 1)
+        r1 = np.clip(np.floor((y_hi - oy) / res) + 1, -1, rows - 1)
+    ok &= (c1 >= c0) & (r1 >= r0)
+    keep = np.flatnonzero(ok)
+    empty = Cones(
+        np.zeros(0, np.intp), np.zeros(0, np.intp), np.zeros(0), np.zeros(0) if bearing else None
+    )
+    if keep.size == 0:
+        return empty
+    c0i, r0i = c0[keep].astype(np.intp), r0[keep].astype(np.intp)
+    w = c1[keep].astype(np.intp) - c0i + 1
+    h = r1[keep].astype(np.intp) - r0i + 1
+    yaw_k, half_k = yaw[keep], half[keep]
+    geo = _Geometry(
+        spec,
+        keep,
+        c0i,
+        r0i,
+        w,
+        h,
+        px[keep],
+        py[keep],
+        np.cos(yaw_k),
+        np.sin(yaw_k),
+        np.cos(half_k),
+        reach[keep],
+        r_min[keep],
+    )
+    n = w * h
+    block = (np.cumsum(n) - n) // CHUNK_CELLS
+    cuts = np.concatenate([[0], np.flatnonzero(np.diff(block)) + 1, [keep.size]])
+    parts = [geo.cells(int(a), int(b), bearing) for a, b in itertools.pairwise(cuts)]
+    if len(parts) == 1:
+        return parts[0]
+    return Cones(
+        np.concatenate([q.owner for q in parts]),
+        np.concatenate([q.flat for q in parts]),
+        np.concatenate([q.d for q in parts]),
+        np.concatenate([q.phi for q in parts if q.phi is not None]) if bearing else None,
+    )
 
 
-def _cone(
+@dataclass(frozen=True, eq=False)
+class _Geometry:
+    """The windows and cone parameters of the drawable readings (``index`` into the call)."""
+
+    spec: GridSpec
+    index: np.ndarray
+    c0: np.ndarray
+    r0: np.ndarray
+    w: np.ndarray
+    h: np.ndarray
+    px: np.ndarray
+    py: np.ndarray
+    cos_yaw: np.ndarray
+    sin_yaw: np.ndarray
+    cos_half: np.ndarray
+    reach: np.ndarray
+    r_min: np.ndarray
+
+    def cells(self, a: int, b: int, bearing: bool) -> Cones:
+        """The cone cells of readings ``a`` to ``b`` (exclusive) of the drawable ones.
+
+        A window is separable: a cell's offset from the apex is its column's ``dx`` and its
+        row's ``dy``. So the products with the axis' cosine and sine are made per window column
+        and per window row (a few hundred numbers), and each cell only gathers and adds them;
+        the arithmetic is the one of a single window's broadcast, value for value.
+        """
+        res, (ox, oy) = self.spec.resolution_m, self.spec.origin_m
+        cols = self.spec.shape[1]
+        w, h = self.w[a:b], self.h[a:b]
+        # window columns and rows of all readings, concatenated
+        col_owner = np.repeat(np.arange(a, b), w)
+        col = self.c0[col_owner] + (np.arange(col_owner.size) - np.repeat(np.cumsum(w) - w, w))
+        row_owner = np.repeat(np.arange(a, b), h)
+        row = self.r0[row_owner] + (np.arange(row_owner.size) - np.repeat(np.cumsum(h) - h, h))
+        dx = ox + (col + 0.5) * res - self.px[col_owner]
+        dy = oy + (row + 0.5) * res - self.py[row_owner]
+        xc, xs = dx * self.cos_yaw[col_owner], dx * self.sin_yaw[col_owner]
+        yc, ys = dy * self.cos_yaw[row_owner], dy * self.sin_yaw[row_owner]
+        dx2, dy2 = dx * dx, dy * dy
+        # cells: each window row repeated over its window's width
+        wr = w[row_owner - a]
+        ri = np.repeat(np.arange(row_owner.size), wr)
+        first_col = (np.cumsum(w) - w)[row_owner - a]  # the row's window's first column
+        ci = np.arange(ri.size) + np.repeat(first_col - (np.cumsum(wr) - wr), wr)
+        along = xc[ci] + ys[ri]
+        d = np.sqrt(dx2[ci] + dy2[ri])  # the distance does not depend on the rotation
+        inside = (
+            (along > d * self.cos_half[row_owner][ri])
+            & (d <= self.reach[row_owner][ri])
+            & (d >= self.r_min[row_owner][ri])
+        )
+        k = np.flatnonzero(inside)
+        ri_k, ci_k = ri[k], ci[k]
+        phi = np.arctan2(yc[ri_k] - xs[ci_k], along[k]) if bearing else None
+        return Cones(self.index[row_owner[ri_k]], row[ri_k] * cols + col[ci_k], d[k], phi)
+
+
+def _evidence(
     grid: LogOddsMap,
-    pose: np.ndarray,
-    r: float,
-    width: float,
-    r_min: float,
-    model: SonarModel,
+    cells: Cones,
+    r: np.ndarray,
+    eps: np.ndarray,
+    width: np.ndarray,
+    r_min: np.ndarray,
     lf: float,
-    lo: float,
-    surfaces: bool = False,
-) -> None:
-    """Add one reading's evidence (Elfes' model) on the window around its cone."""
-    eps = max(model.range_noise_abs, model.range_noise_rel * r)
-    cone = cone_cells(grid.spec, pose, r + eps, width, r_min)
-    if cone is None:
-        return
-    di = cone.d
-    e_a = 1.0 - (cone.phi / (width / 2.0)) ** 2
+    lo: np.ndarray,
+    surfaces: bool,
+) -> np.ndarray:
+    """Elfes' evidence of each cone cell (float32), from its reading's parameters (k,).
+
+    ``cells.owner`` indexes ``r``, ``eps``, ``width``, ``r_min`` and ``lo`` (0: free cone only).
+    """
+    o, di = cells.owner, cells.d
+    assert cells.phi is not None
+    e_a = 1.0 - (cells.phi / (width / 2.0)[o]) ** 2
     empty_end = r - eps
-    empty = di < empty_end
-    if empty_end > r_min:
-        free = lf * (1.0 - ((di - r_min) / (empty_end - r_min)) ** 2)
-    else:  # no cell lies nearer than R - eps and at least R_min
-        free = np.zeros_like(di)
-    if surfaces:  # a sonar misses surfaces (specular, multipath): see _map_occupancy
-        free = free * np.minimum(1.0, 2.0 * (1.0 - _map_occupancy(grid, cone)))
-    if lo != 0.0:
-        occupied = lo * np.maximum(1.0 - ((di - r) / eps) ** 2, 0.0)  # (never above 1)
-        val = np.where(empty, free, occupied)
-    else:
-        val = np.where(empty, free, 0.0)
+    empty = di < empty_end[o]
+    # (a reading whose R - eps is not beyond R_min has no empty cell: its free term is unused)
+    span = np.where(empty_end > r_min, empty_end - r_min, 1.0)
+    free = lf * (1.0 - ((di - r_min[o]) / span[o]) ** 2)
+    if surfaces:  # a sonar misses surfaces (specular, multipath): see map_occupancy
+        free = free * np.minimum(1.0, 2.0 * (1.0 - map_occupancy(grid, cells.flat)))
+    occupied = lo[o] * np.maximum(1.0 - ((di - r[o]) / eps[o]) ** 2, 0.0)  # (never above 1)
+    val = np.where(empty, free, occupied)
     val *= e_a
-    delta = np.zeros(cone.inside.shape, np.float32)
-    delta[cone.inside] = val
-    grid.add(cone.r0, cone.c0, delta)
+    return val.astype(np.float32)
 
 
-def _map_occupancy(grid: LogOddsMap, cone: Cone) -> np.ndarray:
-    """The occupancy probability the map holds so far in each cell of ``cone`` (0.5 unknown).
+def _add_clamped(grid: LogOddsMap, flat: np.ndarray, val: np.ndarray) -> None:
+    """Add ``val`` (float32) to the cells ``flat`` of ``grid`` (repeats sum up), then clamp."""
+    if grid.logodds.shape != grid.spec.shape:
+        raise RuntimeError("LogOddsMap: the map was spent by to_grid")
+    cells = grid.logodds.reshape(-1)
+    np.add.at(cells, flat, val)
+    lo, hi = np.float32(logit(grid.clamp_min)), np.float32(logit(grid.clamp_max))
+    cells[flat] = np.clip(cells[flat], lo, hi)
+
+
+def map_occupancy(grid: LogOddsMap, flat: np.ndarray) -> np.ndarray:
+    """The occupancy probability the map holds in the cells ``flat`` (0.5 unknown).
 
     A sonar hears a smooth surface only near normal incidence: seen obliquely, the wall beside
     a door reflects the pulse away, and the echo comes from farther (multipath) or not at all.
@@ -254,9 +374,4 @@ def _map_occupancy(grid: LogOddsMap, cone: Cone) -> np.ndarray:
     map's occupancy, ``min(1, 2·(1 - P))`` (full on unknown and free cells, none on certain
     surfaces).
     """
-    h, w = cone.inside.shape
-    rows, cols = grid.spec.shape
-    win = np.zeros((h, w), np.float32)
-    rb, cb = min(cone.r0 + h, rows), min(cone.c0 + w, cols)
-    win[: rb - cone.r0, : cb - cone.c0] = grid.logodds[cone.r0 : rb, cone.c0 : cb]
-    return 1.0 / (1.0 + np.exp(-win[cone.inside].astype(np.float64)))
+    return 1.0 / (1.0 + np.exp(-grid.logodds.reshape(-1)[flat].astype(np.float64)))

@@ -76,25 +76,60 @@ def classify_reading(
 
     ``laser_logodds`` is the laser map's log-odds array on ``spec`` (0 where unobserved);
     ``pose`` the transducer's (x, y, θ); ``r`` the range (ignored when ``is_max``); ``width``
-    the beam width (rad).
+    the beam width (rad). One reading of :func:`classify_readings`.
     """
-    look = max_range if is_max else r
-    tau = max(params.tau_abs, params.tau_rel * look)
-    cone = cone_cells(spec, pose, look + tau, width, r_min)
-    if cone is None:
-        return UNVERIFIED
-    window = laser_logodds[
-        cone.r0 : cone.r0 + cone.inside.shape[0], cone.c0 : cone.c0 + cone.inside.shape[1]
-    ]
-    p = window[cone.inside]
+    one = classify_readings(
+        laser_logodds,
+        spec,
+        np.asarray(pose, np.float64).reshape(1, 3),
+        np.array([r], np.float64),
+        np.array([width], np.float64),
+        np.array([r_min], np.float64),
+        np.array([max_range], np.float64),
+        np.array([is_max], bool),
+        params,
+    )
+    return int(one[0])
+
+
+def classify_readings(
+    laser_logodds: np.ndarray,
+    spec: GridSpec,
+    poses: np.ndarray,
+    r: np.ndarray,
+    width: np.ndarray,
+    r_min: np.ndarray,
+    max_range: np.ndarray,
+    is_max: np.ndarray,
+    params: SonarFilter,
+) -> np.ndarray:
+    """The decisions (k,) int8 of k sonar readings, all cones looked up at once.
+
+    ``poses`` (k, 3) the transducers' (x, y, θ); ``r``, ``width`` (rad), ``r_min``,
+    ``max_range``, ``is_max`` (k,), as for :func:`classify_reading`. The readings are
+    independent of each other (each sees only the laser map).
+    """
+    r = np.asarray(r, np.float64).reshape(-1)
+    is_max = np.asarray(is_max, bool).reshape(-1)
+    k = r.size
+    with np.errstate(invalid="ignore", over="ignore"):
+        look = np.where(is_max, np.asarray(max_range, np.float64).reshape(-1), r)
+        rel = params.tau_rel * look
+        tau = np.where(rel > params.tau_abs, rel, params.tau_abs)  # (as max(a, b): NaN -> a)
+        cells = cone_cells(spec, poses, look + tau, width, r_min, bearing=False)
+    o, d = cells.owner, cells.d
+    p = laser_logodds.reshape(-1)[cells.flat]
     surface = p > logit(params.occupied)
-    r_laser = float(cone.d[surface].min()) if surface.any() else math.inf
-    if is_max:
-        return REMOVE if math.isfinite(r_laser) else UNVERIFIED
-    if r > r_laser + tau:
-        return REMOVE
-    if abs(r - r_laser) <= tau:
-        return FREE_ONLY
-    near = cone.d < r - tau
-    seen = float((p[near] != 0.0).mean()) if near.any() else 1.0
-    return KEEP if seen >= params.min_seen else UNVERIFIED
+    r_laser = np.full(k, math.inf)
+    np.minimum.at(r_laser, o[surface], d[surface])
+    with np.errstate(invalid="ignore", over="ignore"):
+        near = d < (r - tau)[o]
+        n_near = np.bincount(o[near], minlength=k)
+        n_seen = np.bincount(o[near & (p != 0.0)], minlength=k)
+        seen = np.where(n_near > 0, n_seen / np.maximum(n_near, 1), 1.0)
+        decision = np.where(seen >= params.min_seen, KEEP, UNVERIFIED)
+        decision = np.where(np.abs(r - r_laser) <= tau, FREE_ONLY, decision)
+        decision = np.where(r > r_laser + tau, REMOVE, decision)
+    decision = np.where(is_max, np.where(np.isfinite(r_laser), REMOVE, UNVERIFIED), decision)
+    drawn = np.bincount(o, minlength=k) > 0
+    return np.where(drawn, decision, UNVERIFIED).astype(np.int8)
