@@ -2,7 +2,10 @@
 
 Targets (issue: Range-sensor grids): 360-beam 8 m laser scans >= 1,000 scans/s and >= 50x a
 straightforward per-beam Bresenham loop in plain Python (run here, in the same process, on the
-same scans); a 16-transducer sonar ring >= 500 rings/s. Prints figures; never fails on time.
+same scans); a 16-transducer sonar ring >= 500 rings/s, and the sonar model (all readings of a
+ring at once) >= 5x the per-reading reference of tests/support/sonar_reference.py (the model as
+it was, run here on the same rings; the sonar filter is compared the same way). Prints figures;
+never fails on time.
 
 Two kinds of laser scan: random ranges (0.5-8 m drawn afresh for every beam, 5 % max range: the
 worst case for a polygon fill, every beam a spike) and scans of the sample world
@@ -14,22 +17,27 @@ worst case for a polygon fill, every beam a spike) and scans of the sample world
 from __future__ import annotations
 
 import math
-import time
+import sys
 from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
 from timing import best_of
 
-from occfuse.core.grid import GridSpec
-from occfuse.core.mapping import LogOddsMap, logit
-from occfuse.core.sensors.laser import LaserModel, integrate_scan
-from occfuse.core.sensors.sonar import SonarModel, integrate_readings
-from occfuse.sim.rangers import laser_scan
-from occfuse.sim.trajectory import drive
-from occfuse.sim.world import LaserSpec, Mount, faces, load_world
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))  # the per-reading sonar reference lives in tests/support
 
-WORLD = Path(__file__).resolve().parents[1] / "configs" / "worlds" / "normal.yaml"
+from occfuse.core.grid import GridSpec  # noqa: E402
+from occfuse.core.mapping import LogOddsMap, logit  # noqa: E402
+from occfuse.core.sensors.laser import LaserModel, integrate_scan  # noqa: E402
+from occfuse.core.sensors.sonar import SonarModel, integrate_readings  # noqa: E402
+from occfuse.core.sensors.sonar_filter import SonarFilter, classify_readings  # noqa: E402
+from occfuse.sim.rangers import laser_scan  # noqa: E402
+from occfuse.sim.trajectory import drive  # noqa: E402
+from occfuse.sim.world import LaserSpec, Mount, faces, load_world  # noqa: E402
+from tests.support import sonar_reference as reference  # noqa: E402
+
+WORLD = ROOT / "configs" / "worlds" / "normal.yaml"
 
 SPEC = GridSpec((-20.0, -20.0), 0.05, (800, 800))
 RNG = np.random.default_rng(0)
@@ -174,24 +182,88 @@ def main() -> None:
     laser_case("random ranges (worst case)", *scans(2000))
     laser_case("scans of the sample world", *world_scans(2000))
 
-    sonar = SonarModel()
-    n_rings = 1000
+    sonar_case()
+    sonar_filter_case()
+
+
+def sonar_rings(n_rings: int) -> tuple[np.ndarray, np.ndarray]:
+    """n 16-transducer rings: poses (n, 16, 3) and ranges (n, 16) 0.3-5 m, 20 % max range."""
     axes = 2 * math.pi * np.arange(16) / 16
-    fov = np.full(16, math.radians(27.0))
-    rmin, rmax = np.full(16, 0.15), np.full(16, 10.7)
-    grid = LogOddsMap(SPEC)
     rings = RNG.uniform(0.3, 5.0, (n_rings, 16))
     rings[RNG.random((n_rings, 16)) < 0.2] = 10.7
     robots, _, _ = scans(n_rings)
-    t0 = time.perf_counter()
-    for robot, r in zip(robots, rings, strict=True):
-        ang = robot[2] + axes
-        ring = np.column_stack([robot[0] + 0.2 * np.cos(ang), robot[1] + 0.2 * np.sin(ang), ang])
-        integrate_readings(grid, ring, r, fov, rmin, rmax, sonar)
-    rate = n_rings / (time.perf_counter() - t0)
-    print("sonar ring, 16 transducers, 27 degrees, 0.3-5 m (20 % max range)")
-    print(f"  occfuse (Elfes cone)         {rate:10.0f} rings/s   target >= 500")
-    print(f"                               {rate * 16:10.0f} readings/s")
+    ang = robots[:, 2:3] + axes
+    poses = np.stack(
+        [robots[:, :1] + 0.2 * np.cos(ang), robots[:, 1:2] + 0.2 * np.sin(ang), ang], axis=-1
+    )
+    return poses, rings
+
+
+SONAR_FOV, SONAR_RMIN, SONAR_RMAX = np.full(16, math.radians(27.0)), np.full(16, 0.15), 10.7
+
+
+def sonar_case() -> None:
+    """Time the batched sonar model and the per-reading reference on the same rings."""
+    poses, rings = sonar_rings(1000)
+    rmax = np.full(16, SONAR_RMAX)
+    n_ref = 200
+
+    def run(integrate: Callable[..., object], n: int, surfaces: bool) -> Callable[[], None]:
+        def once() -> None:
+            grid = LogOddsMap(SPEC)
+            for p, r in zip(poses[:n], rings[:n], strict=True):
+                integrate(grid, p, r, SONAR_FOV, SONAR_RMIN, rmax, SonarModel(), None, surfaces)
+
+        return once
+
+    for surfaces in (False, True):
+        ours = len(poses) / best_of(run(integrate_readings, len(poses), surfaces), 3)
+        ref = n_ref / best_of(run(reference.integrate_readings, n_ref, surfaces), 3)
+        what = "one grid with the laser (surface_aware)" if surfaces else "a sonar grid"
+        print(f"sonar ring, 16 transducers, 27 degrees, 0.3-5 m (20 % max range): {what}")
+        print(
+            f"  occfuse (Elfes cones, one ring at once) {ours:8.0f} rings/s {ours * 16:9.0f}"
+            " readings/s   target >= 500 rings/s"
+        )
+        print(
+            f"  per-reading reference                  {ref:8.0f} rings/s {ref * 16:9.0f}"
+            f" readings/s   ratio {ours / ref:5.1f} x   target >= 5"
+        )
+
+
+def sonar_filter_case() -> None:
+    """Time the batched sonar filter and the per-reading one against a laser map."""
+    poses, rings = sonar_rings(300)
+    laser = LogOddsMap(SPEC)
+    lp, angles, lr = scans(20)
+    for p, r in zip(lp, lr, strict=True):
+        integrate_scan(laser, (p[0], p[1], p[2]), angles, r, 0.05, 8.0, LaserModel())
+    is_max = rings >= SONAR_RMAX - 0.05
+    params = SonarFilter()
+
+    def ours_once() -> None:
+        for p, r, m in zip(poses, rings, is_max, strict=True):
+            classify_readings(
+                laser.logodds, SPEC, p, r, SONAR_FOV, SONAR_RMIN, np.full(16, SONAR_RMAX), m, params
+            )
+
+    def ref_once() -> None:
+        for p, r, m in zip(poses, rings, is_max, strict=True):
+            for k in range(16):
+                reference.classify_reading(
+                    laser.logodds, SPEC, p[k], r[k], SONAR_FOV[k], 0.15, SONAR_RMAX, m[k], params
+                )
+
+    ours = len(poses) / best_of(ours_once, 3)
+    ref = len(poses) / best_of(ref_once, 3)
+    print("sonar filter by laser, the same rings (max-range cones reach 10.7 m)")
+    print(
+        f"  occfuse (one ring at once)             {ours:8.0f} rings/s {ours * 16:9.0f} readings/s"
+    )
+    print(
+        f"  per-reading reference                  {ref:8.0f} rings/s {ref * 16:9.0f}"
+        f" readings/s   ratio {ours / ref:5.1f} x"
+    )
 
 
 if __name__ == "__main__":

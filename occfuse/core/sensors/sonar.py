@@ -24,10 +24,20 @@ farther (multipath) or not at all, so the free cone of such a reading crosses th
 evidence on a cell fades with the occupancy the grid already holds there, ``min(1, 2·(1 − P))``:
 none against a surface the laser has mapped, full on unknown and free cells. In a grid of the
 sonar alone the test is off: the sonar's own arcs are what its free cones must correct.
+
+All readings of one call (a ring: the readings of one stamp) are one update, as one laser scan
+is: each reading's evidence is computed on the map as it was before the ring (so
+``surface_aware`` reads the map before the ring, not the ring's earlier readings), the evidence
+of all readings is added cell by cell and the map is clamped once. Where no two cones of a ring
+share a cell this is exactly the reading-by-reading update; where they do, it differs only
+when a reading-by-reading sum would have been clamped, or a reading would have faded its free
+evidence by its neighbour's arc, in between. The cones' cells and evidence of a ring are
+computed in array operations over all its readings, with no Python loop per reading.
 """
 
 from __future__ import annotations
 
+import functools
 import itertools
 import math
 from dataclasses import dataclass
@@ -179,7 +189,7 @@ class Cones:
     phi: np.ndarray | None
 
 
-CHUNK_CELLS = 1 << 20  # window cells whose arrays are built at once (bounds the memory)
+CHUNK_CELLS = 1 << 18  # window cells whose arrays are built at once (bounds the memory)
 
 
 def cone_cells(
@@ -197,65 +207,74 @@ def cone_cells(
     Readings with a non-finite pose, a width outside (0, π) or a reach outside
     (0, 2·ABSURD_RANGE_M] have no cells (no cone to draw: a max-range reading of a sensor whose
     max_range is inf...). Each reading's cells are searched in a window around its cone (the
-    apex and seven points along the arc, padded by a cell, clipped to the grid); the windows of
-    all readings are laid out as one array of cells, by blocks of about ``CHUNK_CELLS``.
+    apex and seven points along the arc, padded by a cell, clipped to the grid), and on each
+    row of the window only along the cone's chord (widened by a cell or two); the rows of all
+    readings are laid out as one array of cells, by blocks of about ``CHUNK_CELLS``.
     """
     poses = np.asarray(poses, np.float64).reshape(-1, 3)
     reach = np.asarray(reach, np.float64).reshape(-1)
     width = np.asarray(width, np.float64).reshape(-1)
     r_min = np.asarray(r_min, np.float64).reshape(-1)
-    px, py, yaw = poses[:, 0], poses[:, 1], poses[:, 2]
     rows, cols = spec.shape
     res, (ox, oy) = spec.resolution_m, spec.origin_m
-    with np.errstate(invalid="ignore", over="ignore"):
-        ok = (
-            np.isfinite(poses).all(axis=1)
-            & (width > 0)
-            & (width < math.pi)
-            & (reach > 0)
-            & (reach <= 2 * ABSURD_RANGE_M)
-        )
+    with np.errstate(invalid="ignore", over="ignore", divide="ignore"):
+        ok = np.isfinite(poses).all(axis=1) & (width > 0) & (width < math.pi)
+        ok &= (reach > 0) & (reach <= 2 * ABSURD_RANGE_M)
+        keep = np.flatnonzero(ok)
+        px, py, yaw = poses[keep].T
+        reach, width, r_min = reach[keep], width[keep], r_min[keep]
         half = width / 2.0
-        a = (yaw - half)[:, None] + np.arange(7) * (width / 6.0)[:, None]
-        xs = px[:, None] + reach[:, None] * np.cos(a)
-        ys = py[:, None] + reach[:, None] * np.sin(a)
-        x_lo, x_hi = np.minimum(xs.min(axis=1), px), np.maximum(xs.max(axis=1), px)
-        y_lo, y_hi = np.minimum(ys.min(axis=1), py), np.maximum(ys.max(axis=1), py)
+        ang = np.empty((keep.size, 9))
+        ang[:, :7] = (yaw - half)[:, None] + np.arange(7) * (width / 6.0)[:, None]
+        ang[:, 7], ang[:, 8] = yaw, half
+        cos, sin = np.cos(ang), np.sin(ang)
+        xs = px[:, None] + reach[:, None] * cos[:, :7]
+        ys = py[:, None] + reach[:, None] * sin[:, :7]
+        ends = np.stack(
+            [
+                np.minimum(xs.min(axis=1), px),
+                np.minimum(ys.min(axis=1), py),
+                np.maximum(xs.max(axis=1), px),
+                np.maximum(ys.max(axis=1), py),
+            ]
+        )
         # the window, clipped to the grid in floats (a far pose must not overflow an int)
-        c0 = np.clip(np.floor((x_lo - ox) / res) - 1, 0, cols)
-        r0 = np.clip(np.floor((y_lo - oy) / res) - 1, 0, rows)
-        c1 = np.clip(np.floor((x_hi - ox) / res) + 1, -1, cols - 1)
-        r1 = np.clip(np.floor((y_hi - oy) / res) + 1, -1, rows - 1)
-    ok &= (c1 >= c0) & (r1 >= r0)
-    keep = np.flatnonzero(ok)
-    empty = Cones(
-        np.zeros(0, np.intp), np.zeros(0, np.intp), np.zeros(0), np.zeros(0) if bearing else None
-    )
-    if keep.size == 0:
-        return empty
-    c0i, r0i = c0[keep].astype(np.intp), r0[keep].astype(np.intp)
-    w = c1[keep].astype(np.intp) - c0i + 1
-    h = r1[keep].astype(np.intp) - r0i + 1
-    yaw_k, half_k = yaw[keep], half[keep]
-    geo = _Geometry(
-        spec,
-        keep,
-        c0i,
-        r0i,
-        w,
-        h,
-        px[keep],
-        py[keep],
-        np.cos(yaw_k),
-        np.sin(yaw_k),
-        np.cos(half_k),
-        reach[keep],
-        r_min[keep],
-    )
-    n = w * h
+        win = np.floor((ends - np.array([[ox], [oy], [ox], [oy]])) / res) + _PAD
+        win = np.minimum(
+            np.maximum(win, [[0], [0], [-1], [-1]]), [[cols], [rows], [cols - 1], [rows - 1]]
+        )
+    good = (win[2] >= win[0]) & (win[3] >= win[1])
+    if not good.any():
+        return _no_cells(bearing)
+    # per reading: apex, axis, half width's cosine, reach, r_min, edge normals, window columns
+    table = np.column_stack(
+        [
+            px,
+            py,
+            cos[:, 7],
+            sin[:, 7],
+            cos[:, 8],
+            reach,
+            r_min,
+            -sin[:, 0],
+            sin[:, 6],
+            cos[:, 0],
+            -cos[:, 6],
+            win[0],
+            win[2],
+        ]
+    )[good]
+    r0 = win[1, good].astype(np.intp)
+    h = win[3, good].astype(np.intp) - r0 + 1
+    owner = np.repeat(np.arange(h.size), h)
+    row = np.arange(owner.size) + np.repeat(r0 - (np.cumsum(h) - h), h)
+    per_row = table[owner]
+    dy = oy + (row + 0.5) * res - per_row[:, _PY]
+    first, n = _chord(spec, per_row, dy)
+    rows_of = _Rows(spec, keep[good][owner], row, first, n, dy, per_row)
     block = (np.cumsum(n) - n) // CHUNK_CELLS
-    cuts = np.concatenate([[0], np.flatnonzero(np.diff(block)) + 1, [keep.size]])
-    parts = [geo.cells(int(a), int(b), bearing) for a, b in itertools.pairwise(cuts)]
+    cuts = np.concatenate([[0], np.flatnonzero(np.diff(block)) + 1, [owner.size]])
+    parts = [rows_of.cells(int(a), int(b), bearing) for a, b in itertools.pairwise(cuts)]
     if len(parts) == 1:
         return parts[0]
     return Cones(
@@ -266,61 +285,105 @@ def cone_cells(
     )
 
 
+_PAD = np.array([[-1.0], [-1.0], [1.0], [1.0]])  # (a cell around the window)
+
+# the columns of the per-reading table that cone_cells gathers onto each window row
+_PX, _PY, _COS, _SIN, _COS_HALF, _REACH, _R_MIN = range(7)
+_A, _B = slice(7, 9), slice(9, 11)  # the edges' inward normals (a, b): a·dx + b·dy >= 0
+_C0, _C1 = 11, 12  # the window's first and last column
+
+
+def _no_cells(bearing: bool) -> Cones:
+    none = np.zeros(0, np.intp)
+    return Cones(none, none, np.zeros(0), np.zeros(0) if bearing else None)
+
+
+def _chord(spec: GridSpec, per_row: np.ndarray, dy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The first column and the number of columns of a cone's chord on each window row.
+
+    ``per_row``: each row's reading (cone_cells' table), ``dy`` the row centre's offset from
+    the apex. The cone is the disc of its reach cut by the half-planes of its two edges (the
+    half width is below π/2); both are widened by half a cell and the columns by one more, so
+    that every cell centre inside the cone as ``_Rows.cells`` tests it, whatever its rounding,
+    lies on the chord; the chord is clipped to the window.
+    """
+    res, ox = spec.resolution_m, spec.origin_m[0]
+    m = 0.5 * res
+    a, b = per_row[:, _A], per_row[:, _B]
+    with np.errstate(invalid="ignore", over="ignore"):
+        reach = per_row[:, _REACH] + m
+        chord = np.sqrt(np.maximum(reach * reach - dy * dy, 0.0))
+        bdy = b * dy[:, None]
+        bound = (-m - bdy) / np.where(a == 0, 1.0, a)  # a·dx >= -m - b·dy
+        lo = np.maximum(np.where(a > 0, bound, -np.inf).max(axis=1), -chord)
+        hi = np.minimum(np.where(a < 0, bound, np.inf).min(axis=1), chord)
+        dead = (np.abs(dy) > reach) | ((a == 0) & (bdy < -m)).any(axis=1)
+        px = per_row[:, _PX]
+        first = np.ceil((px + lo - ox) / res - 0.5) - 1
+        last = np.floor((px + hi - ox) / res - 0.5) + 1
+    c0, c1 = per_row[:, _C0], per_row[:, _C1]
+    first = np.minimum(np.maximum(first, c0), c1 + 1)
+    n = np.maximum(np.minimum(last, c1) - first + 1, 0)
+    n[dead] = 0
+    return first.astype(np.intp), n.astype(np.intp)
+
+
+@functools.lru_cache(maxsize=8)
+def _column_centres(ox: float, res: float, cols: int) -> np.ndarray:
+    """The x of each grid column's centre, ``ox + (c + 0.5)·res`` (read-only)."""
+    x = ox + (np.arange(cols) + 0.5) * res
+    x.flags.writeable = False
+    return x
+
+
 @dataclass(frozen=True, eq=False)
-class _Geometry:
-    """The windows and cone parameters of the drawable readings (``index`` into the call)."""
+class _Rows:
+    """The window rows of cone_cells: ``n`` cells to test on each from column ``first``.
+
+    ``reading``: the reading (index in the call) of each row; ``dy``: the row centre's offset
+    from the apex; ``per_row``: its reading's row of cone_cells' table.
+    """
 
     spec: GridSpec
-    index: np.ndarray
-    c0: np.ndarray
-    r0: np.ndarray
-    w: np.ndarray
-    h: np.ndarray
-    px: np.ndarray
-    py: np.ndarray
-    cos_yaw: np.ndarray
-    sin_yaw: np.ndarray
-    cos_half: np.ndarray
-    reach: np.ndarray
-    r_min: np.ndarray
+    reading: np.ndarray
+    row: np.ndarray
+    first: np.ndarray
+    n: np.ndarray
+    dy: np.ndarray
+    per_row: np.ndarray
 
     def cells(self, a: int, b: int, bearing: bool) -> Cones:
-        """The cone cells of readings ``a`` to ``b`` (exclusive) of the drawable ones.
+        """The cone cells on rows ``a`` to ``b`` (exclusive).
 
-        A window is separable: a cell's offset from the apex is its column's ``dx`` and its
-        row's ``dy``. So the products with the axis' cosine and sine are made per window column
-        and per window row (a few hundred numbers), and each cell only gathers and adds them;
-        the arithmetic is the one of a single window's broadcast, value for value.
+        The arithmetic is that of one reading's window broadcast over its rows and columns,
+        value for value: ``dx = ox + (c + 0.5)·res - px``, ``along = dx·cos θ + dy·sin θ``,
+        ``across = dy·cos θ - dx·sin θ``, ``d = sqrt(dx² + dy²)``; a cell is inside when
+        ``along > d·cos(ω/2)`` and ``r_min <= d <= reach``.
         """
-        res, (ox, oy) = self.spec.resolution_m, self.spec.origin_m
-        cols = self.spec.shape[1]
-        w, h = self.w[a:b], self.h[a:b]
-        # window columns and rows of all readings, concatenated
-        col_owner = np.repeat(np.arange(a, b), w)
-        col = self.c0[col_owner] + (np.arange(col_owner.size) - np.repeat(np.cumsum(w) - w, w))
-        row_owner = np.repeat(np.arange(a, b), h)
-        row = self.r0[row_owner] + (np.arange(row_owner.size) - np.repeat(np.cumsum(h) - h, h))
-        dx = ox + (col + 0.5) * res - self.px[col_owner]
-        dy = oy + (row + 0.5) * res - self.py[row_owner]
-        xc, xs = dx * self.cos_yaw[col_owner], dx * self.sin_yaw[col_owner]
-        yc, ys = dy * self.cos_yaw[row_owner], dy * self.sin_yaw[row_owner]
-        dx2, dy2 = dx * dx, dy * dy
-        # cells: each window row repeated over its window's width
-        wr = w[row_owner - a]
-        ri = np.repeat(np.arange(row_owner.size), wr)
-        first_col = (np.cumsum(w) - w)[row_owner - a]  # the row's window's first column
-        ci = np.arange(ri.size) + np.repeat(first_col - (np.cumsum(wr) - wr), wr)
-        along = xc[ci] + ys[ri]
-        d = np.sqrt(dx2[ci] + dy2[ri])  # the distance does not depend on the rotation
-        inside = (
-            (along > d * self.cos_half[row_owner][ri])
-            & (d <= self.reach[row_owner][ri])
-            & (d >= self.r_min[row_owner][ri])
-        )
+        n = self.n[a:b]
+        rows = self.per_row[a:b]
+        dy = self.dy[a:b]
+
+        def each(v: np.ndarray) -> np.ndarray:  # a value per row, on each cell of the row
+            return np.repeat(v, n)
+
+        start = np.cumsum(n) - n
+        col = np.arange(int(n.sum())) + each(self.first[a:b] - start)
+        x = _column_centres(self.spec.origin_m[0], self.spec.resolution_m, self.spec.shape[1])
+        dx = x[col] - each(rows[:, _PX])
+        along = dx * each(rows[:, _COS]) + each(dy * rows[:, _SIN])
+        d = np.sqrt(dx * dx + each(dy * dy))  # (the distance needs no rotation)
+        inside = along > d * each(rows[:, _COS_HALF])
+        inside &= d <= each(rows[:, _REACH])
+        inside &= d >= each(rows[:, _R_MIN])
         k = np.flatnonzero(inside)
-        ri_k, ci_k = ri[k], ci[k]
-        phi = np.arctan2(yc[ri_k] - xs[ci_k], along[k]) if bearing else None
-        return Cones(self.index[row_owner[ri_k]], row[ri_k] * cols + col[ci_k], d[k], phi)
+        rk = np.searchsorted(start, k, side="right") - 1  # the rows of the inside cells
+        phi = None
+        if bearing:  # (along > 0 inside: atan2(across, along) is asin(across / d))
+            across = dy[rk] * rows[rk, _COS] - dx[k] * rows[rk, _SIN]
+            phi = np.arcsin(across / d[k])
+        flat = self.row[a:b][rk] * self.spec.shape[1] + col[k]
+        return Cones(self.reading[a:b][rk], flat, d[k], phi)
 
 
 def _evidence(

@@ -28,6 +28,10 @@ the laser has not seen the cone                unverified  kept as it is, counte
 
 Crosstalk (a spurious short reading) looks like a low obstacle to this test; it is left to the
 Bayes update, where later readings outvote it.
+
+:func:`classify_readings` decides all readings of a ring in one lookup of the laser map (the
+cones' cells of all readings at once, then per-reading minima and counts); a reading sees only
+the laser map, so its decision is the same as alone (:func:`classify_reading`).
 """
 
 from __future__ import annotations
