@@ -189,7 +189,7 @@ class Cones:
     phi: np.ndarray | None
 
 
-CHUNK_CELLS = 1 << 18  # window cells whose arrays are built at once (bounds the memory)
+CHUNK_CELLS = 1 << 16  # cells tested at once: their arrays stay in the cache, memory bounded
 
 
 def cone_cells(
@@ -243,40 +243,35 @@ def cone_cells(
         win = np.minimum(
             np.maximum(win, [[0], [0], [-1], [-1]]), [[cols], [rows], [cols - 1], [rows - 1]]
         )
-    good = (win[2] >= win[0]) & (win[3] >= win[1])
-    if not good.any():
-        return _no_cells(bearing)
-    # per reading: apex, axis, half width's cosine, reach, r_min, edge normals, window columns
-    table = np.column_stack(
-        [
-            px,
-            py,
-            cos[:, 7],
-            sin[:, 7],
-            cos[:, 8],
-            reach,
-            r_min,
-            -sin[:, 0],
-            sin[:, 6],
-            cos[:, 0],
-            -cos[:, 6],
-            win[0],
-            win[2],
-        ]
-    )[good]
+        good = np.flatnonzero((win[2] >= win[0]) & (win[3] >= win[1]))
+        if good.size == 0:
+            return _no_cells(bearing)
+        table = _table(spec, px, py, reach, r_min, cos, sin, win)[:, good]
     r0 = win[1, good].astype(np.intp)
     h = win[3, good].astype(np.intp) - r0 + 1
     owner = np.repeat(np.arange(h.size), h)
     row = np.arange(owner.size) + np.repeat(r0 - (np.cumsum(h) - h), h)
-    per_row = table[owner]
-    dy = oy + (row + 0.5) * res - per_row[:, _PY]
-    first, n = _chord(spec, per_row, dy)
-    rows_of = _Rows(spec, keep[good][owner], row, first, n, dy, per_row)
+    per_row = table[:, owner]  # (parameters, rows): each parameter contiguous
+    dy = oy + (row + 0.5) * res - per_row[_PY]
+    with np.errstate(invalid="ignore", over="ignore"):  # (an apex far off the grid)
+        first, n = _chord(per_row, dy, res)
+    # the window columns of all readings: dx and its products with the axis, per column
+    c0 = table[_C0].astype(np.intp)
+    w = table[_C1].astype(np.intp) - c0 + 1
+    c_owner = np.repeat(np.arange(w.size), w)
+    c_start = np.cumsum(w) - w
+    col = np.arange(c_owner.size) + np.repeat(c0 - c_start, w)
+    x = _column_centres(ox, res, cols)
+    dx = x[col] - table[_PX, c_owner]
+    columns = _Columns(col, dx, dx * table[_COS, c_owner], dx * table[_SIN, c_owner], dx * dx)
+    # each row's first cell's column in that table
+    at = (c_start - c0)[owner] + first
+    rows_of = _Rows(spec, keep[good][owner], row, at, n, dy, per_row, columns)
+    if int(n.sum()) <= CHUNK_CELLS:
+        return rows_of.cells(0, owner.size, bearing)
     block = (np.cumsum(n) - n) // CHUNK_CELLS
     cuts = np.concatenate([[0], np.flatnonzero(np.diff(block)) + 1, [owner.size]])
     parts = [rows_of.cells(int(a), int(b), bearing) for a, b in itertools.pairwise(cuts)]
-    if len(parts) == 1:
-        return parts[0]
     return Cones(
         np.concatenate([q.owner for q in parts]),
         np.concatenate([q.flat for q in parts]),
@@ -287,10 +282,48 @@ def cone_cells(
 
 _PAD = np.array([[-1.0], [-1.0], [1.0], [1.0]])  # (a cell around the window)
 
-# the columns of the per-reading table that cone_cells gathers onto each window row
+# the rows of the per-reading table that cone_cells gathers onto each window row
 _PX, _PY, _COS, _SIN, _COS_HALF, _REACH, _R_MIN = range(7)
-_A, _B = slice(7, 9), slice(9, 11)  # the edges' inward normals (a, b): a·dx + b·dy >= 0
-_C0, _C1 = 11, 12  # the window's first and last column
+_CHORD = 7  # (reach + half a cell)², the disc the chord is cut from
+_LO, _HI = slice(8, 12), slice(12, 16)  # the edges' bounds on dx: (α1, β1, α2, β2), α + β·dy
+_XI, _C0, _C1 = 16, 17, 18  # (px - ox) / res; the window's first and last column
+
+
+def _table(
+    spec: GridSpec,
+    px: np.ndarray,
+    py: np.ndarray,
+    reach: np.ndarray,
+    r_min: np.ndarray,
+    cos: np.ndarray,
+    sin: np.ndarray,
+    win: np.ndarray,
+) -> np.ndarray:
+    """The per-reading parameters (19, k) that the window rows and their cells need.
+
+    The cone's edge at yaw - ω/2 (unit vector e1) bounds it by ``cross(e1, v) >= 0``, the one
+    at yaw + ω/2 (e2) by ``cross(v, e2) >= 0``: ``a·dx + b·dy >= 0``, widened to ``>= -m``
+    (half a cell). Where ``a > 0`` that is ``dx >= α + β·dy`` with ``α = -m/a``, ``β = -b/a``;
+    where ``a < 0`` an upper bound; an edge with ``|a|`` tiny bounds nothing (the chord is then
+    only wider). Unused bounds are ``α = ∓inf``, ``β = 0``.
+    """
+    m = 0.5 * spec.resolution_m
+    t = np.empty((19, px.size))
+    t[_PX], t[_PY], t[_COS], t[_SIN], t[_COS_HALF] = px, py, cos[:, 7], sin[:, 7], cos[:, 8]
+    t[_REACH], t[_R_MIN] = reach, r_min
+    t[_CHORD] = (reach + m) ** 2
+    a = np.stack([-sin[:, 0], sin[:, 6]])
+    b = np.stack([cos[:, 0], -cos[:, 6]])
+    lower, upper = a > 1e-9, a < -1e-9
+    safe = np.where(lower | upper, a, 1.0)
+    alpha, beta = -m / safe, -b / safe
+    t[8:12:2] = np.where(lower, alpha, -np.inf)
+    t[9:12:2] = np.where(lower, beta, 0.0)
+    t[12:16:2] = np.where(upper, alpha, np.inf)
+    t[13:16:2] = np.where(upper, beta, 0.0)
+    t[_XI] = (px - spec.origin_m[0]) / spec.resolution_m
+    t[_C0], t[_C1] = win[0], win[2]
+    return t
 
 
 def _no_cells(bearing: bool) -> Cones:
@@ -298,33 +331,31 @@ def _no_cells(bearing: bool) -> Cones:
     return Cones(none, none, np.zeros(0), np.zeros(0) if bearing else None)
 
 
-def _chord(spec: GridSpec, per_row: np.ndarray, dy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def _chord(per_row: np.ndarray, dy: np.ndarray, res: float) -> tuple[np.ndarray, np.ndarray]:
     """The first column and the number of columns of a cone's chord on each window row.
 
-    ``per_row``: each row's reading (cone_cells' table), ``dy`` the row centre's offset from
-    the apex. The cone is the disc of its reach cut by the half-planes of its two edges (the
-    half width is below π/2); both are widened by half a cell and the columns by one more, so
-    that every cell centre inside the cone as ``_Rows.cells`` tests it, whatever its rounding,
-    lies on the chord; the chord is clipped to the window.
+    ``per_row``: each row's reading (cone_cells' table, by rows), ``dy`` the row centre's
+    offset from the apex. The cone is the disc of its reach cut by the half-planes of its two
+    edges (the half width is below π/2); both are widened by half a cell and the columns by
+    one more, so that every cell centre inside the cone as ``_Rows.cells`` tests it, whatever
+    its rounding, lies on the chord; the chord is clipped to the window.
     """
-    res, ox = spec.resolution_m, spec.origin_m[0]
-    m = 0.5 * res
-    a, b = per_row[:, _A], per_row[:, _B]
-    with np.errstate(invalid="ignore", over="ignore"):
-        reach = per_row[:, _REACH] + m
-        chord = np.sqrt(np.maximum(reach * reach - dy * dy, 0.0))
-        bdy = b * dy[:, None]
-        bound = (-m - bdy) / np.where(a == 0, 1.0, a)  # a·dx >= -m - b·dy
-        lo = np.maximum(np.where(a > 0, bound, -np.inf).max(axis=1), -chord)
-        hi = np.minimum(np.where(a < 0, bound, np.inf).min(axis=1), chord)
-        dead = (np.abs(dy) > reach) | ((a == 0) & (bdy < -m)).any(axis=1)
-        px = per_row[:, _PX]
-        first = np.ceil((px + lo - ox) / res - 0.5) - 1
-        last = np.floor((px + hi - ox) / res - 0.5) + 1
-    c0, c1 = per_row[:, _C0], per_row[:, _C1]
+    inv = 1.0 / res
+    left = per_row[_CHORD] - dy * dy  # < 0: the row misses the disc
+    chord = np.sqrt(np.maximum(left, 0.0))
+    lo = np.maximum(
+        np.maximum(per_row[8] + per_row[9] * dy, per_row[10] + per_row[11] * dy), -chord
+    )
+    hi = np.minimum(
+        np.minimum(per_row[12] + per_row[13] * dy, per_row[14] + per_row[15] * dy), chord
+    )
+    xi = per_row[_XI]
+    first = np.ceil((lo * inv + xi) - 1.5)  # (a cell beyond the chord's first centre)
+    last = np.floor((hi * inv + xi) + 0.5)
+    c0, c1 = per_row[_C0], per_row[_C1]
     first = np.minimum(np.maximum(first, c0), c1 + 1)
     n = np.maximum(np.minimum(last, c1) - first + 1, 0)
-    n[dead] = 0
+    n[left < 0] = 0
     return first.astype(np.intp), n.astype(np.intp)
 
 
@@ -337,53 +368,68 @@ def _column_centres(ox: float, res: float, cols: int) -> np.ndarray:
 
 
 @dataclass(frozen=True, eq=False)
+class _Columns:
+    """The window columns of cone_cells' readings: the grid column ``col`` and, for the
+    column's reading, ``dx = ox + (col + 0.5)·res - px``, ``dx·cos θ``, ``dx·sin θ``, ``dx²``.
+    """
+
+    col: np.ndarray
+    dx: np.ndarray
+    dx_cos: np.ndarray
+    dx_sin: np.ndarray
+    dx2: np.ndarray
+
+
+@dataclass(frozen=True, eq=False)
 class _Rows:
-    """The window rows of cone_cells: ``n`` cells to test on each from column ``first``.
+    """The window rows of cone_cells: ``n`` cells to test on each, from ``at`` in ``columns``.
 
     ``reading``: the reading (index in the call) of each row; ``dy``: the row centre's offset
-    from the apex; ``per_row``: its reading's row of cone_cells' table.
+    from the apex; ``per_row``: its reading's column of cone_cells' table.
     """
 
     spec: GridSpec
     reading: np.ndarray
     row: np.ndarray
-    first: np.ndarray
+    at: np.ndarray
     n: np.ndarray
     dy: np.ndarray
     per_row: np.ndarray
+    columns: _Columns
 
     def cells(self, a: int, b: int, bearing: bool) -> Cones:
         """The cone cells on rows ``a`` to ``b`` (exclusive).
 
-        The arithmetic is that of one reading's window broadcast over its rows and columns,
-        value for value: ``dx = ox + (c + 0.5)·res - px``, ``along = dx·cos θ + dy·sin θ``,
+        A window is separable: the arithmetic is that of one reading's window broadcast over
+        its rows and columns, value for value: ``along = dx·cos θ + dy·sin θ``,
         ``across = dy·cos θ - dx·sin θ``, ``d = sqrt(dx² + dy²)``; a cell is inside when
         ``along > d·cos(ω/2)`` and ``r_min <= d <= reach``.
         """
         n = self.n[a:b]
-        rows = self.per_row[a:b]
+        rows = self.per_row[:, a:b]
         dy = self.dy[a:b]
+        cs = self.columns
 
         def each(v: np.ndarray) -> np.ndarray:  # a value per row, on each cell of the row
             return np.repeat(v, n)
 
         start = np.cumsum(n) - n
-        col = np.arange(int(n.sum())) + each(self.first[a:b] - start)
-        x = _column_centres(self.spec.origin_m[0], self.spec.resolution_m, self.spec.shape[1])
-        dx = x[col] - each(rows[:, _PX])
-        along = dx * each(rows[:, _COS]) + each(dy * rows[:, _SIN])
-        d = np.sqrt(dx * dx + each(dy * dy))  # (the distance needs no rotation)
-        inside = along > d * each(rows[:, _COS_HALF])
-        inside &= d <= each(rows[:, _REACH])
-        inside &= d >= each(rows[:, _R_MIN])
+        t = np.arange(int(start[-1] + n[-1]) if n.size else 0) + each(self.at[a:b] - start)
+        along = cs.dx_cos[t] + each(dy * rows[_SIN])
+        d = np.sqrt(cs.dx2[t] + each(dy * dy))  # (the distance needs no rotation)
+        inside = along > d * each(rows[_COS_HALF])
+        inside &= d <= each(rows[_REACH])
+        inside &= d >= each(rows[_R_MIN])
         k = np.flatnonzero(inside)
-        rk = np.searchsorted(start, k, side="right") - 1  # the rows of the inside cells
+        rk = np.repeat(np.arange(n.size), n)[k]  # the row (from a) of each inside cell
+        tk = t[k]
+        d_k = d[k]
         phi = None
         if bearing:  # (along > 0 inside: atan2(across, along) is asin(across / d))
-            across = dy[rk] * rows[rk, _COS] - dx[k] * rows[rk, _SIN]
-            phi = np.arcsin(across / d[k])
-        flat = self.row[a:b][rk] * self.spec.shape[1] + col[k]
-        return Cones(self.reading[a:b][rk], flat, d[k], phi)
+            across = (dy * rows[_COS])[rk] - cs.dx_sin[tk]
+            phi = np.arcsin(across / d_k)
+        base = self.row[a:b] * self.spec.shape[1]
+        return Cones(self.reading[a:b][rk], base[rk] + cs.col[tk], d_k, phi)
 
 
 def _evidence(
@@ -400,20 +446,32 @@ def _evidence(
     """Elfes' evidence of each cone cell (float32), from its reading's parameters (k,).
 
     ``cells.owner`` indexes ``r``, ``eps``, ``width``, ``r_min`` and ``lo`` (0: free cone only).
+    Both terms are ``coef · max(1 - ((δ - a) / s)², 0)``: ``l_free`` with ``a = R_min``,
+    ``s = R - ε - R_min`` on the empty region (where the max is idle: ``δ < R - ε``), ``l_occ``
+    with ``a = R``, ``s = ε`` on the band; so each cell takes its three numbers from a table
+    of two rows per reading.
     """
     o, di = cells.owner, cells.d
     assert cells.phi is not None
-    e_a = 1.0 - (cells.phi / (width / 2.0)[o]) ** 2
+    counts = np.bincount(o, minlength=r.size)
     empty_end = r - eps
-    empty = di < empty_end[o]
+    band = di >= np.repeat(empty_end, counts)  # not empty: on the band (or beyond, never)
     # (a reading whose R - eps is not beyond R_min has no empty cell: its free term is unused)
     span = np.where(empty_end > r_min, empty_end - r_min, 1.0)
-    free = lf * (1.0 - ((di - r_min[o]) / span[o]) ** 2)
-    if surfaces:  # a sonar misses surfaces (specular, multipath): see map_occupancy
-        free = free * np.minimum(1.0, 2.0 * (1.0 - map_occupancy(grid, cells.flat)))
-    occupied = lo[o] * np.maximum(1.0 - ((di - r[o]) / eps[o]) ** 2, 0.0)  # (never above 1)
-    val = np.where(empty, free, occupied)
-    val *= e_a
+    table = np.empty((3, r.size, 2))
+    table[0, :, 0], table[0, :, 1] = r_min, r
+    table[1, :, 0], table[1, :, 1] = span, eps
+    table[2, :, 0], table[2, :, 1] = lf, lo
+    pick = 2 * o + band
+    a, s, coef = table.reshape(3, -1)[:, pick]
+    u = (di - a) / s
+    val = 1.0 - u * u
+    np.maximum(val, 0.0, out=val)  # (never above 1)
+    val *= coef
+    if surfaces:  # a sonar misses surfaces (specular, multipath): see free_share
+        val *= np.where(band, 1.0, free_share(grid, cells.flat))
+    q = cells.phi / np.repeat(width / 2.0, counts)
+    val *= 1.0 - q * q
     return val.astype(np.float32)
 
 
@@ -427,14 +485,20 @@ def _add_clamped(grid: LogOddsMap, flat: np.ndarray, val: np.ndarray) -> None:
     cells[flat] = np.clip(cells[flat], lo, hi)
 
 
-def map_occupancy(grid: LogOddsMap, flat: np.ndarray) -> np.ndarray:
-    """The occupancy probability the map holds in the cells ``flat`` (0.5 unknown).
+def free_share(grid: LogOddsMap, flat: np.ndarray) -> np.ndarray:
+    """The share ``min(1, 2·(1 - P))`` of a free cone's evidence on the cells ``flat``.
 
-    A sonar hears a smooth surface only near normal incidence: seen obliquely, the wall beside
-    a door reflects the pulse away, and the echo comes from farther (multipath) or not at all.
-    So a reading whose free cone crosses a surface that the map already holds (the laser's wall
-    in one grid) says nothing against that surface: its free evidence there fades with the
-    map's occupancy, ``min(1, 2·(1 - P))`` (full on unknown and free cells, none on certain
-    surfaces).
+    ``P`` is the occupancy probability the map holds (0.5 unknown). A sonar hears a smooth
+    surface only near normal incidence: seen obliquely, the wall beside a door reflects the
+    pulse away, and the echo comes from farther (multipath) or not at all. So a reading whose
+    free cone crosses a surface that the map already holds (the laser's wall in one grid) says
+    nothing against that surface: its free evidence there fades with the map's occupancy (full
+    on unknown and free cells, none on certain surfaces). The share is 1 exactly wherever
+    ``P <= 0.5`` (log-odds <= 0), so ``P`` is computed only where it is higher.
     """
-    return 1.0 / (1.0 + np.exp(-grid.logodds.reshape(-1)[flat].astype(np.float64)))
+    lg = grid.logodds.reshape(-1)[flat]
+    share = np.ones(flat.shape)
+    up = np.flatnonzero(lg > 0)
+    p = 1.0 / (1.0 + np.exp(-lg[up].astype(np.float64)))
+    share[up] = np.minimum(1.0, 2.0 * (1.0 - p))
+    return share
