@@ -202,15 +202,27 @@ def sonar_rings(n_rings: int) -> tuple[np.ndarray, np.ndarray]:
 SONAR_FOV, SONAR_RMIN, SONAR_RMAX = np.full(16, math.radians(27.0)), np.full(16, 0.15), 10.7
 
 
+def laser_map() -> LogOddsMap:
+    """A laser map of 20 random scans around the rings' poses (the sonar's surfaces)."""
+    laser = LogOddsMap(SPEC)
+    lp, angles, lr = scans(20)
+    for p, r in zip(lp, lr, strict=True):
+        integrate_scan(laser, (p[0], p[1], p[2]), angles, r, 0.05, 8.0, LaserModel())
+    return laser
+
+
 def sonar_case() -> None:
     """Time the batched sonar model and the per-reading reference on the same rings."""
     poses, rings = sonar_rings(1000)
     rmax = np.full(16, SONAR_RMAX)
     n_ref = 200
+    walls = laser_map()
 
     def run(integrate: Callable[..., object], n: int, surfaces: bool) -> Callable[[], None]:
         def once() -> None:
             grid = LogOddsMap(SPEC)
+            if surfaces:  # (the sonar's free cones then read the laser's walls)
+                grid.logodds[:] = walls.logodds
             for p, r in zip(poses[:n], rings[:n], strict=True):
                 integrate(grid, p, r, SONAR_FOV, SONAR_RMIN, rmax, SonarModel(), None, surfaces)
 
@@ -234,10 +246,7 @@ def sonar_case() -> None:
 def sonar_filter_case() -> None:
     """Time the batched sonar filter and the per-reading one against a laser map."""
     poses, rings = sonar_rings(300)
-    laser = LogOddsMap(SPEC)
-    lp, angles, lr = scans(20)
-    for p, r in zip(lp, lr, strict=True):
-        integrate_scan(laser, (p[0], p[1], p[2]), angles, r, 0.05, 8.0, LaserModel())
+    laser = laser_map()
     is_max = rings >= SONAR_RMAX - 0.05
     params = SonarFilter()
 

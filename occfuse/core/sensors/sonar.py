@@ -165,6 +165,8 @@ def integrate_readings(
     cells = cone_cells(grid.spec, poses[draw], rk + eps, width[draw], r_min[draw])
     if cells.flat.size == 0:
         return stats
+    if grid.logodds.shape != grid.spec.shape:
+        raise RuntimeError("LogOddsMap: the map was spent by to_grid")
     val = _evidence(
         grid, cells, rk, eps, width[draw], r_min[draw], lf, l_occ, surfaces and model.surface_aware
     )
@@ -477,8 +479,6 @@ def _evidence(
 
 def _add_clamped(grid: LogOddsMap, flat: np.ndarray, val: np.ndarray) -> None:
     """Add ``val`` (float32) to the cells ``flat`` of ``grid`` (repeats sum up), then clamp."""
-    if grid.logodds.shape != grid.spec.shape:
-        raise RuntimeError("LogOddsMap: the map was spent by to_grid")
     cells = grid.logodds.reshape(-1)
     np.add.at(cells, flat, val)
     lo, hi = np.float32(logit(grid.clamp_min)), np.float32(logit(grid.clamp_max))

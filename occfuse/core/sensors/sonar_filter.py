@@ -122,18 +122,28 @@ def classify_readings(
         tau = np.where(rel > params.tau_abs, rel, params.tau_abs)  # (as max(a, b): NaN -> a)
         cells = cone_cells(spec, poses, look + tau, width, r_min, bearing=False)
     o, d = cells.owner, cells.d
+    counts = np.bincount(o, minlength=k)
+    drawn = counts > 0
+    ends = np.cumsum(counts)  # each reading's cells are a run: its sums are differences
     p = laser_logodds.reshape(-1)[cells.flat]
     surface = p > logit(params.occupied)
     r_laser = np.full(k, math.inf)
-    np.minimum.at(r_laser, o[surface], d[surface])
+    if o.size:
+        nearest = np.minimum.reduceat(np.where(surface, d, math.inf), (ends - counts)[drawn])
+        r_laser[drawn] = nearest
     with np.errstate(invalid="ignore", over="ignore"):
-        near = d < (r - tau)[o]
-        n_near = np.bincount(o[near], minlength=k)
-        n_seen = np.bincount(o[near & (p != 0.0)], minlength=k)
+        near = d < np.repeat(r - tau, counts)
+        n_near = _run_sums(near, ends)
+        n_seen = _run_sums(near & (p != 0.0), ends)
         seen = np.where(n_near > 0, n_seen / np.maximum(n_near, 1), 1.0)
         decision = np.where(seen >= params.min_seen, KEEP, UNVERIFIED)
         decision = np.where(np.abs(r - r_laser) <= tau, FREE_ONLY, decision)
         decision = np.where(r > r_laser + tau, REMOVE, decision)
     decision = np.where(is_max, np.where(np.isfinite(r_laser), REMOVE, UNVERIFIED), decision)
-    drawn = np.bincount(o, minlength=k) > 0
     return np.where(drawn, decision, UNVERIFIED).astype(np.int8)
+
+
+def _run_sums(flags: np.ndarray, ends: np.ndarray) -> np.ndarray:
+    """How many of ``flags`` are set in each run of cells ending (exclusive) at ``ends``."""
+    total = np.concatenate([[0], np.cumsum(flags)])
+    return np.diff(total[np.concatenate([[0], ends])])
