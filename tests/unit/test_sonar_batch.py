@@ -172,7 +172,8 @@ def test_edge_cases_behave_as_the_per_reading_model() -> None:
 
 
 @pytest.mark.parametrize("seed", range(3))
-def test_the_filter_decides_as_the_per_reading_filter(seed: int) -> None:
+@pytest.mark.parametrize("widest", [60.0, 170.0])
+def test_the_filter_decides_as_the_per_reading_filter(seed: int, widest: float) -> None:
     rng = np.random.default_rng(300 + seed)
     laser = LogOddsMap(SPEC)
     angles = np.radians(np.arange(-180.0, 180.0, 1.0))
@@ -183,7 +184,7 @@ def test_the_filter_decides_as_the_per_reading_filter(seed: int) -> None:
     poses = np.column_stack([rng.uniform(-4, 4, k), rng.uniform(-4, 4, k), rng.uniform(-4, 4, k)])
     r = rng.uniform(0.2, 7.0, k)
     r[rng.random(k) < 0.1] = np.nan
-    width = np.radians(rng.uniform(10.0, 60.0, k))
+    width = np.radians(rng.uniform(10.0, widest, k))
     width[0] = np.nan
     r_min = np.full(k, 0.15)
     max_range = np.full(k, 8.0)
@@ -201,4 +202,4 @@ def test_the_filter_decides_as_the_per_reading_filter(seed: int) -> None:
         for i in range(k)
     ]
     assert got.tolist() == want
-    assert len(set(want)) == 4  # every decision occurs
+    assert len(set(want)) >= (4 if widest < 90 else 3)  # (every decision occurs, or most)

@@ -201,6 +201,8 @@ def cone_cells(
     width: np.ndarray,
     r_min: np.ndarray,
     bearing: bool = True,
+    above: tuple[np.ndarray, float] | None = None,
+    window_reach: np.ndarray | None = None,
 ) -> Cones:
     """The cells of ``spec`` inside each reading's cone of ``width`` (rad) out to ``reach``.
 
@@ -212,9 +214,15 @@ def cone_cells(
     apex and seven points along the arc, padded by a cell, clipped to the grid), and on each
     row of the window only along the cone's chord (widened by a cell or two); the rows of all
     readings are laid out as one array of cells, by blocks of about ``CHUNK_CELLS``.
+
+    ``above`` (values, threshold): only the cells whose ``values`` (an array of the grid's
+    shape) exceed ``threshold``, tested first (a cheap look-up that spares the geometry of the
+    other cells). ``window_reach`` (k,): the reach that sizes the windows, when it is not
+    ``reach`` (the cells of a cone are then those of the wider cone's window).
     """
     poses = np.asarray(poses, np.float64).reshape(-1, 3)
     reach = np.asarray(reach, np.float64).reshape(-1)
+    wreach = reach if window_reach is None else np.asarray(window_reach, np.float64).reshape(-1)
     width = np.asarray(width, np.float64).reshape(-1)
     r_min = np.asarray(r_min, np.float64).reshape(-1)
     rows, cols = spec.shape
@@ -222,16 +230,17 @@ def cone_cells(
     with np.errstate(invalid="ignore", over="ignore", divide="ignore"):
         ok = np.isfinite(poses).all(axis=1) & (width > 0) & (width < math.pi)
         ok &= (reach > 0) & (reach <= 2 * ABSURD_RANGE_M)
+        ok &= (wreach >= reach) & (wreach <= 2 * ABSURD_RANGE_M)
         keep = np.flatnonzero(ok)
         px, py, yaw = poses[keep].T
-        reach, width, r_min = reach[keep], width[keep], r_min[keep]
+        reach, width, r_min, wreach = reach[keep], width[keep], r_min[keep], wreach[keep]
         half = width / 2.0
         ang = np.empty((keep.size, 9))
         ang[:, :7] = (yaw - half)[:, None] + np.arange(7) * (width / 6.0)[:, None]
         ang[:, 7], ang[:, 8] = yaw, half
         cos, sin = np.cos(ang), np.sin(ang)
-        xs = px[:, None] + reach[:, None] * cos[:, :7]
-        ys = py[:, None] + reach[:, None] * sin[:, :7]
+        xs = px[:, None] + wreach[:, None] * cos[:, :7]
+        ys = py[:, None] + wreach[:, None] * sin[:, :7]
         ends = np.stack(
             [
                 np.minimum(xs.min(axis=1), px),
@@ -268,7 +277,7 @@ def cone_cells(
     columns = _Columns(col, dx, dx * table[_COS, c_owner], dx * table[_SIN, c_owner], dx * dx)
     # each row's first cell's column in that table
     at = (c_start - c0)[owner] + first
-    rows_of = _Rows(spec, keep[good][owner], row, at, n, dy, per_row, columns)
+    rows_of = _Rows(spec, keep[good][owner], row, at, n, dy, per_row, columns, above)
     if int(n.sum()) <= CHUNK_CELLS:
         return rows_of.cells(0, owner.size, bearing)
     block = (np.cumsum(n) - n) // CHUNK_CELLS
@@ -398,6 +407,7 @@ class _Rows:
     dy: np.ndarray
     per_row: np.ndarray
     columns: _Columns
+    above: tuple[np.ndarray, float] | None = None  # (values, threshold): only cells above
 
     def cells(self, a: int, b: int, bearing: bool) -> Cones:
         """The cone cells on rows ``a`` to ``b`` (exclusive).
@@ -412,25 +422,35 @@ class _Rows:
         dy = self.dy[a:b]
         cs = self.columns
 
+        start = np.cumsum(n) - n
+        ri = np.repeat(np.arange(n.size), n)  # the row (from a) of each cell
+        t = np.arange(ri.size) + np.repeat(self.at[a:b] - start, n)
+        base = self.row[a:b] * self.spec.shape[1]
+
         def each(v: np.ndarray) -> np.ndarray:  # a value per row, on each cell of the row
             return np.repeat(v, n)
 
-        start = np.cumsum(n) - n
-        t = np.arange(int(start[-1] + n[-1]) if n.size else 0) + each(self.at[a:b] - start)
+        if self.above is not None:  # only the cells above the threshold: look them up first
+            values, threshold = self.above
+            pick = np.flatnonzero(values.reshape(-1)[each(base) + cs.col[t]] > threshold)
+            ri, t = ri[pick], t[pick]
+
+            def each(v: np.ndarray) -> np.ndarray:  # (the same, on the cells picked)
+                return v[ri]
+
         along = cs.dx_cos[t] + each(dy * rows[_SIN])
         d = np.sqrt(cs.dx2[t] + each(dy * dy))  # (the distance needs no rotation)
         inside = along > d * each(rows[_COS_HALF])
         inside &= d <= each(rows[_REACH])
         inside &= d >= each(rows[_R_MIN])
         k = np.flatnonzero(inside)
-        rk = np.repeat(np.arange(n.size), n)[k]  # the row (from a) of each inside cell
+        rk = ri[k]
         tk = t[k]
         d_k = d[k]
         phi = None
         if bearing:  # (along > 0 inside: atan2(across, along) is asin(across / d))
             across = (dy * rows[_COS])[rk] - cs.dx_sin[tk]
             phi = np.arcsin(across / d_k)
-        base = self.row[a:b] * self.spec.shape[1]
         return Cones(self.reading[a:b][rk], base[rk] + cs.col[tk], d_k, phi)
 
 

@@ -120,30 +120,34 @@ def classify_readings(
         look = np.where(is_max, np.asarray(max_range, np.float64).reshape(-1), r)
         rel = params.tau_rel * look
         tau = np.where(rel > params.tau_abs, rel, params.tau_abs)  # (as max(a, b): NaN -> a)
-        cells = cone_cells(spec, poses, look + tau, width, r_min, bearing=False)
-    o, d = cells.owner, cells.d
-    counts = np.bincount(o, minlength=k)
-    drawn = counts > 0
-    ends = np.cumsum(counts)  # each reading's cells are a run: its sums are differences
-    p = laser_logodds.reshape(-1)[cells.flat]
-    surface = p > logit(params.occupied)
+        reach = look + tau
+        short = np.where(is_max, np.nan, r - tau)  # the near part: d < r - tau
+    poses = np.asarray(poses, np.float64).reshape(-1, 3)
+    width = np.asarray(width, np.float64).reshape(-1)
+    r_min = np.asarray(r_min, np.float64).reshape(-1)
+    # the laser's surfaces in each cone: only cells above the threshold are tested
+    surface = (laser_logodds, logit(params.occupied))
+    surf = cone_cells(spec, poses, reach, width, r_min, bearing=False, above=surface)
+    n_surf = np.bincount(surf.owner, minlength=k)
     r_laser = np.full(k, math.inf)
-    if o.size:
-        nearest = np.minimum.reduceat(np.where(surface, d, math.inf), (ends - counts)[drawn])
-        r_laser[drawn] = nearest
+    if surf.owner.size:
+        hit = n_surf > 0
+        r_laser[hit] = np.minimum.reduceat(surf.d, (np.cumsum(n_surf) - n_surf)[hit])
+    # the near part of each echo's cone (in the same window), and how much of it the laser saw
+    near = cone_cells(spec, poses, short, width, r_min, bearing=False, window_reach=reach)
+    close = near.d < short[near.owner]
+    seen_p = laser_logodds.reshape(-1)[near.flat] != 0.0
+    n_near = np.bincount(near.owner[close], minlength=k)
+    n_seen = np.bincount(near.owner[close & seen_p], minlength=k)
+    drawn = (n_surf > 0) | (np.bincount(near.owner, minlength=k) > 0)
+    rest = np.flatnonzero(~drawn)  # has the cone any cell at all? (rarely asked)
+    if rest.size:
+        other = cone_cells(spec, poses[rest], reach[rest], width[rest], r_min[rest], False)
+        drawn[rest[np.unique(other.owner)]] = True
     with np.errstate(invalid="ignore", over="ignore"):
-        near = d < np.repeat(r - tau, counts)
-        n_near = _run_sums(near, ends)
-        n_seen = _run_sums(near & (p != 0.0), ends)
         seen = np.where(n_near > 0, n_seen / np.maximum(n_near, 1), 1.0)
         decision = np.where(seen >= params.min_seen, KEEP, UNVERIFIED)
         decision = np.where(np.abs(r - r_laser) <= tau, FREE_ONLY, decision)
         decision = np.where(r > r_laser + tau, REMOVE, decision)
     decision = np.where(is_max, np.where(np.isfinite(r_laser), REMOVE, UNVERIFIED), decision)
     return np.where(drawn, decision, UNVERIFIED).astype(np.int8)
-
-
-def _run_sums(flags: np.ndarray, ends: np.ndarray) -> np.ndarray:
-    """How many of ``flags`` are set in each run of cells ending (exclusive) at ``ends``."""
-    total = np.concatenate([[0], np.cumsum(flags)])
-    return np.diff(total[np.concatenate([[0], ends])])
