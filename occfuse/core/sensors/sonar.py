@@ -24,10 +24,21 @@ farther (multipath) or not at all, so the free cone of such a reading crosses th
 evidence on a cell fades with the occupancy the grid already holds there, ``min(1, 2·(1 − P))``:
 none against a surface the laser has mapped, full on unknown and free cells. In a grid of the
 sonar alone the test is off: the sonar's own arcs are what its free cones must correct.
+
+All readings of one call (a ring: the readings of one stamp) are one update, as one laser scan
+is: each reading's evidence is computed on the map as it was before the ring (so
+``surface_aware`` reads the map before the ring, not the ring's earlier readings), the evidence
+of all readings is added cell by cell and the map is clamped once. Where no two cones of a ring
+share a cell this is exactly the reading-by-reading update; where they do, it differs only
+when a reading-by-reading sum would have been clamped, or a reading would have faded its free
+evidence by its neighbour's arc, in between. The cones' cells and evidence of a ring are
+computed in array operations over all its readings, with no Python loop per reading.
 """
 
 from __future__ import annotations
 
+import functools
+import itertools
 import math
 from dataclasses import dataclass
 from typing import Literal
@@ -109,154 +120,405 @@ def integrate_readings(
     mark: np.ndarray | None = None,
     surfaces: bool = False,
 ) -> ReadingStats:
-    """Update ``grid`` with sonar readings.
+    """Update ``grid`` with sonar readings, all of them at once.
 
     ``poses`` (k, 3) sensor poses (x, y, θ) in the world; ``ranges``, ``fov`` (rad),
     ``min_range``, ``max_range`` (k,). ``mark`` (k,) bool: False integrates a reading's free
     cone only (used by the sonar filter for readings that the laser already maps).
     ``surfaces``: ``grid`` holds a precise sensor's surfaces too, which the free cones respect
     when ``model.surface_aware`` (see the module's docstring).
+
+    The readings of one call (a ring: one stamp) are one update, as a laser scan is: every
+    reading's evidence is computed on the map as it was before the call (which is what
+    ``surfaces`` reads), the evidence of all readings is summed cell by cell (in float32, in
+    the readings' order) and the sum is clamped once. Where no two cones share a cell this is
+    exactly the reading-by-reading update.
     """
-    r = np.asarray(ranges, np.float64)
-    echo, maxr = classify_ranges(
-        r, np.asarray(min_range), np.asarray(max_range), model.max_range_margin
-    )
+    r = np.asarray(ranges, np.float64).reshape(-1)
+    top = np.asarray(max_range, np.float64).reshape(-1)
+    r_min = np.asarray(min_range, np.float64).reshape(-1)
+    echo, maxr = classify_ranges(r, r_min, top, model.max_range_margin)
     width = (
         np.full(r.shape, math.radians(model.beam_width_deg))
         if model.beam_width_deg is not None
-        else np.asarray(fov, np.float64)
+        else np.asarray(fov, np.float64).reshape(-1)
     )
+    poses = np.asarray(poses, np.float64).reshape(-1, 3)
     sane = sane_geometry(poses, width)
     echo &= sane
     maxr &= sane
     stats = ReadingStats(int(echo.sum()), int(maxr.sum()), int((~echo & ~maxr).sum()))
     clear = maxr if model.max_range_policy == "clear" else np.zeros_like(maxr)
-    if mark is None:
-        mark = np.ones(r.shape, bool)
+    draw = np.flatnonzero(echo | clear)
+    if draw.size == 0:
+        return stats
+    marked = np.ones(r.shape, bool) if mark is None else np.asarray(mark, bool).reshape(-1)
     lf, lo = logit(model.p_free) * model.weight, logit(model.p_occ) * model.weight
-    for k in np.flatnonzero(echo | clear):
-        top = float(max_range[k])
-        rk = r[k] if echo[k] else (min(model.clear_range, top) if top > 0 else model.clear_range)
-        _cone(
-            grid,
-            poses[k],
-            rk,
-            float(width[k]),
-            float(min_range[k]),
-            model,
-            lf,
-            lo if (echo[k] and mark[k]) else 0.0,
-            surfaces and model.surface_aware,
-        )
+    is_echo = echo[draw]
+    top_d = top[draw]
+    with np.errstate(invalid="ignore"):
+        cleared = np.where(top_d > 0, np.minimum(model.clear_range, top_d), model.clear_range)
+    rk = np.where(is_echo, r[draw], cleared)
+    rel = model.range_noise_rel * rk
+    eps = np.where(rel > model.range_noise_abs, rel, model.range_noise_abs)  # (as max(a, b))
+    l_occ = np.where(is_echo & marked[draw], lo, 0.0)
+    cells = cone_cells(grid.spec, poses[draw], rk + eps, width[draw], r_min[draw])
+    if cells.flat.size == 0:
+        return stats
+    if grid.logodds.shape != grid.spec.shape:
+        raise RuntimeError("LogOddsMap: the map was spent by to_grid")
+    val = _evidence(
+        grid, cells, rk, eps, width[draw], r_min[draw], lf, l_occ, surfaces and model.surface_aware
+    )
+    _add_clamped(grid, cells.flat, val)
     return stats
 
 
 @dataclass(frozen=True, eq=False)
-class Cone:
-    """The cells of a window around one reading's cone.
+class Cones:
+    """The cells of many readings' cones, reading after reading.
 
-    ``r0``, ``c0``: grid cell of the window's (0, 0); ``inside`` (h, w) bool: cells whose centre
-    lies in the cone between ``r_min`` and ``reach``; ``d`` and ``phi``: distance (m) and bearing
-    off the axis (rad) of the inside cells, in ``inside``'s flat order.
+    ``owner`` (n,): the reading (its index in the call) a cell belongs to, non-decreasing;
+    ``flat`` (n,): the cell's flat index in the grid (``row * cols + col``), each at most once
+    per reading, in row-major order within a reading; ``d``: the distance (m) of the cell's
+    centre from the reading's apex; ``phi``: its bearing off the axis (rad), or None when not
+    asked for.
     """
 
-    r0: int
-    c0: int
-    inside: np.ndarray
+    owner: np.ndarray
+    flat: np.ndarray
     d: np.ndarray
-    phi: np.ndarray
+    phi: np.ndarray | None
+
+
+CHUNK_CELLS = 1 << 16  # cells tested at once: their arrays stay in the cache, memory bounded
 
 
 def cone_cells(
-    spec: GridSpec, pose: np.ndarray, reach: float, width: float, r_min: float
-) -> Cone | None:
-    """The cells of ``spec`` inside a cone of ``width`` (rad) out to ``reach`` from ``pose``."""
-    half = width / 2.0
-    px, py, yaw = float(pose[0]), float(pose[1]), float(pose[2])
-    if (
-        not all(math.isfinite(v) for v in (px, py, yaw))
-        or not 0 < width < math.pi
-        or not 0 < reach <= 2 * ABSURD_RANGE_M
-    ):
-        return None  # no cone to draw: a max-range reading of a sensor whose max_range is inf...
-    # the window: the apex and seven points along the arc (as window_of, in plain floats: this
-    # runs once per reading, on a handful of numbers)
-    res, (ox, oy) = spec.resolution_m, spec.origin_m
-    xs, ys = [px], [py]
-    for i in range(7):
-        a = yaw - half + i * (width / 6.0)
-        xs.append(px + reach * math.cos(a))
-        ys.append(py + reach * math.sin(a))
-    rows, cols = spec.shape
-    c0 = max(math.floor((min(xs) - ox) / res) - 1, 0)
-    r0 = max(math.floor((min(ys) - oy) / res) - 1, 0)
-    c1 = min(math.floor((max(xs) - ox) / res) + 1, cols - 1)
-    r1 = min(math.floor((max(ys) - oy) / res) + 1, rows - 1)
-    if c1 < c0 or r1 < r0:
-        return None
-    dx = (ox + (c0 + np.arange(c1 - c0 + 1) + 0.5) * res - px)[None, :]
-    dy = (oy + (r0 + np.arange(r1 - r0 + 1) + 0.5) * res - py)[:, None]
-    c, s = math.cos(yaw), math.sin(yaw)
-    along = dx * c + dy * s
-    across = dy * c - dx * s
-    d = np.sqrt(dx * dx + dy * dy)  # the distance does not depend on the rotation
-    inside = (along > d * math.cos(half)) & (d <= reach) & (d >= r_min)
-    idx = np.flatnonzero(inside)
-    if idx.size == 0:
-        return None
-    return Cone(r0, c0, inside, d.ravel()[idx], np.arctan2(across.ravel()[idx], along.ravel()[idx]))
+    spec: GridSpec,
+    poses: np.ndarray,
+    reach: np.ndarray,
+    width: np.ndarray,
+    r_min: np.ndarray,
+    bearing: bool = True,
+    above: tuple[np.ndarray, float] | None = None,
+    window_reach: np.ndarray | None = None,
+) -> Cones:
+    """The cells of ``spec`` inside each reading's cone of ``width`` (rad) out to ``reach``.
 
+    ``poses`` (k, 3); ``reach``, ``width``, ``r_min`` (k,). A cell is inside when its centre is
+    within half the width of the axis, no farther than ``reach`` and no nearer than ``r_min``.
+    Readings with a non-finite pose, a width outside (0, π) or a reach outside
+    (0, 2·ABSURD_RANGE_M] have no cells (no cone to draw: a max-range reading of a sensor whose
+    max_range is inf...). Each reading's cells are searched in a window around its cone (the
+    apex and seven points along the arc, padded by a cell, clipped to the grid), and on each
+    row of the window only along the cone's chord (widened by a cell or two); the rows of all
+    readings are laid out as one array of cells, by blocks of about ``CHUNK_CELLS``.
 
-def _cone(
-    grid: LogOddsMap,
-    pose: np.ndarray,
-    r: float,
-    width: float,
-    r_min: float,
-    model: SonarModel,
-    lf: float,
-    lo: float,
-    surfaces: bool = False,
-) -> None:
-    """Add one reading's evidence (Elfes' model) on the window around its cone."""
-    eps = max(model.range_noise_abs, model.range_noise_rel * r)
-    cone = cone_cells(grid.spec, pose, r + eps, width, r_min)
-    if cone is None:
-        return
-    di = cone.d
-    e_a = 1.0 - (cone.phi / (width / 2.0)) ** 2
-    empty_end = r - eps
-    empty = di < empty_end
-    if empty_end > r_min:
-        free = lf * (1.0 - ((di - r_min) / (empty_end - r_min)) ** 2)
-    else:  # no cell lies nearer than R - eps and at least R_min
-        free = np.zeros_like(di)
-    if surfaces:  # a sonar misses surfaces (specular, multipath): see _map_occupancy
-        free = free * np.minimum(1.0, 2.0 * (1.0 - _map_occupancy(grid, cone)))
-    if lo != 0.0:
-        occupied = lo * np.maximum(1.0 - ((di - r) / eps) ** 2, 0.0)  # (never above 1)
-        val = np.where(empty, free, occupied)
-    else:
-        val = np.where(empty, free, 0.0)
-    val *= e_a
-    delta = np.zeros(cone.inside.shape, np.float32)
-    delta[cone.inside] = val
-    grid.add(cone.r0, cone.c0, delta)
-
-
-def _map_occupancy(grid: LogOddsMap, cone: Cone) -> np.ndarray:
-    """The occupancy probability the map holds so far in each cell of ``cone`` (0.5 unknown).
-
-    A sonar hears a smooth surface only near normal incidence: seen obliquely, the wall beside
-    a door reflects the pulse away, and the echo comes from farther (multipath) or not at all.
-    So a reading whose free cone crosses a surface that the map already holds (the laser's wall
-    in one grid) says nothing against that surface: its free evidence there fades with the
-    map's occupancy, ``min(1, 2·(1 - P))`` (full on unknown and free cells, none on certain
-    surfaces).
+    ``above`` (values, threshold): only the cells whose ``values`` (an array of the grid's
+    shape) exceed ``threshold``, tested first (a cheap look-up that spares the geometry of the
+    other cells). ``window_reach`` (k,): the reach that sizes the windows, when it is not
+    ``reach`` (the cells of a cone are then those of the wider cone's window).
     """
-    h, w = cone.inside.shape
-    rows, cols = grid.spec.shape
-    win = np.zeros((h, w), np.float32)
-    rb, cb = min(cone.r0 + h, rows), min(cone.c0 + w, cols)
-    win[: rb - cone.r0, : cb - cone.c0] = grid.logodds[cone.r0 : rb, cone.c0 : cb]
-    return 1.0 / (1.0 + np.exp(-win[cone.inside].astype(np.float64)))
+    poses = np.asarray(poses, np.float64).reshape(-1, 3)
+    reach = np.asarray(reach, np.float64).reshape(-1)
+    wreach = reach if window_reach is None else np.asarray(window_reach, np.float64).reshape(-1)
+    width = np.asarray(width, np.float64).reshape(-1)
+    r_min = np.asarray(r_min, np.float64).reshape(-1)
+    rows, cols = spec.shape
+    res, (ox, oy) = spec.resolution_m, spec.origin_m
+    with np.errstate(invalid="ignore", over="ignore", divide="ignore"):
+        ok = np.isfinite(poses).all(axis=1) & (width > 0) & (width < math.pi)
+        ok &= (reach > 0) & (reach <= 2 * ABSURD_RANGE_M)
+        ok &= (wreach >= reach) & (wreach <= 2 * ABSURD_RANGE_M)
+        keep = np.flatnonzero(ok)
+        px, py, yaw = poses[keep].T
+        reach, width, r_min, wreach = reach[keep], width[keep], r_min[keep], wreach[keep]
+        half = width / 2.0
+        ang = np.empty((keep.size, 9))
+        ang[:, :7] = (yaw - half)[:, None] + np.arange(7) * (width / 6.0)[:, None]
+        ang[:, 7], ang[:, 8] = yaw, half
+        cos, sin = np.cos(ang), np.sin(ang)
+        xs = px[:, None] + wreach[:, None] * cos[:, :7]
+        ys = py[:, None] + wreach[:, None] * sin[:, :7]
+        ends = np.stack(
+            [
+                np.minimum(xs.min(axis=1), px),
+                np.minimum(ys.min(axis=1), py),
+                np.maximum(xs.max(axis=1), px),
+                np.maximum(ys.max(axis=1), py),
+            ]
+        )
+        # the window, clipped to the grid in floats (a far pose must not overflow an int)
+        win = np.floor((ends - np.array([[ox], [oy], [ox], [oy]])) / res) + _PAD
+        win = np.minimum(
+            np.maximum(win, [[0], [0], [-1], [-1]]), [[cols], [rows], [cols - 1], [rows - 1]]
+        )
+        good = np.flatnonzero((win[2] >= win[0]) & (win[3] >= win[1]))
+        if good.size == 0:
+            return _no_cells(bearing)
+        table = _table(spec, px, py, reach, r_min, cos, sin, win)[:, good]
+    r0 = win[1, good].astype(np.intp)
+    h = win[3, good].astype(np.intp) - r0 + 1
+    owner = np.repeat(np.arange(h.size), h)
+    row = np.arange(owner.size) + np.repeat(r0 - (np.cumsum(h) - h), h)
+    per_row = table[:, owner]  # (parameters, rows): each parameter contiguous
+    dy = oy + (row + 0.5) * res - per_row[_PY]
+    with np.errstate(invalid="ignore", over="ignore"):  # (an apex far off the grid)
+        first, n = _chord(per_row, dy, res)
+    # the window columns of all readings: dx and its products with the axis, per column
+    c0 = table[_C0].astype(np.intp)
+    w = table[_C1].astype(np.intp) - c0 + 1
+    c_owner = np.repeat(np.arange(w.size), w)
+    c_start = np.cumsum(w) - w
+    col = np.arange(c_owner.size) + np.repeat(c0 - c_start, w)
+    x = _column_centres(ox, res, cols)
+    dx = x[col] - table[_PX, c_owner]
+    columns = _Columns(col, dx, dx * table[_COS, c_owner], dx * table[_SIN, c_owner], dx * dx)
+    # each row's first cell's column in that table
+    at = (c_start - c0)[owner] + first
+    rows_of = _Rows(spec, keep[good][owner], row, at, n, dy, per_row, columns, above)
+    if int(n.sum()) <= CHUNK_CELLS:
+        return rows_of.cells(0, owner.size, bearing)
+    block = (np.cumsum(n) - n) // CHUNK_CELLS
+    cuts = np.concatenate([[0], np.flatnonzero(np.diff(block)) + 1, [owner.size]])
+    parts = [rows_of.cells(int(a), int(b), bearing) for a, b in itertools.pairwise(cuts)]
+    return Cones(
+        np.concatenate([q.owner for q in parts]),
+        np.concatenate([q.flat for q in parts]),
+        np.concatenate([q.d for q in parts]),
+        np.concatenate([q.phi for q in parts if q.phi is not None]) if bearing else None,
+    )
+
+
+_PAD = np.array([[-1.0], [-1.0], [1.0], [1.0]])  # (a cell around the window)
+
+# the rows of the per-reading table that cone_cells gathers onto each window row
+_PX, _PY, _COS, _SIN, _COS_HALF, _REACH, _R_MIN = range(7)
+_CHORD = 7  # (reach + half a cell)², the disc the chord is cut from
+_LO, _HI = slice(8, 12), slice(12, 16)  # the edges' bounds on dx: (α1, β1, α2, β2), α + β·dy
+_XI, _C0, _C1 = 16, 17, 18  # (px - ox) / res; the window's first and last column
+
+
+def _table(
+    spec: GridSpec,
+    px: np.ndarray,
+    py: np.ndarray,
+    reach: np.ndarray,
+    r_min: np.ndarray,
+    cos: np.ndarray,
+    sin: np.ndarray,
+    win: np.ndarray,
+) -> np.ndarray:
+    """The per-reading parameters (19, k) that the window rows and their cells need.
+
+    The cone's edge at yaw - ω/2 (unit vector e1) bounds it by ``cross(e1, v) >= 0``, the one
+    at yaw + ω/2 (e2) by ``cross(v, e2) >= 0``: ``a·dx + b·dy >= 0``, widened to ``>= -m``
+    (half a cell). Where ``a > 0`` that is ``dx >= α + β·dy`` with ``α = -m/a``, ``β = -b/a``;
+    where ``a < 0`` an upper bound; an edge with ``|a|`` tiny bounds nothing (the chord is then
+    only wider). Unused bounds are ``α = ∓inf``, ``β = 0``.
+    """
+    m = 0.5 * spec.resolution_m
+    t = np.empty((19, px.size))
+    t[_PX], t[_PY], t[_COS], t[_SIN], t[_COS_HALF] = px, py, cos[:, 7], sin[:, 7], cos[:, 8]
+    t[_REACH], t[_R_MIN] = reach, r_min
+    t[_CHORD] = (reach + m) ** 2
+    a = np.stack([-sin[:, 0], sin[:, 6]])
+    b = np.stack([cos[:, 0], -cos[:, 6]])
+    lower, upper = a > 1e-9, a < -1e-9
+    safe = np.where(lower | upper, a, 1.0)
+    alpha, beta = -m / safe, -b / safe
+    t[8:12:2] = np.where(lower, alpha, -np.inf)
+    t[9:12:2] = np.where(lower, beta, 0.0)
+    t[12:16:2] = np.where(upper, alpha, np.inf)
+    t[13:16:2] = np.where(upper, beta, 0.0)
+    t[_XI] = (px - spec.origin_m[0]) / spec.resolution_m
+    t[_C0], t[_C1] = win[0], win[2]
+    return t
+
+
+def _no_cells(bearing: bool) -> Cones:
+    none = np.zeros(0, np.intp)
+    return Cones(none, none, np.zeros(0), np.zeros(0) if bearing else None)
+
+
+def _chord(per_row: np.ndarray, dy: np.ndarray, res: float) -> tuple[np.ndarray, np.ndarray]:
+    """The first column and the number of columns of a cone's chord on each window row.
+
+    ``per_row``: each row's reading (cone_cells' table, by rows), ``dy`` the row centre's
+    offset from the apex. The cone is the disc of its reach cut by the half-planes of its two
+    edges (the half width is below π/2); both are widened by half a cell and the columns by
+    one more, so that every cell centre inside the cone as ``_Rows.cells`` tests it, whatever
+    its rounding, lies on the chord; the chord is clipped to the window.
+    """
+    inv = 1.0 / res
+    left = per_row[_CHORD] - dy * dy  # < 0: the row misses the disc
+    chord = np.sqrt(np.maximum(left, 0.0))
+    lo = np.maximum(
+        np.maximum(per_row[8] + per_row[9] * dy, per_row[10] + per_row[11] * dy), -chord
+    )
+    hi = np.minimum(
+        np.minimum(per_row[12] + per_row[13] * dy, per_row[14] + per_row[15] * dy), chord
+    )
+    xi = per_row[_XI]
+    first = np.ceil((lo * inv + xi) - 1.5)  # (a cell beyond the chord's first centre)
+    last = np.floor((hi * inv + xi) + 0.5)
+    c0, c1 = per_row[_C0], per_row[_C1]
+    first = np.minimum(np.maximum(first, c0), c1 + 1)
+    n = np.maximum(np.minimum(last, c1) - first + 1, 0)
+    n[left < 0] = 0
+    return first.astype(np.intp), n.astype(np.intp)
+
+
+@functools.lru_cache(maxsize=8)
+def _column_centres(ox: float, res: float, cols: int) -> np.ndarray:
+    """The x of each grid column's centre, ``ox + (c + 0.5)·res`` (read-only)."""
+    x = ox + (np.arange(cols) + 0.5) * res
+    x.flags.writeable = False
+    return x
+
+
+@dataclass(frozen=True, eq=False)
+class _Columns:
+    """The window columns of cone_cells' readings: the grid column ``col`` and, for the
+    column's reading, ``dx = ox + (col + 0.5)·res - px``, ``dx·cos θ``, ``dx·sin θ``, ``dx²``.
+    """
+
+    col: np.ndarray
+    dx: np.ndarray
+    dx_cos: np.ndarray
+    dx_sin: np.ndarray
+    dx2: np.ndarray
+
+
+@dataclass(frozen=True, eq=False)
+class _Rows:
+    """The window rows of cone_cells: ``n`` cells to test on each, from ``at`` in ``columns``.
+
+    ``reading``: the reading (index in the call) of each row; ``dy``: the row centre's offset
+    from the apex; ``per_row``: its reading's column of cone_cells' table.
+    """
+
+    spec: GridSpec
+    reading: np.ndarray
+    row: np.ndarray
+    at: np.ndarray
+    n: np.ndarray
+    dy: np.ndarray
+    per_row: np.ndarray
+    columns: _Columns
+    above: tuple[np.ndarray, float] | None = None  # (values, threshold): only cells above
+
+    def cells(self, a: int, b: int, bearing: bool) -> Cones:
+        """The cone cells on rows ``a`` to ``b`` (exclusive).
+
+        A window is separable: the arithmetic is that of one reading's window broadcast over
+        its rows and columns, value for value: ``along = dx·cos θ + dy·sin θ``,
+        ``across = dy·cos θ - dx·sin θ``, ``d = sqrt(dx² + dy²)``; a cell is inside when
+        ``along > d·cos(ω/2)`` and ``r_min <= d <= reach``.
+        """
+        n = self.n[a:b]
+        rows = self.per_row[:, a:b]
+        dy = self.dy[a:b]
+        cs = self.columns
+
+        start = np.cumsum(n) - n
+        ri = np.repeat(np.arange(n.size), n)  # the row (from a) of each cell
+        t = np.arange(ri.size) + np.repeat(self.at[a:b] - start, n)
+        base = self.row[a:b] * self.spec.shape[1]
+
+        def each(v: np.ndarray) -> np.ndarray:  # a value per row, on each cell of the row
+            return np.repeat(v, n)
+
+        if self.above is not None:  # only the cells above the threshold: look them up first
+            values, threshold = self.above
+            pick = np.flatnonzero(values.reshape(-1)[each(base) + cs.col[t]] > threshold)
+            ri, t = ri[pick], t[pick]
+
+            def each(v: np.ndarray) -> np.ndarray:  # (the same, on the cells picked)
+                return v[ri]
+
+        along = cs.dx_cos[t] + each(dy * rows[_SIN])
+        d = np.sqrt(cs.dx2[t] + each(dy * dy))  # (the distance needs no rotation)
+        inside = along > d * each(rows[_COS_HALF])
+        inside &= d <= each(rows[_REACH])
+        inside &= d >= each(rows[_R_MIN])
+        k = np.flatnonzero(inside)
+        rk = ri[k]
+        tk = t[k]
+        d_k = d[k]
+        phi = None
+        if bearing:  # (along > 0 inside: atan2(across, along) is asin(across / d))
+            across = (dy * rows[_COS])[rk] - cs.dx_sin[tk]
+            phi = np.arcsin(across / d_k)
+        return Cones(self.reading[a:b][rk], base[rk] + cs.col[tk], d_k, phi)
+
+
+def _evidence(
+    grid: LogOddsMap,
+    cells: Cones,
+    r: np.ndarray,
+    eps: np.ndarray,
+    width: np.ndarray,
+    r_min: np.ndarray,
+    lf: float,
+    lo: np.ndarray,
+    surfaces: bool,
+) -> np.ndarray:
+    """Elfes' evidence of each cone cell (float32), from its reading's parameters (k,).
+
+    ``cells.owner`` indexes ``r``, ``eps``, ``width``, ``r_min`` and ``lo`` (0: free cone only).
+    Both terms are ``coef · max(1 - ((δ - a) / s)², 0)``: ``l_free`` with ``a = R_min``,
+    ``s = R - ε - R_min`` on the empty region (where the max is idle: ``δ < R - ε``), ``l_occ``
+    with ``a = R``, ``s = ε`` on the band; so each cell takes its three numbers from a table
+    of two rows per reading.
+    """
+    o, di = cells.owner, cells.d
+    assert cells.phi is not None
+    counts = np.bincount(o, minlength=r.size)
+    empty_end = r - eps
+    band = di >= np.repeat(empty_end, counts)  # not empty: on the band (or beyond, never)
+    # (a reading whose R - eps is not beyond R_min has no empty cell: its free term is unused)
+    span = np.where(empty_end > r_min, empty_end - r_min, 1.0)
+    table = np.empty((3, r.size, 2))
+    table[0, :, 0], table[0, :, 1] = r_min, r
+    table[1, :, 0], table[1, :, 1] = span, eps
+    table[2, :, 0], table[2, :, 1] = lf, lo
+    pick = 2 * o + band
+    a, s, coef = table.reshape(3, -1)[:, pick]
+    u = (di - a) / s
+    val = 1.0 - u * u
+    np.maximum(val, 0.0, out=val)  # (never above 1)
+    val *= coef
+    if surfaces:  # a sonar misses surfaces (specular, multipath): see free_share
+        val *= np.where(band, 1.0, free_share(grid, cells.flat))
+    q = cells.phi / np.repeat(width / 2.0, counts)
+    val *= 1.0 - q * q
+    return val.astype(np.float32)
+
+
+def _add_clamped(grid: LogOddsMap, flat: np.ndarray, val: np.ndarray) -> None:
+    """Add ``val`` (float32) to the cells ``flat`` of ``grid`` (repeats sum up), then clamp."""
+    cells = grid.logodds.reshape(-1)
+    np.add.at(cells, flat, val)
+    lo, hi = np.float32(logit(grid.clamp_min)), np.float32(logit(grid.clamp_max))
+    cells[flat] = np.clip(cells[flat], lo, hi)
+
+
+def free_share(grid: LogOddsMap, flat: np.ndarray) -> np.ndarray:
+    """The share ``min(1, 2·(1 - P))`` of a free cone's evidence on the cells ``flat``.
+
+    ``P`` is the occupancy probability the map holds (0.5 unknown). A sonar hears a smooth
+    surface only near normal incidence: seen obliquely, the wall beside a door reflects the
+    pulse away, and the echo comes from farther (multipath) or not at all. So a reading whose
+    free cone crosses a surface that the map already holds (the laser's wall in one grid) says
+    nothing against that surface: its free evidence there fades with the map's occupancy (full
+    on unknown and free cells, none on certain surfaces). The share is 1 exactly wherever
+    ``P <= 0.5`` (log-odds <= 0), so ``P`` is computed only where it is higher.
+    """
+    lg = grid.logodds.reshape(-1)[flat]
+    share = np.ones(flat.shape)
+    up = np.flatnonzero(lg > 0)
+    p = 1.0 / (1.0 + np.exp(-lg[up].astype(np.float64)))
+    share[up] = np.minimum(1.0, 2.0 * (1.0 - p))
+    return share

@@ -28,6 +28,10 @@ the laser has not seen the cone                unverified  kept as it is, counte
 
 Crosstalk (a spurious short reading) looks like a low obstacle to this test; it is left to the
 Bayes update, where later readings outvote it.
+
+:func:`classify_readings` decides all readings of a ring in one lookup of the laser map (the
+cones' cells of all readings at once, then per-reading minima and counts); a reading sees only
+the laser map, so its decision is the same as alone (:func:`classify_reading`).
 """
 
 from __future__ import annotations
@@ -76,25 +80,74 @@ def classify_reading(
 
     ``laser_logodds`` is the laser map's log-odds array on ``spec`` (0 where unobserved);
     ``pose`` the transducer's (x, y, θ); ``r`` the range (ignored when ``is_max``); ``width``
-    the beam width (rad).
+    the beam width (rad). One reading of :func:`classify_readings`.
     """
-    look = max_range if is_max else r
-    tau = max(params.tau_abs, params.tau_rel * look)
-    cone = cone_cells(spec, pose, look + tau, width, r_min)
-    if cone is None:
-        return UNVERIFIED
-    window = laser_logodds[
-        cone.r0 : cone.r0 + cone.inside.shape[0], cone.c0 : cone.c0 + cone.inside.shape[1]
-    ]
-    p = window[cone.inside]
-    surface = p > logit(params.occupied)
-    r_laser = float(cone.d[surface].min()) if surface.any() else math.inf
-    if is_max:
-        return REMOVE if math.isfinite(r_laser) else UNVERIFIED
-    if r > r_laser + tau:
-        return REMOVE
-    if abs(r - r_laser) <= tau:
-        return FREE_ONLY
-    near = cone.d < r - tau
-    seen = float((p[near] != 0.0).mean()) if near.any() else 1.0
-    return KEEP if seen >= params.min_seen else UNVERIFIED
+    one = classify_readings(
+        laser_logodds,
+        spec,
+        np.asarray(pose, np.float64).reshape(1, 3),
+        np.array([r], np.float64),
+        np.array([width], np.float64),
+        np.array([r_min], np.float64),
+        np.array([max_range], np.float64),
+        np.array([is_max], bool),
+        params,
+    )
+    return int(one[0])
+
+
+def classify_readings(
+    laser_logodds: np.ndarray,
+    spec: GridSpec,
+    poses: np.ndarray,
+    r: np.ndarray,
+    width: np.ndarray,
+    r_min: np.ndarray,
+    max_range: np.ndarray,
+    is_max: np.ndarray,
+    params: SonarFilter,
+) -> np.ndarray:
+    """The decisions (k,) int8 of k sonar readings, all cones looked up at once.
+
+    ``poses`` (k, 3) the transducers' (x, y, θ); ``r``, ``width`` (rad), ``r_min``,
+    ``max_range``, ``is_max`` (k,), as for :func:`classify_reading`. The readings are
+    independent of each other (each sees only the laser map).
+    """
+    r = np.asarray(r, np.float64).reshape(-1)
+    is_max = np.asarray(is_max, bool).reshape(-1)
+    k = r.size
+    with np.errstate(invalid="ignore", over="ignore"):
+        look = np.where(is_max, np.asarray(max_range, np.float64).reshape(-1), r)
+        rel = params.tau_rel * look
+        tau = np.where(rel > params.tau_abs, rel, params.tau_abs)  # (as max(a, b): NaN -> a)
+        reach = look + tau
+        short = np.where(is_max, np.nan, r - tau)  # the near part: d < r - tau
+    poses = np.asarray(poses, np.float64).reshape(-1, 3)
+    width = np.asarray(width, np.float64).reshape(-1)
+    r_min = np.asarray(r_min, np.float64).reshape(-1)
+    # the laser's surfaces in each cone: only cells above the threshold are tested
+    surface = (laser_logodds, logit(params.occupied))
+    surf = cone_cells(spec, poses, reach, width, r_min, bearing=False, above=surface)
+    n_surf = np.bincount(surf.owner, minlength=k)
+    r_laser = np.full(k, math.inf)
+    if surf.owner.size:
+        hit = n_surf > 0
+        r_laser[hit] = np.minimum.reduceat(surf.d, (np.cumsum(n_surf) - n_surf)[hit])
+    # the near part of each echo's cone (in the same window), and how much of it the laser saw
+    near = cone_cells(spec, poses, short, width, r_min, bearing=False, window_reach=reach)
+    close = near.d < short[near.owner]
+    seen_p = laser_logodds.reshape(-1)[near.flat] != 0.0
+    n_near = np.bincount(near.owner[close], minlength=k)
+    n_seen = np.bincount(near.owner[close & seen_p], minlength=k)
+    drawn = (n_surf > 0) | (np.bincount(near.owner, minlength=k) > 0)
+    rest = np.flatnonzero(~drawn)  # has the cone any cell at all? (rarely asked)
+    if rest.size:
+        other = cone_cells(spec, poses[rest], reach[rest], width[rest], r_min[rest], False)
+        drawn[rest[np.unique(other.owner)]] = True
+    with np.errstate(invalid="ignore", over="ignore"):
+        seen = np.where(n_near > 0, n_seen / np.maximum(n_near, 1), 1.0)
+        decision = np.where(seen >= params.min_seen, KEEP, UNVERIFIED)
+        decision = np.where(np.abs(r - r_laser) <= tau, FREE_ONLY, decision)
+        decision = np.where(r > r_laser + tau, REMOVE, decision)
+    decision = np.where(is_max, np.where(np.isfinite(r_laser), REMOVE, UNVERIFIED), decision)
+    return np.where(drawn, decision, UNVERIFIED).astype(np.int8)
