@@ -30,7 +30,7 @@ from occfuse.core.frames import compose, compose_one
 from occfuse.core.fusion.methods import Source
 from occfuse.core.grid import Grid, GridSpec
 from occfuse.core.mapping import LogOddsMap
-from occfuse.core.sensors.footprint import clear_footprint, footprint_mask
+from occfuse.core.sensors.footprint import clear_footprint, footprint_window
 from occfuse.core.sensors.laser import ReadingStats, integrate_scan, is_blind
 from occfuse.core.sensors.sonar import classify_ranges, integrate_readings, sane_geometry
 from occfuse.core.sensors.sonar_filter import DECISIONS, FREE_ONLY, REMOVE, classify_readings
@@ -395,9 +395,9 @@ class _Build:
                 self.log_path, self.scan_stamps[2], self.scan_stamps[1],
             )  # fmt: skip
         if self.config.footprint.enabled:  # the robot was where it drove: free under its disc
-            mask = footprint_mask(self.spec, track.xy, self.config.footprint.radius)
+            r0, c0, mask = footprint_window(self.spec, track.xy, self.config.footprint.radius)
             for ly in self.layers:
-                clear_footprint(ly.out, mask)
+                clear_footprint(ly.out, mask, r0, c0)
         inputs = [{"path": str(self.log_path), "sha256": file_sha256(self.log_path)}]
         results = {}
         for ly in self.layers:

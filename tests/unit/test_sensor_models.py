@@ -405,6 +405,26 @@ def test_footprint_clears_the_swept_disc_only() -> None:
     assert far[10, 20] == np.False_ and far[10, 5] and far[10, 35]
 
 
+def test_footprint_window_is_the_trajectorys_part_of_the_mask() -> None:
+    """The stage clears the footprint from a window around the trajectory, not a grid-sized
+    mask (a 1 cm grid of a long log is tens of MB); the cells are the same."""
+    from occfuse.core.sensors.footprint import clear_footprint, footprint_mask, footprint_window
+
+    spec = GridSpec((-8.0, -8.0), 0.01, (2000, 2400))
+    xy = np.array([[0.0, 0.0], [1.0, 0.5], [1.5, 2.0], [1.0, 2.5]])
+    r0, c0, win = footprint_window(spec, xy, 0.2, max_jump=3.0)
+    full = footprint_mask(spec, xy, 0.2, max_jump=3.0)
+    assert win.shape[0] < 350 and win.shape[1] < 250  # 2.5 m x 1.5 m and the disc, not 20 x 24 m
+    assert int(win.sum()) == int(full.sum()) > 0
+    assert (full[r0 : r0 + win.shape[0], c0 : c0 + win.shape[1]] == win).all()
+    m = LogOddsMap(spec)
+    assert clear_footprint(m, win, r0, c0) == int(full.sum())
+    assert ((m.logodds < 0) == full).all()
+    # nothing finite or nothing on the grid: an empty window, nothing cleared
+    assert footprint_window(spec, np.array([[np.nan, 0.0]]), 0.2)[2].size == 0
+    assert footprint_window(spec, np.array([[50.0, 50.0]]), 0.2)[2].size == 0
+
+
 def test_sonar_free_cone_respects_a_surface_already_in_the_grid() -> None:
     wall_col = SPEC.world_to_cell(np.array([1.0]), np.array([0.0]))
     r, c = int(wall_col[0][0]), int(wall_col[1][0])

@@ -8,7 +8,8 @@ sets those cells of a :class:`~occfuse.core.mapping.LogOddsMap` to its free clam
 
 The trajectory is densified so that consecutive samples lie at most half a cell apart; a cell
 is under the footprint when its centre lies within ``radius`` of a sample. Everything is
-vectorised over samples and window offsets (in chunks, so memory stays bounded on long logs).
+vectorised over samples and window offsets, in chunks of a bounded number of (sample, offset)
+pairs, so memory stays bounded on long logs and fine grids.
 """
 
 from __future__ import annotations
@@ -21,7 +22,7 @@ import numpy as np
 from occfuse.core.grid import GridSpec
 from occfuse.core.mapping import LogOddsMap
 
-_CHUNK = 8192  # samples per vectorised step
+_CELLS = 1 << 16  # (sample, offset) pairs per vectorised step: a few MB of temporaries
 
 
 @dataclass(frozen=True)
@@ -60,15 +61,30 @@ def footprint_mask(
     """Cells of ``spec`` whose centre lies within ``radius`` of the trajectory ``xy`` (n, 2).
 
     Consecutive poses farther apart than ``max_jump`` (m: a localisation jump, a gap in the
-    log) are not joined: only the poses themselves clear their discs there.
+    log) are not joined: only the poses themselves clear their discs there. The whole grid's
+    mask; :func:`footprint_window` gives the same cells in the trajectory's window only.
+    """
+    mask = np.zeros(spec.shape, bool)
+    r0, c0, window = footprint_window(spec, xy, radius, max_jump)
+    mask[r0 : r0 + window.shape[0], c0 : c0 + window.shape[1]] = window
+    return mask
+
+
+def footprint_window(
+    spec: GridSpec, xy: np.ndarray, radius: float, max_jump: float = 1.0
+) -> tuple[int, int, np.ndarray]:
+    """:func:`footprint_mask` on the window of the grid around the trajectory only.
+
+    Returns ``(r0, c0, window)``: ``window`` (bool) holds the cells from grid cell ``(r0, c0)``
+    on (empty when no pose is finite or the trajectory lies off the grid). The grid spans the
+    trajectory plus the sensors' range, so the window is a small part of it.
     """
     res = spec.resolution_m
     rows, cols = spec.shape
-    mask = np.zeros((rows, cols), bool)
     xy = np.asarray(xy, np.float64).reshape(-1, 2)
     xy = xy[np.isfinite(xy).all(axis=1)]
     if xy.shape[0] == 0:
-        return mask
+        return 0, 0, np.zeros((0, 0), bool)
     # split at jumps, densify each piece
     if xy.shape[0] > 1:
         jumps = np.flatnonzero(np.hypot(*np.diff(xy, axis=0).T) > max_jump) + 1
@@ -78,28 +94,40 @@ def footprint_mask(
     pts = np.vstack([densify(p, res / 2.0) for p in pieces])
     ox, oy = spec.origin_m
     k = math.ceil(radius / res) + 1
+    with np.errstate(invalid="ignore", over="ignore"):
+        lo = np.floor((pts.min(axis=0) - (ox, oy)) / res) - k
+        hi = np.floor((pts.max(axis=0) - (ox, oy)) / res) + k
+    wc0, wr0 = (int(v) for v in np.clip(lo, 0, (cols, rows)))
+    wc1, wr1 = (int(v) for v in np.clip(hi + 1, 0, (cols, rows)))
+    window = np.zeros((max(wr1 - wr0, 0), max(wc1 - wc0, 0)), bool)
+    if window.size == 0:
+        return 0, 0, np.zeros((0, 0), bool)
     off = np.arange(-k, k + 1)
     dr, dc = (a.ravel() for a in np.meshgrid(off, off, indexing="ij"))
-    for i in range(0, pts.shape[0], _CHUNK):
-        p = pts[i : i + _CHUNK]
+    chunk = max(1, _CELLS // dr.size)  # samples a step: bounded memory whatever the resolution
+    for i in range(0, pts.shape[0], chunk):
+        p = pts[i : i + chunk]
         c0 = np.floor((p[:, 0] - ox) / res).astype(np.int64)
         r0 = np.floor((p[:, 1] - oy) / res).astype(np.int64)
         rr = r0[:, None] + dr[None, :]
         cc = c0[:, None] + dc[None, :]
         cx = ox + (cc + 0.5) * res - p[:, 0:1]
         cy = oy + (rr + 0.5) * res - p[:, 1:2]
-        hit = (cx * cx + cy * cy <= radius * radius) & (rr >= 0) & (rr < rows)
-        hit &= (cc >= 0) & (cc < cols)
-        mask[rr[hit], cc[hit]] = True
-    return mask
+        hit = (cx * cx + cy * cy <= radius * radius) & (rr >= wr0) & (rr < wr1)
+        hit &= (cc >= wc0) & (cc < wc1)
+        window[rr[hit] - wr0, cc[hit] - wc0] = True
+    return wr0, wc0, window
 
 
-def clear_footprint(grid: LogOddsMap, mask: np.ndarray) -> int:
+def clear_footprint(grid: LogOddsMap, mask: np.ndarray, r0: int = 0, c0: int = 0) -> int:
     """Set the cells of ``mask`` to the map's free clamp; returns how many cells it cleared.
 
-    The robot's presence is the strongest free evidence a log holds, so it overrides what the
-    range sensors said (as far as the clamp allows: the cell stays changeable).
+    ``mask`` covers the grid from cell ``(r0, c0)`` on (the whole grid by default; a window of
+    :func:`footprint_window` with its offset). The robot's presence is the strongest free
+    evidence a log holds, so it overrides what the range sensors said (as far as the clamp
+    allows: the cell stays changeable).
     """
     lo = np.float32(np.log(grid.clamp_min / (1.0 - grid.clamp_min)))
-    grid.logodds[mask] = lo
+    view = grid.logodds[r0 : r0 + mask.shape[0], c0 : c0 + mask.shape[1]]
+    view[mask[: view.shape[0], : view.shape[1]]] = lo
     return int(mask.sum())
