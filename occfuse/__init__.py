@@ -9,17 +9,6 @@ from __future__ import annotations
 
 __all__ = ["__version__"]
 
-
-def __getattr__(name: str) -> str:
-    """``__version__``, looked up on first use (importlib.metadata is slow to import, and the
-    console script must reach its interrupt handler quickly)."""
-    if name != "__version__":
-        raise AttributeError(f"module 'occfuse' has no attribute {name!r}")
-    from importlib.metadata import PackageNotFoundError, version
-
-    try:
-        value = version("occfuse")
-    except PackageNotFoundError:  # pragma: no cover - running from a source tree
-        value = "0.0.0+unknown"
-    globals()["__version__"] = value
-    return value
+__version__ = "0.1.0"
+"""The release; pyproject.toml reads it from here (one place), so that no command has to import
+importlib.metadata (slow to import, and 3 MB of memory) to stamp its outputs."""

@@ -277,7 +277,7 @@ def _show_version(ctx: click.Context, param: click.Parameter, value: bool) -> No
     """``--version`` as click's version option prints it, looked up only when asked for."""
     if not value or ctx.resilient_parsing:
         return
-    from occfuse import __version__  # (importlib.metadata is slow to import)
+    from occfuse import __version__
 
     click.echo(f"occfuse, version {__version__}", color=ctx.color)
     ctx.exit()

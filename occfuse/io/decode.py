@@ -81,7 +81,7 @@ class CdrDecoder:
         from rosbags.typesys import Stores, get_typestore
 
         self._store = get_typestore(Stores.EMPTY)
-        self._builtin = get_typestore(Stores.ROS2_HUMBLE)
+        self._builtin: Any = None  # Humble's definitions, loaded when a type needs them
         self._known: set[str] = set()
 
     def add_schema(self, name: str, encoding: str, data: bytes) -> None:
@@ -109,8 +109,13 @@ class CdrDecoder:
 
     def decode(self, typename: str, data: bytes | memoryview) -> Any:
         """Decode one message of ``typename``."""
-        store = self._store if typename in self._known else self._builtin
-        return store.deserialize_cdr(data, typename)
+        if typename in self._known:
+            return self._store.deserialize_cdr(data, typename)
+        if self._builtin is None:
+            from rosbags.typesys import Stores, get_typestore
+
+            self._builtin = get_typestore(Stores.ROS2_HUMBLE)
+        return self._builtin.deserialize_cdr(data, typename)
 
 
 class Ros1Decoder:
@@ -125,7 +130,7 @@ class Ros1Decoder:
         from rosbags.typesys import Stores, get_typestore
 
         self._store = get_typestore(Stores.EMPTY)
-        self._builtin = get_typestore(Stores.ROS1_NOETIC)
+        self._builtin: Any = None  # Noetic's definitions, loaded when a type needs them
         self._known: set[str] = set()
 
     def add_schema(self, name: str, text: str) -> None:
@@ -139,8 +144,13 @@ class Ros1Decoder:
 
     def decode(self, typename: str, data: bytes | memoryview) -> Any:
         """Decode one message of ``typename``."""
-        store = self._store if typename in self._known else self._builtin
-        return store.deserialize_ros1(data, typename)
+        if typename in self._known:
+            return self._store.deserialize_ros1(data, typename)
+        if self._builtin is None:
+            from rosbags.typesys import Stores, get_typestore
+
+            self._builtin = get_typestore(Stores.ROS1_NOETIC)
+        return self._builtin.deserialize_ros1(data, typename)
 
 
 class ProtobufDecoder:

@@ -12,7 +12,6 @@ from numpy.typing import NDArray
 
 from occfuse.core.grid import Grid
 from occfuse.io.atomic import check_outputs
-from occfuse.io.grid_mcap import save_grid_mcap
 from occfuse.io.grids import npz_bytes, save_grid, save_npz, save_png
 from occfuse.io.stdio import check_binary_stdout, is_stdio, refuse_output_stdio, write_stdout
 
@@ -107,6 +106,9 @@ class GridOutputs:
             if extra is not None:
                 self._save(grid, extra)
         if self.mcap_out is not None:
+            # (mcap's writer imports importlib.metadata: 3 MB, loaded only when asked for)
+            from occfuse.io.grid_mcap import save_grid_mcap
+
             save_grid_mcap(grid, self.mcap_out, self.overwrite)
         if stdout is not None:
             write_stdout(stdout)

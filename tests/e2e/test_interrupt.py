@@ -275,7 +275,7 @@ def fail_last_output(monkeypatch: pytest.MonkeyPatch, error: BaseException) -> N
     def save_grid_mcap(*args: object, **kwargs: object) -> None:
         raise error
 
-    monkeypatch.setattr("occfuse.stages.outputs.save_grid_mcap", save_grid_mcap)
+    monkeypatch.setattr("occfuse.io.grid_mcap.save_grid_mcap", save_grid_mcap)  # (imported on use)
 
 
 @pytest.mark.parametrize(
