@@ -224,7 +224,10 @@ def test_occfuse_evidence_a_floor_camera_clears_what_it_sees_as_floor() -> None:
 
 # --- properties ---------------------------------------------------------------------------------
 
-special = st.sampled_from([0.0, 1.0, 0.5, DEFAULT_THRESHOLD, T, 0.02, 0.98])
+# (as float32 values: hypothesis refuses array elements the dtype cannot hold exactly)
+special = st.sampled_from(
+    [float(np.float32(v)) for v in (0.0, 1.0, 0.5, DEFAULT_THRESHOLD, T, 0.02, 0.98)]
+)
 prob = st.one_of(special, st.floats(0.0, 1.0, allow_nan=False, width=32))
 grid_st = arrays(np.float32, (4, 5), elements=prob)
 threshold_st = st.floats(0.51, 1.0)
