@@ -145,13 +145,20 @@ def clearance_map(pattern_occupied: np.ndarray, resolution: float) -> np.ndarray
 
 
 def densify(points: np.ndarray, step: float) -> np.ndarray:
-    """Points along the polyline ``points`` (n, 2) at most ``step`` apart, ends included."""
+    """Points along the polyline ``points`` (n, 2) at most ``step`` apart, ends included.
+
+    Every original point is kept; segment ``i`` gets ``ceil(length / step)`` points, evenly
+    spaced from its start (all segments at once, no loop).
+    """
+    points = np.asarray(points, np.float64).reshape(-1, 2)
     if len(points) < 2:
-        return np.asarray(points, float)
+        return points
     seg = np.diff(points, axis=0)
-    n = np.maximum(np.ceil(np.hypot(seg[:, 0], seg[:, 1]) / step).astype(int), 1)
-    parts = [points[i] + seg[i] * (np.arange(n[i])[:, None] / n[i]) for i in range(len(seg))]
-    return np.vstack([*parts, points[-1:]])
+    n = np.maximum(np.ceil(np.hypot(seg[:, 0], seg[:, 1]) / step).astype(np.int64), 1)
+    owner = np.repeat(np.arange(seg.shape[0]), n)
+    first = np.cumsum(n) - n
+    frac = (np.arange(int(n.sum())) - first[owner]) / n[owner]
+    return np.vstack([points[owner] + frac[:, None] * seg[owner], points[-1:]])
 
 
 def path_safety(

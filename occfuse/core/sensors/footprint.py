@@ -19,6 +19,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from occfuse.core.evaluation import densify
 from occfuse.core.grid import GridSpec
 from occfuse.core.mapping import LogOddsMap
 
@@ -35,24 +36,6 @@ class FootprintParams:
     def __post_init__(self) -> None:
         if not (math.isfinite(self.radius) and self.radius > 0):
             raise ValueError("footprint radius must be a positive number of metres")
-
-
-def densify(xy: np.ndarray, step: float) -> np.ndarray:
-    """The polyline ``xy`` (n, 2) resampled so that consecutive points are at most ``step`` apart.
-
-    The original points are kept; jumps longer than ``max_jump`` are not bridged (see
-    :func:`footprint_mask`).
-    """
-    xy = np.asarray(xy, np.float64).reshape(-1, 2)
-    if xy.shape[0] < 2:
-        return xy
-    seg = np.diff(xy, axis=0)
-    n = np.maximum(np.ceil(np.hypot(seg[:, 0], seg[:, 1]) / step).astype(np.int64), 1)
-    owner = np.repeat(np.arange(seg.shape[0]), n)
-    first = np.cumsum(n) - n
-    frac = (np.arange(int(n.sum())) - first[owner]) / n[owner]
-    pts = xy[owner] + frac[:, None] * seg[owner]
-    return np.vstack([pts, xy[-1:]])
 
 
 def footprint_mask(
