@@ -175,6 +175,20 @@ class McapFile:
     """One MCAP file: its summary (when intact) and message iteration with offset-aware errors."""
 
     def __init__(self, path: Path, salvage: bool) -> None:
+        self._empty(path, salvage)
+        with path.open("rb") as f:
+            head = f.read(len(MCAP_MAGIC))
+            if head != MCAP_MAGIC:
+                raise LogFormatError(
+                    "not an MCAP file (bad magic bytes at offset 0)",
+                    path,
+                    "give a .mcap file or a rosbag2 folder",
+                )
+            self._read_header(f)
+            self._read_summary(f)
+
+    def _empty(self, path: Path, salvage: bool) -> None:
+        """The state of a file nothing has been read of yet (subclasses start from it too)."""
         self.path = path
         self.salvage = salvage
         self.size = path.stat().st_size
@@ -186,16 +200,6 @@ class McapFile:
         self.indexed = False
         self.profile = ""
         self.library = ""
-        with path.open("rb") as f:
-            head = f.read(len(MCAP_MAGIC))
-            if head != MCAP_MAGIC:
-                raise LogFormatError(
-                    "not an MCAP file (bad magic bytes at offset 0)",
-                    path,
-                    "give a .mcap file or a rosbag2 folder",
-                )
-            self._read_header(f)
-            self._read_summary(f)
 
     # -- structure ---------------------------------------------------------------------------
 

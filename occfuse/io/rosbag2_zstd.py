@@ -86,18 +86,8 @@ class ZstdMcapFile(McapFile):
     are bytes of the decompressed MCAP data.
     """
 
-    def __init__(self, path: Path, salvage: bool) -> None:
-        self.path = path
-        self.salvage = salvage
-        self.size = path.stat().st_size
-        self.schemas: dict[int, Schema] = {}
-        self.channels: dict[int, Channel] = {}
-        self.chunk_indexes: list[Any] = []
-        self.stats: Any = None
-        self.report = SalvageReport()
-        self.indexed = False
-        self.profile = ""
-        self.library = ""
+    def __init__(self, path: Path, salvage: bool) -> None:  # (not McapFile's: no seeking)
+        self._empty(path, salvage)
         for _ in self._walk(set(), SalvageReport()):
             pass
 

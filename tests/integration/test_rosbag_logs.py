@@ -22,7 +22,14 @@ from occfuse.errors import EXIT_DATA, DecodeError, LogFormatError
 from occfuse.io import decode as dec
 from occfuse.io.logs import LogReader
 from occfuse.types import LaserScan, PoseStamped, Transform
-from tests.support.bags import ros1_mk, ros1_store, write_as, write_ros1, write_sqlite3
+from tests.support.bags import (
+    ros1_mk,
+    ros1_store,
+    write_as,
+    write_ros1,
+    write_rosbag2,
+    write_sqlite3,
+)
 from tests.support.logs import (
     TF_T,
     Item,
@@ -463,29 +470,6 @@ def test_undecodable_bag_message_is_an_error_or_skipped_with_salvage(tmp_path: P
 # rosbag2's own zstd compression (`ros2 bag record --compression-mode file|message`).
 
 COMPRESSED = [(s, m) for s in ("mcap", "sqlite3") for m in ("file", "message")]
-
-
-def write_rosbag2(folder: Path, items: list[Item], storage: str, mode: str | None = None) -> Path:
-    """``items`` as a rosbag2 folder in ``storage``, zstd-compressed by ``mode`` (or not)."""
-    from rosbags.rosbag2 import StoragePlugin, Writer
-    from rosbags.rosbag2.enums import CompressionFormat, CompressionMode
-
-    from tests.support.bags import cdr_mk
-
-    store = humble_store()
-    mk = cdr_mk(store)
-    w = Writer(folder, version=9, storage_plugin=StoragePlugin[storage.upper()])
-    if mode is not None:
-        w.set_compression(CompressionMode[mode.upper()], CompressionFormat.ZSTD)
-    conns: dict[str, Any] = {}
-    with w:
-        for it in items:
-            if it.topic not in conns:
-                conns[it.topic] = w.add_connection(it.topic, it.msgtype, typestore=store)
-            w.write(
-                conns[it.topic], it.log_time, store.serialize_cdr(ros_message(mk, it), it.msgtype)
-            )
-    return folder
 
 
 @pytest.mark.parametrize(("storage", "mode"), COMPRESSED)

@@ -82,12 +82,24 @@ def write_ros1(
 
 def write_sqlite3(folder: Path, items: Iterable[Item]) -> Path:
     """``items`` as a rosbag2 folder in sqlite3 storage."""
+    return write_rosbag2(folder, items, "sqlite3")
+
+
+def write_rosbag2(
+    folder: Path, items: Iterable[Item], storage: str, mode: str | None = None
+) -> Path:
+    """``items`` as a rosbag2 folder in ``storage`` (``mcap`` or ``sqlite3``), with rosbag2's
+    zstd compression by ``mode`` (``file`` or ``message``) or none."""
     from rosbags.rosbag2 import StoragePlugin, Writer
+    from rosbags.rosbag2.enums import CompressionFormat, CompressionMode
 
     store = humble_store()
     mk = cdr_mk(store)
+    w = Writer(folder, version=9, storage_plugin=StoragePlugin[storage.upper()])
+    if mode is not None:
+        w.set_compression(CompressionMode[mode.upper()], CompressionFormat.ZSTD)
     conns: dict[str, Any] = {}
-    with Writer(folder, version=9, storage_plugin=StoragePlugin.SQLITE3) as w:
+    with w:
         for it in items:
             if it.topic not in conns:
                 conns[it.topic] = w.add_connection(it.topic, it.msgtype, typestore=store)

@@ -80,18 +80,8 @@ def test_nested_dissection_solves_a_window_as_minimum_degree_does() -> None:
     grid = prepare(rooms(), 1.0, SOFT)
     goal = (7, 7)
     lat = harmonic._Lattice(grid.free, grid.factor)
-    g = lat.flat(goal)
-    labels = components(lat.free.reshape(lat.shape[0] + 2, -1)).ravel()
-    inside = labels == labels[g]
-    st = harmonic._State(
-        lat,
-        inside,
-        np.full(inside.size, -np.inf),
-        np.zeros(inside.size, bool),
-        np.full(inside.size, -1, dtype=np.int64),
-    )
-    st.log_u[g], st.accepted[g] = 0.0, True
-    cells = np.flatnonzero(inside & ~st.accepted)
+    st = harmonic._start(lat, goal)
+    cells = np.flatnonzero(st.inside & ~st.accepted)
     matrix, rhs, _ = harmonic._assemble(st, cells[: len(cells) // 2])  # an edge: two columns
     assert (rhs[:, 1] > 0).any()
     window = cells[: len(cells) // 2]

@@ -224,6 +224,17 @@ def solve_exact(
         Optional bool mask restricting the free cells further (used by ``fast``).
     """
     lat = _Lattice(free if domain is None else free & domain, factor)
+    st = _start(lat, goal)
+    g = lat.flat(goal)
+    if domain is None and min(lat.shape) > _ESTIMATE_FROM:
+        windows = _by_estimate(st, free, factor, goal)
+    else:
+        windows = _by_distance(st, g)
+    return Field(lat.unpad(st.log_u), windows)
+
+
+def _start(lat: _Lattice, goal: Cell) -> _State:
+    """Nothing known but the goal (ln U = 0), in the goal's component of ``lat``."""
     g = lat.flat(goal)
     labels = components(lat.free.reshape(lat.shape[0] + 2, -1)).ravel()
     inside = labels == labels[g]
@@ -235,11 +246,7 @@ def solve_exact(
         np.full(inside.size, -1, dtype=np.int64),
     )
     st.log_u[g], st.accepted[g] = 0.0, True
-    if domain is None and min(lat.shape) > _ESTIMATE_FROM:
-        windows = _by_estimate(st, free, factor, goal)
-    else:
-        windows = _by_distance(st, g)
-    return Field(lat.unpad(st.log_u), windows)
+    return st
 
 
 def _by_distance(st: _State, g: int) -> int:

@@ -3,7 +3,8 @@
 A robot that drove along a trajectory was physically there, so every cell under its disc along
 the way was free at that time, whatever the range sensors made of it (a sonar arc smeared over
 the trajectory, a camera that took a shadow for an obstacle). Nav2's costmap clears the
-footprint in the same way. :func:`footprint_mask` rasterises the swept disc; :func:`clear_footprint`
+footprint in the same way. :func:`footprint_window` rasterises the swept disc on the window
+around the trajectory (:func:`footprint_mask`: the same on the whole grid); :func:`clear_footprint`
 sets those cells of a :class:`~occfuse.core.mapping.LogOddsMap` to its free clamp.
 
 The trajectory is densified so that consecutive samples lie at most half a cell apart; a cell
