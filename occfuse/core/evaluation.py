@@ -19,6 +19,8 @@ from dataclasses import asdict, dataclass
 import numpy as np
 from scipy import ndimage
 
+from occfuse.core.polyline import densify
+
 OCCUPIED = 0.65
 FREE = 0.35
 
@@ -142,23 +144,6 @@ def clearance_map(pattern_occupied: np.ndarray, resolution: float) -> np.ndarray
     if not pattern_occupied.any():
         return np.full(pattern_occupied.shape, np.inf)
     return ndimage.distance_transform_edt(~pattern_occupied) * resolution
-
-
-def densify(points: np.ndarray, step: float) -> np.ndarray:
-    """Points along the polyline ``points`` (n, 2) at most ``step`` apart, ends included.
-
-    Every original point is kept; segment ``i`` gets ``ceil(length / step)`` points, evenly
-    spaced from its start (all segments at once, no loop).
-    """
-    points = np.asarray(points, np.float64).reshape(-1, 2)
-    if len(points) < 2:
-        return points
-    seg = np.diff(points, axis=0)
-    n = np.maximum(np.ceil(np.hypot(seg[:, 0], seg[:, 1]) / step).astype(np.int64), 1)
-    owner = np.repeat(np.arange(seg.shape[0]), n)
-    first = np.cumsum(n) - n
-    frac = (np.arange(int(n.sum())) - first[owner]) / n[owner]
-    return np.vstack([points[owner] + frac[:, None] * seg[owner], points[-1:]])
 
 
 def path_safety(

@@ -350,7 +350,8 @@ def _collisions(xy: np.ndarray, pattern: Any, radius: float) -> np.ndarray:
     obstacle of the pattern: where the robot would touch one."""
     if pattern is None or len(xy) < 2:
         return np.zeros((0, 2))
-    from occfuse.core.evaluation import clearance_map, densify
+    from occfuse.core.evaluation import clearance_map
+    from occfuse.core.polyline import densify
 
     spec = pattern.spec
     clear = clearance_map(pattern.occupancy > 0.5, spec.resolution_m)

@@ -1,5 +1,8 @@
 """Start-up stays light: ``--version`` and every ``--help`` load no numerical or log library.
 
+A laser or sonar ``build-grid`` loads no scipy either (25 MB of build-grid's peak memory, which
+issue 18 bounds), nor mcap's writer without ``--mcap-out``.
+
 Each command line runs in a fresh interpreter (``occfuse.cli.entry.main``, as the console script
 does), which then reports the heavy libraries in ``sys.modules``. This checks what is imported,
 not how long it takes; ``bench/startup.py`` measures the time.
@@ -91,3 +94,36 @@ def test_the_method_choices_are_the_method_table() -> None:
     assert all(f"'{name}'" in result.stderr for name in METHODS), result.stderr
     help_text = CliRunner().invoke(cli, ["fuse", "--help"]).output
     assert all(name in help_text for name in METHODS) and "{" not in help_text
+
+
+BUILD_PROBE = """\
+import json, sys
+sys.argv = ["occfuse", *sys.argv[1:]]
+from occfuse.cli.entry import main
+try:
+    main()
+except SystemExit as exc:
+    assert not exc.code, exc.code
+print(json.dumps([m for m in ("scipy", "mcap.writer") if m in sys.modules]), file=sys.stderr)
+"""
+
+
+@pytest.mark.parametrize("sensor", ["laser", "sonar"])
+def test_a_laser_or_sonar_build_loads_no_scipy(sensor: str, tmp_path: Path) -> None:
+    env = {
+        **os.environ,
+        "PYTHONPATH": os.pathsep.join(filter(None, [str(ROOT), os.environ.get("PYTHONPATH")])),
+    }
+    log = ROOT / "sample_logs" / "normal.mcap"
+    args = ["build-grid", str(log), "--sensor", sensor, "-o", str(tmp_path / "g.npz")]
+    done = subprocess.run(
+        [sys.executable, "-c", BUILD_PROBE, *args],
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=120,
+        check=False,
+    )
+    assert done.returncode == 0, done.stderr
+    assert json.loads(done.stderr.strip().splitlines()[-1]) == [], done.stderr
+    assert (tmp_path / "g.npz").is_file()

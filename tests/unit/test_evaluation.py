@@ -78,7 +78,8 @@ def test_path_safety_on_a_corridor() -> None:
 
 
 def test_path_safety_samples_between_waypoints() -> None:
-    from occfuse.core.evaluation import clearance_map, densify, path_safety
+    from occfuse.core.evaluation import clearance_map, path_safety
+    from occfuse.core.polyline import densify
 
     occ = np.zeros((20, 20), bool)
     occ[:, 10] = True  # a one-cell wall at x = 0.5..0.55

@@ -20,9 +20,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from occfuse.core.evaluation import densify
 from occfuse.core.grid import GridSpec
 from occfuse.core.mapping import LogOddsMap
+from occfuse.core.polyline import densify
 
 _CELLS = 1 << 16  # (sample, offset) pairs per vectorised step: a few MB of temporaries
 
