@@ -8,6 +8,7 @@ import math
 import click
 
 from occfuse.cli.options import FiniteFloatRange, overwrite_opt, shown
+from occfuse.cli.progress import progress
 from occfuse.core.planning import FREE, OCCUPIED, SOLVERS
 
 log = logging.getLogger(__name__)
@@ -157,7 +158,8 @@ def plan(
         solver=solver,
     )
     outputs = PlanOutputs(output, csv, png, potential, overwrite)
-    planned = plan_to_files(grid, start, goal, outputs, params, cells=cells)
+    with progress("planning", total=1.0) as update:
+        planned = plan_to_files(grid, start, goal, outputs, params, cells=cells, progress=update)
     result, doc = planned.plan, planned.document
     for warning in result.warnings:
         log.warning(warning)

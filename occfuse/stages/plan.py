@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import os
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
@@ -71,11 +72,13 @@ def plan_on_grid(
     params: PlanParams | None = None,
     cells: bool = False,
     grid_source: dict[str, Any] | None = None,
+    progress: Callable[[float], None] | None = None,
 ) -> PlanResult:
     """Plan from ``start`` to ``goal`` on ``grid``.
 
     ``start``/``goal`` are world (x, y) in metres, or (row, col) cells with ``cells=True``;
-    ``grid_source`` (file, hash) is recorded in the document.
+    ``grid_source`` (file, hash) is recorded in the document; ``progress(fraction)`` is called
+    as the potential is solved.
 
     Raises
     ------
@@ -85,7 +88,7 @@ def plan_on_grid(
     spec = grid.spec
     s_cell, g_cell, s_m, g_m = _ends(spec, start, goal, cells)
     t0 = time.perf_counter()
-    result = plan(grid.occupancy, spec.resolution_m, s_cell, g_cell, params)
+    result = plan(grid.occupancy, spec.resolution_m, s_cell, g_cell, params, progress)
     seconds = time.perf_counter() - t0
     return PlanResult(result, path_document(result, spec, s_m, g_m, grid_source), seconds)
 
@@ -97,8 +100,11 @@ def plan_to_files(
     outputs: PlanOutputs,
     params: PlanParams | None = None,
     cells: bool = False,
+    progress: Callable[[float], None] | None = None,
 ) -> PlanResult:
     """``occfuse plan``: load a grid, plan, write the path and the optional files.
+
+    ``progress(fraction)`` is called as the potential is solved.
 
     Raises
     ------
@@ -112,7 +118,7 @@ def plan_to_files(
     outputs.check()
     grid, sha256 = load_grid_input(grid_path)
     source = {"path": str(grid_path), "sha256": sha256, "frame_id": grid.frame_id}
-    result = plan_on_grid(grid, start, goal, params, cells, source)
+    result = plan_on_grid(grid, start, goal, params, cells, source, progress)
     write_plan(result, grid, outputs)
     if not result.found:
         s_cell, g_cell = result.plan.start, result.plan.goal

@@ -191,3 +191,51 @@ def test_a_grid_without_obstacles(tmp_path: Path, solver: str) -> None:
     doc = json.loads((tmp_path / "p.json").read_text())
     assert doc["found"] and doc["min_clearance_m"] is None
     assert doc["length_m"] == pytest.approx(10 * 0.1 * 2**0.5)
+
+
+def test_plan_draws_progress_on_a_terminal_only(tmp_path: Path) -> None:
+    """On a terminal ``plan`` shows a 'planning' bar while the potential is solved; not in a
+    pipe or a file (the bar never reaches a log)."""
+    import os
+    import pty
+    import subprocess
+    import sys
+
+    args = [sys.executable, "-m", "occfuse", "plan", str(DOORWAY), "--start", "3.0,3.0"]
+    args += ["--goal", "3.0,7.2", "--overwrite"]
+    env = {**os.environ, "PYTHONPATH": str(SAMPLES.parent), "COLUMNS": "80"}
+    leader, follower = pty.openpty()
+    try:
+        done = subprocess.run(
+            [*args, "-o", str(tmp_path / "a.json")],
+            stdin=subprocess.DEVNULL,
+            stdout=subprocess.DEVNULL,
+            stderr=follower,
+            env=env,
+            timeout=120,
+            check=False,
+        )
+        os.close(follower)
+        shown = b""
+        while True:
+            try:
+                chunk = os.read(leader, 1 << 16)
+            except OSError:  # the terminal's other end is closed: all read
+                break
+            if not chunk:
+                break
+            shown += chunk
+    finally:
+        os.close(leader)
+    assert done.returncode == 0, shown
+    assert b"planning" in shown and b"path:" in shown
+    piped = subprocess.run(
+        [*args, "-o", str(tmp_path / "b.json")],
+        capture_output=True,
+        env=env,
+        timeout=120,
+        check=False,
+    )
+    assert piped.returncode == 0, piped.stderr
+    assert b"planning" not in piped.stderr and b"path:" in piped.stderr
+    assert (tmp_path / "a.json").read_bytes() == (tmp_path / "b.json").read_bytes()

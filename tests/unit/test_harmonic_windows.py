@@ -121,3 +121,33 @@ def test_windows_by_estimate_give_the_exact_field(
     trusted = u > 1e-300
     with np.errstate(divide="ignore"):
         assert np.abs(np.log(u[trusted]) - by_estimate[trusted]).max() < 1e-9
+
+
+@pytest.mark.parametrize("by_estimate", [False, True])
+def test_exact_reports_the_share_of_cells_settled(
+    monkeypatch: pytest.MonkeyPatch, by_estimate: bool
+) -> None:
+    grid = prepare(rooms(), 1.0, SOFT)
+    if by_estimate:
+        monkeypatch.setattr(harmonic, "_ESTIMATE_FROM", 40)
+        monkeypatch.setattr(harmonic, "_COARSE_SIDE", 12)
+        monkeypatch.setattr(harmonic, "_BIG_CELLS", 700)
+    else:
+        monkeypatch.setattr(harmonic, "_NEW_CELLS", 700)
+    fractions: list[float] = []
+    shares: list[float] = []  # the share of the goal's component accepted after each window
+    window = harmonic._window
+
+    def watched(st: harmonic._State, cells: np.ndarray, dissect: bool = False) -> np.ndarray:
+        ok = window(st, cells, dissect)
+        if st.progress == fractions.append:  # not the coarse estimate's own solve
+            shares.append(float(st.accepted[st.inside].mean()))
+        return ok
+
+    monkeypatch.setattr(harmonic, "_window", watched)
+    solve_exact(grid.free, grid.factor, (7, 7), progress=fractions.append)
+    assert len(shares) >= 3  # several windows
+    assert fractions[:-1] == pytest.approx(shares, abs=1e-12)  # one report per window ...
+    assert fractions[-1] == 1.0  # ... and the end
+    assert shares[0] < 0.5 and shares[-1] == 1.0
+    assert fractions == sorted(fractions)

@@ -469,3 +469,19 @@ def test_random_grids_path_iff_connected_and_exact_field(
         with np.errstate(divide="ignore"):
             ref = np.log(u)
         np.testing.assert_allclose(result.log_potential, ref, atol=1e-9)
+
+
+@pytest.mark.parametrize("solver", ["exact", "fast", "paper-gs"])
+def test_every_solver_reports_progress(solver: str) -> None:
+    """``plan(progress=...)``: non-decreasing fractions in (0, 1], ending at 1."""
+    occ = np.zeros((300, 300), np.float32)
+    occ[0], occ[-1], occ[:, 0], occ[:, -1] = 1, 1, 1, 1
+    occ[150, :250] = 1  # a wall with a gap at one end: fast refines a tube around it
+    fractions: list[float] = []
+    params = PlanParams(solver=solver)
+    result = plan(occ, 0.05, (20, 20), (280, 20), params, progress=fractions.append)
+    assert result.found
+    assert fractions and fractions[-1] == 1.0
+    assert all(0.0 < f <= 1.0 for f in fractions)
+    assert fractions == sorted(fractions)
+    assert len(fractions) >= 2

@@ -12,6 +12,7 @@ regions rather than bands, eliminated in nested dissection order).
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -31,6 +32,14 @@ _NEW_CELLS = 250_000  # cells a window takes on at most (besides those left from
 _BIG_CELLS = 250_000  # the same for windows taken by the estimate
 _ESTIMATE_FROM = 512  # grids more cells a side than this take their windows by an estimate ...
 _COARSE_SIDE = 256  # ... of ln U on at most this many blocks a side
+
+
+Progress = Callable[[float], None]
+"""``progress(fraction)``: how much of a solve is done, in [0, 1], non-decreasing."""
+
+
+def no_progress(fraction: float) -> None:
+    """No progress display."""
 
 
 @dataclass(frozen=True)
@@ -106,6 +115,9 @@ class _State:
     log_u: NDArray[np.float64]
     accepted: NDArray[np.bool_]
     local: NDArray[np.int64]
+    progress: Progress = no_progress
+    settled: int = 1  # accepted cells (the goal to begin with)
+    total: int = 1  # cells of ``inside``
 
 
 def _assemble(
@@ -198,6 +210,8 @@ def _window(st: _State, cells: NDArray[np.int64], dissect: bool = False) -> NDAr
     ok = (v >= _FLOOR) & (log_v >= bound + _LN_TOL) & ~edge
     st.log_u[cells[ok]] = log_v[ok]
     st.accepted[cells[ok]] = True
+    st.settled += int(ok.sum())
+    st.progress(st.settled / st.total)
     return ok
 
 
@@ -207,6 +221,7 @@ def solve_exact(
     goal: Cell,
     start: Cell | None = None,
     domain: NDArray[np.bool_] | None = None,
+    progress: Progress = no_progress,
 ) -> Field:
     """``ln U`` of the exact solution of eq. 25/27 (see the module docstring).
 
@@ -222,14 +237,18 @@ def solve_exact(
         Unused; part of the solver signature.
     domain
         Optional bool mask restricting the free cells further (used by ``fast``).
+    progress
+        Called with the fraction of the goal's component settled, after each window.
     """
     lat = _Lattice(free if domain is None else free & domain, factor)
     st = _start(lat, goal)
+    st.progress, st.total = progress, int(st.inside.sum())
     g = lat.flat(goal)
     if domain is None and min(lat.shape) > _ESTIMATE_FROM:
         windows = _by_estimate(st, free, factor, goal)
     else:
         windows = _by_distance(st, g)
+    progress(1.0)
     return Field(lat.unpad(st.log_u), windows)
 
 

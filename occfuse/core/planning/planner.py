@@ -14,6 +14,7 @@ from numpy.typing import NDArray
 
 from occfuse.core.grid import GridSpec
 from occfuse.core.planning.ascent import ascend
+from occfuse.core.planning.harmonic import Progress, no_progress
 from occfuse.core.planning.obstacles import Cell, PlanningGrid, components, prepare
 from occfuse.core.planning.params import PlanParams
 from occfuse.core.planning.solvers import SOLVERS
@@ -107,8 +108,12 @@ def plan(
     start: Cell,
     goal: Cell,
     params: PlanParams | None = None,
+    progress: Progress | None = None,
 ) -> Plan:
     """Plan a path on an occupancy grid from cell ``start`` to cell ``goal`` (Section IV).
+
+    ``progress(fraction)``, if given, is called as the potential is solved (see
+    :class:`~occfuse.core.planning.solvers.Solver`).
 
     Raises
     ------
@@ -120,7 +125,8 @@ def plan(
     start, goal = (int(start[0]), int(start[1])), (int(goal[0]), int(goal[1]))
     _check_cell("start", start, grid, params)
     _check_cell("goal", goal, grid, params)
-    field = SOLVERS[params.solver](grid.free, grid.factor, goal, start)
+    solver = SOLVERS[params.solver]
+    field = solver(grid.free, grid.factor, goal, start, progress=progress or no_progress)
     labels = components(grid.free)
     found = bool(labels[start] == labels[goal])
     path, completed = (

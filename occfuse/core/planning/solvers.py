@@ -7,26 +7,44 @@ Every solver has the signature :data:`Solver`; :data:`SOLVERS` maps the names of
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
+from typing import Protocol
 
 import numpy as np
 from numpy.typing import NDArray
 from scipy import ndimage
 
 from occfuse.core.planning.ascent import ascend
-from occfuse.core.planning.harmonic import Field, coarsen, solve_exact
+from occfuse.core.planning.harmonic import Field, Progress, coarsen, no_progress, solve_exact
 from occfuse.core.planning.obstacles import Cell, components
 
 _COARSE_SIDE = 256  # fast: blocks a side of the coarse grid, at most
 _TUBE = 6  # fast: half-width of the tube around the coarse path, in blocks
 
 
-Solver = Callable[[NDArray[np.bool_], NDArray[np.float64], Cell, Cell], Field]
-"""``solver(free, factor, goal, start) -> Field``; see :func:`solve_exact`."""
+class Solver(Protocol):
+    """``solver(free, factor, goal, start, progress) -> Field``; see :func:`solve_exact`.
+
+    ``progress(fraction)`` is called as the solve goes on (fractions non-decreasing, 1 at the
+    end).
+    """
+
+    def __call__(
+        self,
+        free: NDArray[np.bool_],
+        factor: NDArray[np.float64],
+        goal: Cell,
+        start: Cell,
+        *,
+        progress: Progress = ...,
+    ) -> Field: ...
 
 
 def solve_fast(
-    free: NDArray[np.bool_], factor: NDArray[np.float64], goal: Cell, start: Cell
+    free: NDArray[np.bool_],
+    factor: NDArray[np.float64],
+    goal: Cell,
+    start: Cell,
+    progress: Progress = no_progress,
 ) -> Field:
     """``exact`` on a tube of cells around a path refined from coarse to fine.
 
@@ -36,14 +54,17 @@ def solve_fast(
     blocks half as large (down to single cells), ``exact`` is solved only on the tube of
     ``_TUBE`` blocks of the previous level around the previous level's path (wider, until start
     and goal are connected in it), which gives the next path. The field returned is the exact
-    one of the last (finest) tube, U = 0 outside it.
+    one of the last (finest) tube, U = 0 outside it. Progress: each level is reported as taking
+    twice the time of the one before it (a tube's cells double from level to level).
     """
     k = math.ceil(max(free.shape) / _COARSE_SIDE)
     labels = components(free)
     if k == 1 or labels[goal] != labels[start] or goal == start:
-        return solve_exact(free, factor, goal)
+        return solve_exact(free, factor, goal, progress=progress)
     domain = labels == labels[goal]
     iterations = 0
+    levels = max(1, math.ceil(math.log2(k)))  # coarse levels; the fine tube weighs as them all
+    done = 0
     while k > 1:
         cfree, cfactor = coarsen(domain, factor, k)
         cgoal, cstart = (goal[0] // k, goal[1] // k), (start[0] // k, start[1] // k)
@@ -52,7 +73,13 @@ def solve_fast(
         cpath, _ = ascend(coarse.log_u, cfree, cstart, cgoal)
         domain = _tube(cpath, cfree.shape, k, domain, start, goal)
         k //= 2
-    fine = solve_exact(free, factor, goal, domain=domain)
+        done = min(done + 1, levels)
+        progress(0.5 * (2.0**done - 1) / (2.0**levels - 1))
+
+    def fine_progress(fraction: float) -> None:
+        progress(0.5 + 0.5 * fraction)
+
+    fine = solve_exact(free, factor, goal, domain=domain, progress=fine_progress)
     return Field(fine.log_u, iterations + fine.iterations)
 
 
@@ -101,7 +128,11 @@ def _near_path(cpath: NDArray[np.int64], cshape: tuple[int, int], width: int) ->
 
 
 def solve_paper_gs(
-    free: NDArray[np.bool_], factor: NDArray[np.float64], goal: Cell, start: Cell
+    free: NDArray[np.bool_],
+    factor: NDArray[np.float64],
+    goal: Cell,
+    start: Cell,
+    progress: Progress = no_progress,
 ) -> Field:
     """The paper's Gauss-Seidel (eq. 25/27) from U = 0, iterations = the grid's longer side.
 
@@ -120,12 +151,16 @@ def solve_paper_gs(
     parts = [(a, b) for a in (1, 2) for b in (1, 2)]
     red = [(a, b) for a, b in parts if (a + b) % 2 == 0]
     black = [(a, b) for a, b in parts if (a + b) % 2 == 1]
-    for _ in range(iterations):
+    every = max(1, iterations // 100)
+    for it in range(iterations):
         for colour in (red, black):
             for a, b in colour:
                 _gs_update(u, coef, a, b)
             u[gr, gc] = 1.0
+        if (it + 1) % every == 0:
+            progress((it + 1) / iterations)
     u[gr, gc] = 1.0
+    progress(1.0)
     with np.errstate(divide="ignore"):
         log_u = np.log(u[1:-1, 1:-1])
     notes: tuple[str, ...] = ()
