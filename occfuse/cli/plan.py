@@ -127,6 +127,12 @@ output (the summary line goes to stderr), e.g.
     type=click.Path(dir_okay=False),
     help="Also write ln U as an 8-bit image (U = 0 black).",
 )
+@click.option(
+    "--mcap-out",
+    type=click.Path(dir_okay=False),
+    help="Also write the grid (/map, nav_msgs/OccupancyGrid) and the path (/plan, "
+    "nav_msgs/Path) to an MCAP file, for Foxglove or RViz.",
+)
 @overwrite_opt
 def plan(
     grid: str,
@@ -143,6 +149,7 @@ def plan(
     csv: str | None,
     png: str | None,
     potential: str | None,
+    mcap_out: str | None,
     overwrite: bool,
 ) -> None:
     """Plan a path on GRID from --start to --goal and write it to PATH.json."""
@@ -157,7 +164,7 @@ def plan(
         unknown=unknown,  # type: ignore[arg-type]
         solver=solver,
     )
-    outputs = PlanOutputs(output, csv, png, potential, overwrite)
+    outputs = PlanOutputs(output, csv, png, potential, overwrite, mcap_out)
     with progress("planning", total=1.0) as update:
         planned = plan_to_files(grid, start, goal, outputs, params, cells=cells, progress=update)
     result, doc = planned.plan, planned.document

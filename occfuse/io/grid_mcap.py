@@ -1,9 +1,12 @@
-"""A grid as ``nav_msgs/msg/OccupancyGrid`` in an MCAP file, for viewing in Foxglove or RViz."""
+"""A grid as ``nav_msgs/msg/OccupancyGrid`` in an MCAP file, for viewing in Foxglove or RViz;
+a planned path over it as ``nav_msgs/msg/Path``."""
 
 from __future__ import annotations
 
 import os
 from pathlib import Path
+
+import numpy as np
 
 from occfuse.core.grid import Grid
 from occfuse.io.grids import grid_to_occupancy_msg_values
@@ -34,6 +37,28 @@ def save_grid_mcap(
         writer.write_occupancy_grid(
             topic, values, grid.spec.origin_m, grid.spec.resolution_m, stamp_ns, grid.frame_id
         )
+    return Path(path)
+
+
+def save_plan_mcap(
+    grid: Grid,
+    xy: np.ndarray,
+    path: str | os.PathLike[str],
+    overwrite: bool = False,
+) -> Path:
+    """Write the grid planned on (``/map``) and the path (``/plan``, as Nav2 names it).
+
+    ``xy`` (n, 2) are the waypoints in metres in the grid's frame (none when no path was
+    found: an empty Path). Both messages carry the grid's stamp (see :func:`save_grid_mcap`)
+    and frame, so a viewer shows the path over its map.
+    """
+    stamp_ns = grid_stamp_ns(grid)
+    values = grid_to_occupancy_msg_values(grid).reshape(grid.spec.shape)
+    with LogWriter(path, overwrite=overwrite) as writer:
+        writer.write_occupancy_grid(
+            "/map", values, grid.spec.origin_m, grid.spec.resolution_m, stamp_ns, grid.frame_id
+        )
+        writer.write_path("/plan", xy, stamp_ns, grid.frame_id)
     return Path(path)
 
 

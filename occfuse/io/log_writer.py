@@ -311,6 +311,31 @@ class LogWriter:
         )
         self.write(topic, "nav_msgs/msg/OccupancyGrid", m, stamp_ns)
 
+    def write_path(self, topic: str, xy: np.ndarray, stamp_ns: int, frame_id: str = "map") -> None:
+        """Write (n, 2) waypoints in metres as ``nav_msgs/msg/Path``.
+
+        Each pose faces the next waypoint (the last one keeps the last segment's heading; a
+        single waypoint faces +x); all carry the path's stamp and frame.
+        """
+        xy = np.asarray(xy, dtype=np.float64).reshape(-1, 2)
+        step = np.diff(xy, axis=0)
+        yaw = np.arctan2(step[:, 1], step[:, 0]) if len(step) else np.zeros(0)
+        yaw = np.r_[yaw, yaw[-1:]] if len(yaw) else np.zeros(len(xy))
+        poses = [
+            self.msg(
+                "geometry_msgs/msg/PoseStamped",
+                header=self.header(stamp_ns, frame_id),
+                pose=self._pose(
+                    PoseStamped(
+                        stamp_ns, frame_id, (float(x), float(y), 0.0), yaw_quaternion(float(a))
+                    )
+                ),
+            )
+            for (x, y), a in zip(xy, yaw, strict=True)
+        ]
+        m = self.msg("nav_msgs/msg/Path", header=self.header(stamp_ns, frame_id), poses=poses)
+        self.write(topic, "nav_msgs/msg/Path", m, stamp_ns)
+
 
 def _t(log_time_ns: int | None, stamp_ns: int) -> int:
     return stamp_ns if log_time_ns is None else log_time_ns

@@ -45,13 +45,15 @@ class PlanResult:
 @dataclass(frozen=True)
 class PlanOutputs:
     """``plan``'s files: the path (``PATH.json``) and, optionally, x,y waypoints as CSV, the grid
-    with grown obstacles and the path (PNG), and ``ln U`` as an image (PNG)."""
+    with grown obstacles and the path (PNG), ``ln U`` as an image (PNG), and the grid with the
+    path as ``/map`` and ``/plan`` in an MCAP file (for Foxglove or RViz)."""
 
     output: StrPath
     csv: StrPath | None = None
     png: StrPath | None = None
     potential: StrPath | None = None
     overwrite: bool = False
+    mcap_out: StrPath | None = None
 
     def check(self) -> None:
         """Refuse outputs that exist (without ``overwrite``) before any work is done.
@@ -61,7 +63,8 @@ class PlanOutputs:
         for option, value in (("--csv", self.csv), ("--png", self.png)):
             refuse_output_stdio(option, value, "only -o can go to standard output")
         refuse_output_stdio("--potential", self.potential, "only -o can go to standard output")
-        files = [self.output, self.csv, self.png, self.potential]
+        refuse_output_stdio("--mcap-out", self.mcap_out, "MCAP is written with seeks")
+        files = [self.output, self.csv, self.png, self.potential, self.mcap_out]
         check_outputs([f for f in files if not is_stdio(f)], self.overwrite)
 
 
@@ -147,14 +150,18 @@ def write_plan(result: PlanResult, grid: Grid, outputs: PlanOutputs) -> None:
     to_stdout = is_stdio(outputs.output)
     if not to_stdout:
         write_path_json(outputs.output, result.document, outputs.overwrite)
+    x, y = grid.spec.cell_to_world(plan_.path[:, 0], plan_.path[:, 1])
     if outputs.csv is not None:
-        x, y = grid.spec.cell_to_world(plan_.path[:, 0], plan_.path[:, 1])
         write_path_csv(outputs.csv, np.c_[x, y], outputs.overwrite)
     if outputs.png is not None:
         pixels = overlay_pixels(grid.occupancy, plan_.grid, plan_.path)
         write_png(outputs.png, pixels, outputs.overwrite)
     if outputs.potential is not None:
         write_png(outputs.potential, potential_pixels(plan_.log_potential), outputs.overwrite)
+    if outputs.mcap_out is not None:
+        from occfuse.io.grid_mcap import save_plan_mcap  # (mcap's writer: loaded when asked for)
+
+        save_plan_mcap(grid, np.c_[x, y], outputs.mcap_out, outputs.overwrite)
     if to_stdout:
         write_path_json(outputs.output, result.document)
 

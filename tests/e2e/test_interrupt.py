@@ -306,6 +306,23 @@ def test_files_replaced_before_the_failure_are_restored(
     assert {p.name: p.read_bytes() for p in tmp_path.iterdir()} == before
 
 
+def test_plan_outputs_before_a_failing_mcap_are_removed(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """``plan``'s last output (``--mcap-out``) interrupted: the path, CSV and images go too."""
+
+    def save_plan_mcap(*args: object, **kwargs: object) -> None:
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr("occfuse.io.grid_mcap.save_plan_mcap", save_plan_mcap)
+    args = ["plan", str(SAMPLES / "doorway.pattern.npz"), "--start", "3.0,3.0", "--goal"]
+    args += ["3.0,7.2", "-o", str(tmp_path / "p.json"), "--csv", str(tmp_path / "p.csv")]
+    args += ["--png", str(tmp_path / "p.png"), "--potential", str(tmp_path / "u.png")]
+    result = CliRunner().invoke(cli, [*args, "--mcap-out", str(tmp_path / "p.mcap")])
+    assert result.exit_code == EXIT_INTERRUPTED, result.stderr
+    assert list(tmp_path.iterdir()) == []
+
+
 def test_a_successful_overwrite_keeps_no_backup(tmp_path: Path) -> None:
     assert CliRunner().invoke(cli, build_grid_args(tmp_path)).exit_code == 0
     args = build_grid_args(tmp_path, "--overwrite")

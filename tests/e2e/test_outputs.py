@@ -85,6 +85,66 @@ def test_a_grid_without_a_stamp_is_written_at_time_zero(tmp_path: Path) -> None:
         assert mcap_grid(tmp_path / "b.mcap") == (0, 0, 0)
 
 
+def test_plan_mcap_out_holds_the_map_and_the_path(tmp_path: Path) -> None:
+    """``plan --mcap-out``: /map as the grid planned on, /plan the path.json waypoints, each pose
+    facing the next, both in the grid's frame at its stamp; an empty Path when there is none."""
+    from mcap_ros2.reader import read_ros2_messages
+
+    from occfuse.io.grids import grid_to_occupancy_msg_values
+
+    occ = np.zeros((40, 60), np.float32)
+    occ[0], occ[-1], occ[:, 0], occ[:, -1] = 1.0, 1.0, 1.0, 1.0
+    occ[20, :45] = 1.0  # a wall to go round
+    occ[5:10, 30:35] = 0.5  # unknown
+    stamp = 1_700_000_000_123_456_789
+    grid = Grid(occ, GridSpec((-1.0, 2.0), 0.1, occ.shape), "odom", {"stamp_ns": stamp})
+    save_grid(grid, tmp_path / "g.npz")
+    code, _, err = invoke(
+        "plan", tmp_path / "g.npz", "--start", "0.5,2.8", "--goal", "0.5,5.4", "-o",
+        tmp_path / "p.json", "--mcap-out", tmp_path / "p.mcap",
+    )  # fmt: skip
+    assert code == 0, err
+    by_topic = {m.channel.topic: m for m in read_ros2_messages(str(tmp_path / "p.mcap"))}
+    assert set(by_topic) == {"/map", "/plan"}
+    grid_msg, path_msg = by_topic["/map"].ros_msg, by_topic["/plan"].ros_msg
+    expected = grid_to_occupancy_msg_values(load_grid(tmp_path / "g.npz")).ravel()
+    assert np.array_equal(np.asarray(grid_msg.data, np.int8), expected)
+    assert (grid_msg.info.width, grid_msg.info.height) == (60, 40)
+    for m in (grid_msg, path_msg):
+        assert m.header.frame_id == "odom"
+        assert m.header.stamp.sec * 1_000_000_000 + m.header.stamp.nanosec == stamp
+    assert by_topic["/plan"].log_time_ns == stamp
+    waypoints = np.array(json.loads((tmp_path / "p.json").read_text())["waypoints"]["world_m"])
+    assert len(waypoints) > 10
+    xy = np.array([(p.pose.position.x, p.pose.position.y) for p in path_msg.poses])
+    np.testing.assert_allclose(xy, waypoints, atol=1e-9)
+    yaw = np.array(
+        [2 * np.arctan2(p.pose.orientation.z, p.pose.orientation.w) for p in path_msg.poses]
+    )
+    step = np.diff(xy, axis=0)
+    heading = np.arctan2(step[:, 1], step[:, 0])
+    np.testing.assert_allclose(np.angle(np.exp(1j * (yaw[:-1] - heading))), 0.0, atol=1e-9)
+    assert yaw[-1] == pytest.approx(yaw[-2])
+    assert all(p.header.frame_id == "odom" for p in path_msg.poses)
+    # no path: exit 3, the files written, the Path empty
+    occ[20, :] = 1.0
+    save_grid(Grid(occ, grid.spec, "odom"), tmp_path / "closed.npz")
+    code, _, err = invoke(
+        "plan", tmp_path / "closed.npz", "--start", "0.5,2.8", "--goal", "0.5,5.4", "-o",
+        tmp_path / "q.json", "--mcap-out", tmp_path / "q.mcap",
+    )  # fmt: skip
+    assert code == 3, err
+    (m,) = [m for m in read_ros2_messages(str(tmp_path / "q.mcap")) if m.channel.topic == "/plan"]
+    assert list(m.ros_msg.poses) == []
+    # the MCAP cannot go to standard output
+    code, _, err = invoke(
+        "plan", tmp_path / "g.npz", "--start", "0.5,2.8", "--goal", "0.5,5.4", "-o",
+        tmp_path / "r.json", "--mcap-out", "-",
+    )  # fmt: skip
+    assert code == 2 and "--mcap-out" in err, err
+    assert not (tmp_path / "r.json").exists()
+
+
 # --- 2. the PNG as map_server loads it -------------------------------------------------------
 
 
