@@ -86,3 +86,33 @@ def test_a_factorisation_in_this_order_solves_as_minimum_degree_does(shape: str)
     x[perm] = lu.solve(b[perm])
     assert (ref > 0).all()
     assert (np.abs(x - ref) / ref).max() < 1e-12
+
+
+def test_the_cut_goes_through_a_door_not_across_the_floor() -> None:
+    """Two rooms joined by a 3-cell door in a wall: the door alone is the top separator."""
+    free = np.ones((40, 60), bool)
+    free[:, 25] = False  # the wall (its cells are not unknowns)
+    free[18:21, 25] = True  # the door
+    r, c = np.nonzero(free)
+    perm = nested_dissection(r, c)
+    assert sorted(zip(r[perm[-3:]], c[perm[-3:]], strict=True)) == [(18, 25), (19, 25), (20, 25)]
+    first = perm[:-3]
+    left = (c[first] < 25).sum()
+    assert left == 40 * 25 and (c[first[:left]] < 25).all() and (c[first[left:]] > 25).all()
+    # the fill is that of two rooms apart: less than in a median-line order of the same cells
+    a = _laplacian(r, c)
+    lu = splu(a[perm][:, perm].tocsc(), permc_spec="NATURAL", diag_pivot_thresh=0.0)
+    median = np.lexsort((r, c))  # (any order: here columns one after another)
+    lu_band = splu(a[median][:, median].tocsc(), permc_spec="NATURAL", diag_pivot_thresh=0.0)
+    assert lu.L.nnz < lu_band.L.nnz
+
+
+def test_apart_pieces_are_cut_between_them_with_no_separator() -> None:
+    """Cells in two pieces with a gap between them: the line in the gap holds no cell, so each
+    piece is numbered on its own, one after the other."""
+    r, c = np.divmod(np.arange(20 * 30), 30)
+    keep = (c < 12) | (c > 17)
+    r, c = r[keep], c[keep]
+    perm = nested_dissection(r, c)
+    left = int((c < 12).sum())
+    assert (c[perm[:left]] < 12).all() and (c[perm[left:]] > 17).all()
