@@ -33,7 +33,7 @@ def nested_dissection(
     The cells before the line take the first positions of the part, those after it the next
     ones and the cells on the line (which separate the two, for 4-neighbour adjacency) the last
     ones; the halves keep their cells' order. All parts of one level are cut at once (no
-    per-cell loops, no sort but where a median is needed).
+    per-cell loops).
 
     Parameters
     ----------
@@ -79,28 +79,18 @@ def nested_dissection(
         before, after = side == -1, side == 1
         n_before = np.bincount(pid[before], minlength=nparts)
         n_after = np.bincount(pid[after], minlength=nparts)
-        # the next level's parts: 2 q (before) and 2 q + 1 (after) of the q-th cut part, placed
-        # by counting (a stable partition)
+        # the next level's parts: 2 q (before) and 2 q + 1 (after) of the q-th cut part, each
+        # keeping its cells' order (a stable sort of the cells by their new part)
+        half = np.flatnonzero(before | after)
+        key = 2 * (np.cumsum(cut) - 1)[pid[half]] + after[half]
+        order = np.argsort(key, kind="stable")
         sizes = np.stack([n_before, n_after], 1)[cut].ravel()
-        first = np.cumsum(sizes) - sizes
-        half = before | after
-        q = (np.cumsum(cut) - 1)[pid[half]]
-        late = after[half]
-        rank_half = np.where(
-            late,
-            _rank_in_part(after, n_after, count)[half],
-            _rank_in_part(before, n_before, count)[half],
-        )
-        dest = first[2 * q + late] + rank_half
-        new_pid = np.empty(len(dest), dtype=np.int64)
-        new_pid[dest] = 2 * q + late
-        order = np.empty(len(dest), dtype=np.int64)
-        order[dest] = np.flatnonzero(half)
         lo_next = np.stack([lo, lo + n_before], 1)[cut].ravel()
         present = sizes > 0  # a half may be empty: number the parts left 0, 1, ...
         lo = lo_next[present]
-        pid = (np.cumsum(present) - 1)[new_pid]
-        idx, r, c = idx[order], r[order], c[order]
+        pid = (np.cumsum(present) - 1)[key[order]]
+        half = half[order]
+        idx, r, c = idx[half], r[half], c[half]
     perm = np.empty(n, dtype=np.int64)
     perm[pos] = np.arange(n, dtype=np.int64)
     return perm
