@@ -161,22 +161,16 @@ def _solve(
     The elimination order is ``perm`` (cells), or SuperLU's minimum degree one when it is None.
     """
     if perm is None:
-        lu = splu(
-            matrix,
-            permc_spec="MMD_AT_PLUS_A",
-            diag_pivot_thresh=0.0,
-            options={"SymmetricMode": True},
-        )
-        return np.asarray(lu.solve(rhs))
-    lu = splu(
-        matrix[perm][:, perm].tocsc(),
-        permc_spec="NATURAL",
-        diag_pivot_thresh=0.0,
-        options={"SymmetricMode": True},
-    )
+        return _superlu(matrix, rhs, "MMD_AT_PLUS_A")
     out = np.empty_like(rhs)
-    out[perm] = lu.solve(rhs[perm])
+    out[perm] = _superlu(matrix[perm][:, perm].tocsc(), rhs[perm], "NATURAL")
     return out
+
+
+def _superlu(matrix: sp.csc_matrix, rhs: NDArray[np.float64], order: str) -> NDArray[np.float64]:
+    """SuperLU's solve in its column order ``order`` (``NATURAL``: the matrix's own)."""
+    lu = splu(matrix, permc_spec=order, diag_pivot_thresh=0.0, options={"SymmetricMode": True})
+    return np.asarray(lu.solve(rhs))
 
 
 def _window(st: _State, cells: NDArray[np.int64], dissect: bool = False) -> NDArray[np.bool_]:
@@ -188,14 +182,16 @@ def _window(st: _State, cells: NDArray[np.int64], dissect: bool = False) -> NDAr
     ``m <= V / (1 - H)`` with ``V, H`` the maxima of ``v, h`` on the edge, and the truncation
     error of a cell is at most ``m · h``. (No accepted cell borders the cells beyond: the edge
     is never accepted, and the cells beyond a window only shrink from one window to the next.)
-    With ``dissect`` the window is eliminated in :func:`nested_dissection` order.
+    With ``dissect`` the window is eliminated in :func:`nested_dissection` order (its cells are
+    assembled in that order, so the matrix needs no permuting); ``ok`` is in ``cells``' order.
     """
+    order = nested_dissection(*np.divmod(cells, st.lat.stride)) if dissect else None
+    if order is not None:
+        cells = cells[order]
     matrix, rhs, scale = _assemble(st, cells)
     edge = rhs[:, 1] > 0
-    perm = None
-    if dissect:
-        perm = nested_dissection(*np.divmod(cells, st.lat.stride))
-    sol = _solve(matrix, rhs if edge.any() else rhs[:, :1], perm)
+    both = rhs if edge.any() else rhs[:, :1]
+    sol = _solve(matrix, both, None) if order is None else _superlu(matrix, both, "NATURAL")
     v = sol[:, 0]
     with np.errstate(divide="ignore"):
         log_v = np.log(v) - scale
@@ -212,6 +208,10 @@ def _window(st: _State, cells: NDArray[np.int64], dissect: bool = False) -> NDAr
     st.accepted[cells[ok]] = True
     st.settled += int(ok.sum())
     st.progress(st.settled / st.total)
+    if order is not None:
+        ok_in = np.empty_like(ok)
+        ok_in[order] = ok
+        return ok_in
     return ok
 
 
