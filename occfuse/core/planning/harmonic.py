@@ -143,9 +143,11 @@ def _assemble(
     r, c = np.concatenate(rows), np.concatenate(cols)
     vals = np.full(len(r), -1.0)
     vals[:n] = st.lat.diag[cells]
-    matrix = sp.csc_matrix((vals, (r, c)), shape=(n, n))
+    rows_major = sp.csr_matrix((vals, (r, c)), shape=(n, n))  # (csgraph takes CSR as it is)
+    # symmetric: its CSR arrays are its CSC arrays, so SuperLU gets it without a conversion
+    matrix = sp.csc_matrix((rows_major.data, rows_major.indices, rows_major.indptr), (n, n))
     br, bl = np.concatenate(b_rows), np.concatenate(b_log)
-    ncomp, label = csgraph.connected_components(matrix, directed=False)
+    ncomp, label = csgraph.connected_components(rows_major, directed=False)
     top = np.full(ncomp, -np.inf)
     np.maximum.at(top, label[br], bl)
     scale = np.where(np.isfinite(top), st.lat.ln_top - top, 0.0)
