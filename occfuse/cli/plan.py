@@ -33,6 +33,8 @@ Examples:
   occfuse plan map.yaml --start 30,30 --goal 150,70 --cells -o path.json --csv path.csv
   occfuse plan big.npz --start=-12.5,3 --goal 40,18 --solver fast -o path.json \\
       --potential u.png --safe-distance 0
+  occfuse plan fused.npz --start 1,1 --goal 3,7 -o path.json --mcap-out plan.mcap
+      (/map and /plan, to open in Foxglove or RViz)
 
 \b
 Obstacles are cells with P > --occupied; unknown cells (between the thresholds) count as
@@ -42,6 +44,7 @@ softened over --safe-distance (eq. 26; 0 gives the plain harmonic field of eq. 2
 Solvers: exact (the true field, unlimited range; default), fast (exact on a tube around a
 coarse plan, for large maps), paper-gs (the paper's Gauss-Seidel, iterations = grid size).
 Exit code 3 when start and goal are not connected (PATH.json then says found: false).
+On a terminal a progress bar shows the solve.
 GRID - reads a grid .npz from standard input; -o - writes the path JSON to standard
 output (the summary line goes to stderr), e.g.
   occfuse build-grid LOG --sensor laser -o - | occfuse plan - --start 1,1 --goal 3,7 -o - \\
