@@ -151,3 +151,19 @@ def test_exact_reports_the_share_of_cells_settled(
     assert fractions[-1] == 1.0  # ... and the end
     assert shares[0] < 0.5 and shares[-1] == 1.0
     assert fractions == sorted(fractions)
+
+
+def test_coarse_blocks_keep_connections_and_conduct_by_their_free_share() -> None:
+    """``coarsen``: a block is free if any cell is (no connection lost); its factor is the
+    largest of its cells', or with ``mean`` their mean (blocked cells 0)."""
+    free = np.ones((4, 6), bool)
+    free[:, 2] = False  # a wall through the middle blocks' left column
+    free[:2, 3] = False
+    free[2:, :2] = False  # the first block of the lower row: all blocked
+    factor = np.full(free.shape, 0.8)
+    factor[0, 0] = 1.0
+    cfree, cmax = harmonic.coarsen(free, factor, 2)
+    _, cmean = harmonic.coarsen(free, factor, 2, mean=True)
+    assert cfree.tolist() == [[True, False, True], [False, True, True]]
+    np.testing.assert_allclose(cmax, [[1.0, 0.0, 0.8], [0.0, 0.8, 0.8]])
+    np.testing.assert_allclose(cmean, [[(1.0 + 3 * 0.8) / 4, 0.0, 0.8], [0.0, 0.4, 0.8]])

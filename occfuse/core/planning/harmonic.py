@@ -346,9 +346,13 @@ def _next_drop(
 
 
 def coarsen(
-    free: NDArray[np.bool_], factor: NDArray[np.float64], k: int
+    free: NDArray[np.bool_], factor: NDArray[np.float64], k: int, mean: bool = False
 ) -> tuple[NDArray[np.bool_], NDArray[np.float64]]:
-    """Blocks of ``k x k`` cells: free if any cell is, with the largest factor of their cells."""
+    """Blocks of ``k x k`` cells: free if any cell is, with the largest factor of their cells.
+
+    With ``mean`` a free block's factor is the mean over its cells instead (blocked cells count
+    0): a block a wall half fills, or with a narrow gap, then conducts less than open floor.
+    """
     rows, cols = free.shape
     shape = (-(-rows // k), k, -(-cols // k), k)
     fa = np.where(free, factor, 0.0)
@@ -356,7 +360,8 @@ def coarsen(
         pad = ((0, shape[0] * k - rows), (0, shape[2] * k - cols))
         free, fa = np.pad(free, pad), np.pad(fa, pad)
     cfree = np.asarray(free.reshape(shape).any(axis=(1, 3)))
-    return cfree, fa.reshape(shape).max(axis=(1, 3))
+    blocks = fa.reshape(shape)
+    return cfree, blocks.mean(axis=(1, 3)) if mean else blocks.max(axis=(1, 3))
 
 
 def _band_end(dist: NDArray[np.int64], begin: int, level: int, max_cells: int) -> int:

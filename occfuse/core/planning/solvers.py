@@ -49,8 +49,10 @@ def solve_fast(
     """``exact`` on a tube of cells around a path refined from coarse to fine.
 
     The coarsest grid has blocks of ``k x k`` cells (at most ``_COARSE_SIDE`` blocks a side), a
-    block free when any of its cells is free (so that no connection is lost) with the largest
-    ``1 - M'`` of its cells; ``exact`` on it gives a coarse path. Then, level by level with
+    block free when any of its cells is free (so that no connection is lost) with the mean
+    ``1 - M'`` of its cells (blocked ones 0, so that a gap narrower than a block conducts less
+    than open floor and the coarse path prefers wide passages); ``exact`` on it gives a coarse
+    path. Then, level by level with
     blocks half as large (down to single cells), ``exact`` is solved only on the tube of
     ``_TUBE`` blocks of the previous level around the previous level's path (wider, until start
     and goal are connected in it), which gives the next path. The field returned is the exact
@@ -66,7 +68,7 @@ def solve_fast(
     levels = max(1, math.ceil(math.log2(k)))  # coarse levels; the fine tube weighs as them all
     done = 0
     while k > 1:
-        cfree, cfactor = coarsen(domain, factor, k)
+        cfree, cfactor = coarsen(domain, factor, k, mean=True)
         cgoal, cstart = (goal[0] // k, goal[1] // k), (start[0] // k, start[1] // k)
         coarse = solve_exact(cfree, cfactor, cgoal)
         iterations += coarse.iterations
