@@ -57,19 +57,24 @@ def params() -> list[object]:
     return [pytest.param(line, id=" ".join(line)) for line in help_lines()]
 
 
-def loaded_heavy(args: list[str]) -> list[str]:
+def run_probe(probe: str, args: list[str]) -> subprocess.CompletedProcess[str]:
+    """``probe`` in a fresh interpreter with occfuse's checkout first on the path."""
     env = {
         **os.environ,
         "PYTHONPATH": os.pathsep.join(filter(None, [str(ROOT), os.environ.get("PYTHONPATH")])),
     }
-    done = subprocess.run(
-        [sys.executable, "-c", PROBE, *args],
+    return subprocess.run(
+        [sys.executable, "-c", probe, *args],
         env=env,
         capture_output=True,
         text=True,
         timeout=120,
         check=False,
     )
+
+
+def loaded_heavy(args: list[str]) -> list[str]:
+    done = run_probe(PROBE, args)
     assert done.stdout.strip(), done.stderr  # it printed its help or version
     loaded: list[str] = json.loads(done.stderr.strip().splitlines()[-1])
     return loaded
@@ -110,20 +115,9 @@ print(json.dumps([m for m in ("scipy", "mcap.writer") if m in sys.modules]), fil
 
 @pytest.mark.parametrize("sensor", ["laser", "sonar"])
 def test_a_laser_or_sonar_build_loads_no_scipy(sensor: str, tmp_path: Path) -> None:
-    env = {
-        **os.environ,
-        "PYTHONPATH": os.pathsep.join(filter(None, [str(ROOT), os.environ.get("PYTHONPATH")])),
-    }
     log = ROOT / "sample_logs" / "normal.mcap"
     args = ["build-grid", str(log), "--sensor", sensor, "-o", str(tmp_path / "g.npz")]
-    done = subprocess.run(
-        [sys.executable, "-c", BUILD_PROBE, *args],
-        env=env,
-        capture_output=True,
-        text=True,
-        timeout=120,
-        check=False,
-    )
+    done = run_probe(BUILD_PROBE, args)
     assert done.returncode == 0, done.stderr
     assert json.loads(done.stderr.strip().splitlines()[-1]) == [], done.stderr
     assert (tmp_path / "g.npz").is_file()
