@@ -70,9 +70,8 @@ def nested_dissection(
         cut = count > leaf
         side = np.sign(coord - line[pid])  # -1 before the line, 0 on it, 1 after it
         side[~cut[pid]] = -2  # the cells of parts not cut keep their order
-        rank = np.arange(len(idx)) - np.repeat(starts, count)
-        kept = side == -2
-        pos[idx[kept]] = lo[pid[kept]] + rank[kept]
+        kept = np.flatnonzero(side == -2)
+        pos[idx[kept]] = (lo - starts)[pid[kept]] + kept  # the part's first position + rank
         on = side == 0
         n_on = np.bincount(pid[on], minlength=nparts)
         pos[idx[on]] = (lo + count - n_on)[pid[on]] + _rank_in_part(on, n_on, count)[on]
@@ -120,7 +119,7 @@ def _best_line(
     hi = np.maximum.reduceat(coord, starts)
     span = hi - lo + 1
     base = np.cumsum(span) - span
-    hist = np.bincount(base[pid] + coord - lo[pid], minlength=int(span.sum()))
+    hist = np.bincount((base - lo)[pid] + coord, minlength=int(span.sum()))
     part = np.repeat(np.arange(nparts), span)
     cum = np.cumsum(hist)
     before = cum - hist - (cum - hist)[base][part]
