@@ -415,8 +415,23 @@ def test_footprint_window_is_the_trajectorys_part_of_the_mask() -> None:
     r0, c0, win = footprint_window(spec, xy, 0.2, max_jump=3.0)
     full = footprint_mask(spec, xy, 0.2, max_jump=3.0)
     assert win.shape[0] < 350 and win.shape[1] < 250  # 2.5 m x 1.5 m and the disc, not 20 x 24 m
-    assert int(win.sum()) == int(full.sum()) > 0
+    # the truth, by brute force: cell centres within 0.2 m of the path sampled every 1 mm
+    from scipy.spatial import cKDTree
+
+    seg = np.diff(xy, axis=0)
+    t = np.linspace(0.0, 1.0, 3001)[:, None, None]
+    samples = (xy[:-1] + t * seg).reshape(-1, 2)
+    rows, cols = np.mgrid[0 : spec.shape[0], 0 : spec.shape[1]]
+    near = (np.abs(rows * 0.01 - 8.0 - 1.25) < 1.6) & (np.abs(cols * 0.01 - 8.0 - 0.75) < 1.1)
+    centres = np.c_[cols[near] * 0.01 - 7.995, rows[near] * 0.01 - 7.995]
+    dist, _ = cKDTree(samples).query(centres)
+    truth = np.zeros(spec.shape, bool)
+    truth[rows[near][dist <= 0.2 - 1e-3], cols[near][dist <= 0.2 - 1e-3]] = True
+    sure = np.zeros(spec.shape, bool)  # cells clearly outside: more than 0.2 m + 1 mm away
+    sure[rows[near][dist > 0.2 + 1e-3], cols[near][dist > 0.2 + 1e-3]] = True
+    assert full[truth].all() and not full[sure].any() and not full[~near].any()
     assert (full[r0 : r0 + win.shape[0], c0 : c0 + win.shape[1]] == win).all()
+    assert int(win.sum()) == int(full.sum())  # nothing of the mask outside the window
     m = LogOddsMap(spec)
     assert clear_footprint(m, win, r0, c0) == int(full.sum())
     assert ((m.logodds < 0) == full).all()

@@ -65,8 +65,8 @@ def solve_fast(
         return solve_exact(free, factor, goal, progress=progress)
     domain = labels == labels[goal]
     iterations = 0
-    levels = max(1, math.ceil(math.log2(k)))  # coarse levels; the fine tube weighs as them all
-    done = 0
+    levels = k.bit_length() - 1  # coarse levels (k, k // 2, ... above 1); the fine tube weighs
+    done = 0  # as much as all of them
     while k > 1:
         cfree, cfactor = coarsen(domain, factor, k, mean=True)
         cgoal, cstart = (goal[0] // k, goal[1] // k), (start[0] // k, start[1] // k)
@@ -75,7 +75,7 @@ def solve_fast(
         cpath, _ = ascend(coarse.log_u, cfree, cstart, cgoal)
         domain = _tube(cpath, cfree.shape, k, domain, start, goal)
         k //= 2
-        done = min(done + 1, levels)
+        done += 1
         progress(0.5 * (2.0**done - 1) / (2.0**levels - 1))
 
     def fine_progress(fraction: float) -> None:

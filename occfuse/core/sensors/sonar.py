@@ -296,7 +296,7 @@ _PAD = np.array([[-1.0], [-1.0], [1.0], [1.0]])  # (a cell around the window)
 # the rows of the per-reading table that cone_cells gathers onto each window row
 _PX, _PY, _COS, _SIN, _COS_HALF, _REACH, _R_MIN = range(7)
 _CHORD = 7  # (reach + half a cell)², the disc the chord is cut from
-_LO, _HI = slice(8, 12), slice(12, 16)  # the edges' bounds on dx: (α1, β1, α2, β2), α + β·dy
+_LO, _HI = 8, 12  # the edges' lower and upper bounds on dx: rows α1, β1, α2, β2 (α + β·dy)
 _XI, _C0, _C1 = 16, 17, 18  # (px - ox) / res; the window's first and last column
 
 
@@ -328,10 +328,10 @@ def _table(
     lower, upper = a > 1e-9, a < -1e-9
     safe = np.where(lower | upper, a, 1.0)
     alpha, beta = -m / safe, -b / safe
-    t[8:12:2] = np.where(lower, alpha, -np.inf)
-    t[9:12:2] = np.where(lower, beta, 0.0)
-    t[12:16:2] = np.where(upper, alpha, np.inf)
-    t[13:16:2] = np.where(upper, beta, 0.0)
+    t[_LO : _LO + 4 : 2] = np.where(lower, alpha, -np.inf)
+    t[_LO + 1 : _LO + 4 : 2] = np.where(lower, beta, 0.0)
+    t[_HI : _HI + 4 : 2] = np.where(upper, alpha, np.inf)
+    t[_HI + 1 : _HI + 4 : 2] = np.where(upper, beta, 0.0)
     t[_XI] = (px - spec.origin_m[0]) / spec.resolution_m
     t[_C0], t[_C1] = win[0], win[2]
     return t
@@ -354,12 +354,9 @@ def _chord(per_row: np.ndarray, dy: np.ndarray, res: float) -> tuple[np.ndarray,
     inv = 1.0 / res
     left = per_row[_CHORD] - dy * dy  # < 0: the row misses the disc
     chord = np.sqrt(np.maximum(left, 0.0))
-    lo = np.maximum(
-        np.maximum(per_row[8] + per_row[9] * dy, per_row[10] + per_row[11] * dy), -chord
-    )
-    hi = np.minimum(
-        np.minimum(per_row[12] + per_row[13] * dy, per_row[14] + per_row[15] * dy), chord
-    )
+    edge = per_row[_LO : _HI + 4 : 2] + per_row[_LO + 1 : _HI + 4 : 2] * dy  # α + β·dy, (4, rows)
+    lo = np.maximum(np.maximum(edge[0], edge[1]), -chord)
+    hi = np.minimum(np.minimum(edge[2], edge[3]), chord)
     xi = per_row[_XI]
     first = np.ceil((lo * inv + xi) - 1.5)  # (a cell beyond the chord's first centre)
     last = np.floor((hi * inv + xi) + 0.5)
