@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import heapq
 import itertools
+import logging
 import math
 import os
 from collections.abc import Callable, Iterator
@@ -25,10 +26,13 @@ from occfuse.core.grid import Grid, GridSpec
 from occfuse.io.atomic import atomic_path, check_outputs
 from occfuse.io.grids import save_grid
 from occfuse.io.log_writer import LogWriter, yaw_quaternion
+from occfuse.sim.contacts import contacts
 from occfuse.sim.rangers import laser_scan, sonar_axes, sonar_ring
 from occfuse.sim.trajectory import DT, Trajectory, drive
 from occfuse.sim.world import Faces, Fault, Mount, World, faces, world_bounds
 from occfuse.types import Image, LaserScan, PoseStamped, RangeReading, Transform
+
+log = logging.getLogger(__name__)
 
 NS = 1_000_000_000
 _Item = tuple[int, int, Callable[[LogWriter], None]]
@@ -371,6 +375,23 @@ def simulate(
     outputs = [Path(out), *side.values(), *([Path(preview)] if preview else [])]
     check_outputs(outputs, overwrite)
     traj = drive(world.robot)
+    for c in contacts(world, traj):
+        how = (
+            f"into {c.what}"
+            if c.distance_m == 0
+            else f"{c.distance_m:.2f} m from {c.what}, closer than its radius "
+            f"{world.robot.radius:g} m,"
+        )
+        log.warning(
+            "world %s: the robot drives %s at t = %.1f s (%.2f, %.2f): no robot could record "
+            "this log, and build-grid's footprint evidence would clear the obstacle; move the "
+            "waypoints",
+            world.name or "(unnamed)",
+            how,
+            c.t_s,
+            c.x,
+            c.y,
+        )
     streams = _Streams(world, traj, seed)
     gens = [
         streams.static_tf(),

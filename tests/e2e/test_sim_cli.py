@@ -137,3 +137,19 @@ def test_world_errors_are_usage_errors(tmp_path: Path) -> None:
     assert not (tmp_path / "x.mcap").exists()
     code, err = run("simulate", "-o", str(tmp_path / "x.mcap"))
     assert code == 2 and "missing WORLD.yaml" in err
+
+
+def test_a_drive_through_an_obstacle_is_warned_of(tmp_path: Path) -> None:
+    # straight through the office's low box a ([1.5, 2.0] x [1.8, 2.2]); a drive beside it is not
+    through = tmp_path / "through.yaml"
+    through.write_text(
+        f"extends: {OFFICE}\nrobot:\n  start: [1.0, 2.0, 0.0]\n  waypoints: [[2.5, 2.0]]\n"
+        "  duration: 6.0\n"
+    )
+    code, err = run("simulate", str(through), "-o", str(tmp_path / "t.mcap"))
+    assert code == 0, err
+    (line,) = [ln for ln in err.splitlines() if ln.startswith("warning:")]
+    assert "drives into obstacle 'low_box_a'" in line and "move the waypoints" in line
+    assert (tmp_path / "t.mcap").exists()
+    code, err = run("simulate", str(small_world(tmp_path)), "-o", str(tmp_path / "s.mcap"))
+    assert code == 0 and "warning" not in err, err
