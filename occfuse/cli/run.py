@@ -32,8 +32,8 @@ Exit code 0 when every job succeeded, 1 otherwise.
     "workers",
     default=1,
     show_default=True,
-    type=click.IntRange(min=1),
-    help="Jobs run in parallel processes.",
+    type=click.IntRange(min=1, max=1024),
+    help="Jobs run in parallel processes (at most one per job to run).",
 )
 @click.option(
     "--scheduler",

@@ -9,7 +9,7 @@ import os
 import signal
 import time
 import traceback
-from collections.abc import Callable, Iterable
+from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -132,23 +132,28 @@ def _dispatch(
         for job in todo:
             yield runner(job)
         return
-    from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+    from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 
     # Only as many jobs in flight as workers: on an interrupt (Ctrl-C reaches the workers too)
     # the parent waits for the running jobs alone, not for a queue the pool has prefetched.
     queue = iter(todo)
-    with ProcessPoolExecutor(max_workers=workers, initializer=_ignore_sigint) as pool:
-        running = {
-            pool.submit(_interruptible, runner, job) for job in itertools.islice(queue, workers)
-        }
+    workers = min(workers, len(todo))
+    with ProcessPoolExecutor(max_workers=workers, initializer=_idle_worker) as pool:
+
+        def submit(job: Job) -> Future[JobOutcome]:
+            # workers are forked by a submit: with SIGINT and SIGTERM blocked, so that neither
+            # can kill one before it ignores them (a worker killed while it waits for a job
+            # holds the pool's queue lock, and the other workers and the shutdown wait for it
+            # for ever); a signal sent meanwhile reaches this process when they are unblocked
+            with _signals_blocked():
+                return pool.submit(_interruptible, runner, job)
+
+        running = {submit(job) for job in itertools.islice(queue, workers)}
         try:
             while running:
                 done, running = wait(running, return_when=FIRST_COMPLETED)
                 for fut in done:
-                    running.update(
-                        pool.submit(_interruptible, runner, job)
-                        for job in itertools.islice(queue, 1)
-                    )
+                    running.update(submit(job) for job in itertools.islice(queue, 1))
                     yield fut.result()
         except BaseException as err:
             if isinstance(err, Terminated):  # SIGTERM reached this process alone: stop the
@@ -164,10 +169,31 @@ def _interrupt_workers(pool: Any) -> None:
             os.kill(proc.pid, signal.SIGINT)
 
 
-def _ignore_sigint() -> None:
-    """Pool workers ignore Ctrl-C while idle (multiprocessing would print a traceback)."""
+_SIGNALS = {signal.SIGINT, signal.SIGTERM}
+
+
+@contextlib.contextmanager
+def _signals_blocked() -> Iterator[None]:
+    """SIGINT and SIGTERM held back from this thread (and processes it forks) inside."""
+    previous = signal.pthread_sigmask(signal.SIG_BLOCK, _SIGNALS)
+    try:
+        yield
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, previous)
+
+
+def _idle_worker() -> None:
+    """Pool workers ignore Ctrl-C and SIGTERM while idle; the parent stops them.
+
+    Killed while waiting for a job, a worker would leave the pool's queue lock held (the other
+    workers and the parent's shutdown then wait for ever), and a Python handler would print a
+    traceback. The parent, which gets the same signals, interrupts the running jobs and shuts
+    the pool down. The signals were blocked across the fork (``submit`` in :func:`_dispatch`)
+    and are unblocked here, once ignored.
+    """
     signal.signal(signal.SIGINT, signal.SIG_IGN)
-    signal.signal(signal.SIGTERM, signal.SIG_DFL)  # not the parent's handler, which it inherits
+    signal.signal(signal.SIGTERM, signal.SIG_IGN)
+    signal.pthread_sigmask(signal.SIG_UNBLOCK, _SIGNALS)
 
 
 def _raise_terminated(signum: int, frame: Any) -> None:
@@ -183,7 +209,7 @@ def _interruptible(runner: Callable[[Job], JobOutcome], job: Job) -> JobOutcome:
         return runner(job)
     finally:
         signal.signal(signal.SIGINT, signal.SIG_IGN)
-        signal.signal(signal.SIGTERM, signal.SIG_DFL)
+        signal.signal(signal.SIGTERM, signal.SIG_IGN)
 
 
 def _dispatch_dask(

@@ -26,7 +26,7 @@ import pytest
 from click.testing import CliRunner
 
 from occfuse.cli.main import cli
-from occfuse.errors import EXIT_DATA, EXIT_INTERRUPTED, GridError
+from occfuse.errors import EXIT_DATA, EXIT_INTERRUPTED, EXIT_TERMINATED, GridError
 from occfuse.io.grids import load_grid
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -74,20 +74,24 @@ def wait_until(proc: subprocess.Popen[str], busy: Callable[[], bool], timeout: f
 
 
 def interrupt(
-    proc: subprocess.Popen[str], group: bool = True, timeout: float = 60
+    proc: subprocess.Popen[str],
+    group: bool = True,
+    timeout: float = 60,
+    sig: signal.Signals = signal.SIGINT,
 ) -> tuple[int, str]:
-    """Send SIGINT (to the process group, as Ctrl-C does, or to the process alone); wait."""
+    """Send ``sig`` (to the process group, as Ctrl-C, ``timeout`` or Slurm do, or to the process
+    alone); wait."""
     assert proc.poll() is None, "the command ended before it was interrupted"
     if group:
-        os.killpg(proc.pid, signal.SIGINT)
+        os.killpg(proc.pid, sig)
     else:
-        proc.send_signal(signal.SIGINT)
+        proc.send_signal(sig)
     try:
         _, err = proc.communicate(timeout=timeout)
     except subprocess.TimeoutExpired:
         os.killpg(proc.pid, signal.SIGKILL)
         proc.communicate()
-        pytest.fail(f"still running {timeout} s after SIGINT")
+        pytest.fail(f"still running {timeout} s after {sig.name}")
     return proc.returncode, err
 
 
@@ -220,10 +224,13 @@ def test_run_with_two_workers_interrupted(tmp_path: Path, group: bool) -> None:
 
 @posix_only
 @pytest.mark.slow
-def test_run_interrupted_while_a_worker_is_idle(tmp_path: Path) -> None:
-    """Three jobs on two workers: Ctrl-C once the second has finished and the third runs.
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["ctrl-c", "sigterm"])
+def test_run_interrupted_while_a_worker_is_idle(tmp_path: Path, sig: signal.Signals) -> None:
+    """Three jobs on two workers: Ctrl-C, or SIGTERM to the process group (as ``timeout`` and
+    Slurm send it), once the second has finished and the third runs.
 
-    The idle worker must not print multiprocessing's traceback; stderr stays one line.
+    The idle worker must not print multiprocessing's traceback; stderr stays one line. (Killed
+    by SIGTERM while it waited for a job, it held the pool's queue lock: the command hung.)
     """
     pipeline = tmp_path / "pipe.yaml"
     methods = PIPELINE.split("  methods:\n")[1].splitlines()
@@ -240,9 +247,31 @@ def test_run_interrupted_while_a_worker_is_idle(tmp_path: Path) -> None:
     wait_until(
         proc, lambda: {p.parent.name for p in jobs.glob("*/manifest.json")} >= {"laser", "sonar"}
     )
-    assert_interrupted(*interrupt(proc))
+    code, err = interrupt(proc, sig=sig)
+    if sig == signal.SIGINT:
+        assert_interrupted(code, err)
+    else:
+        assert code == EXIT_TERMINATED and "Traceback" not in err, err
+        assert err.strip().splitlines() == [
+            "error: terminated; finished jobs are kept, rerun to resume"
+        ]
     assert not (jobs / "filtered" / "manifest.json").exists()
     assert temporaries(tmp_path) == []
+
+
+@posix_only
+def test_an_idle_pool_worker_outlives_sigint_and_sigterm() -> None:
+    """A signal to an idle worker leaves it waiting for the next job (the parent decides)."""
+    from concurrent.futures import ProcessPoolExecutor
+
+    from occfuse.pipeline import execute
+
+    with ProcessPoolExecutor(1, initializer=execute._idle_worker) as pool:
+        pid = pool.submit(os.getpid).result(timeout=30)
+        for sig in (signal.SIGTERM, signal.SIGINT):
+            os.kill(pid, sig)
+        time.sleep(0.3)
+        assert pool.submit(os.getpid).result(timeout=30) == pid
 
 
 # ---------------------------------------------------------------------------------------------

@@ -7,6 +7,7 @@ import json
 import math
 import shutil
 from pathlib import Path
+from typing import Any
 
 import pytest
 from click.testing import CliRunner
@@ -16,6 +17,7 @@ from occfuse.cli.main import cli
 from occfuse.errors import ConfigError
 from occfuse.pipeline import jobs as pipeline
 from occfuse.pipeline.config import load_pipeline
+from occfuse.pipeline.execute import JobOutcome
 from occfuse.pipeline.run import run_pipeline
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -193,6 +195,36 @@ def test_unreachable_scheduler_is_a_usage_error(
         cli, ["run", str(path), "-o", str(tmp_path / "o"), "--scheduler", "tcp://127.0.0.1:1"]
     )
     assert result.exit_code == 2 and "Dask scheduler" in result.stderr
+
+
+@pytest.mark.parametrize("jobs", ["0", "1025", "99999999999999999999999999"])
+def test_absurd_worker_counts_are_usage_errors(tmp_path: Path, jobs: str) -> None:
+    path = write(tmp_path, SMALL)
+    result = CliRunner().invoke(cli, ["run", str(path), "-o", str(tmp_path / "o"), "-j", jobs])
+    assert result.exit_code == 2 and "1<=x<=1024" in result.stderr, result.stderr
+    assert not (tmp_path / "o").exists()
+
+
+def test_no_more_workers_than_jobs(monkeypatch: pytest.MonkeyPatch) -> None:
+    from concurrent import futures
+
+    from occfuse.pipeline import execute
+
+    made: list[int] = []
+    real = futures.ProcessPoolExecutor
+
+    def pool(max_workers: int, **kwargs: Any) -> futures.ProcessPoolExecutor:
+        made.append(max_workers)
+        return real(max_workers, **kwargs)
+
+    monkeypatch.setattr(futures, "ProcessPoolExecutor", pool)
+    todo = [pipeline.Job(f"s{i}", {"label": "m"}, {}, {}, "") for i in range(3)]
+    out = list(execute._dispatch(todo, 1000, None, _ok))
+    assert made == [3] and sorted(o.name for o in out) == [j.name for j in todo]
+
+
+def _ok(job: pipeline.Job) -> JobOutcome:
+    return JobOutcome(job.name, "ok")
 
 
 DIAMETER_CELLS = 4.0  # the paper's criterion: a usable grid keeps the robot's diameter
