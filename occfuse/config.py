@@ -11,6 +11,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import os
+import re
 import types
 import typing
 from collections.abc import Mapping
@@ -27,8 +28,52 @@ MAX_CONFIG_BYTES = 16 << 20
 """A YAML config larger than this is refused (it is not a config file)."""
 
 
+class ConfigLoader(yaml.SafeLoader):
+    """``yaml.SafeLoader`` that reads ``1e-3`` as a number and refuses a key given twice.
+
+    PyYAML follows YAML 1.1, where a float needs a dot (``1.0e-3``): ``1e-3`` would be the
+    string ``'1e-3'``, and a config's ``resolution: 1e-3`` an error. YAML 1.2 (and every other
+    YAML or JSON reader) takes it as a float, and so does this loader. A key given twice in one
+    mapping, which PyYAML resolves silently to the last, is an error naming it.
+    """
+
+    def construct_mapping(self, node: yaml.MappingNode, deep: bool = False) -> dict[Any, Any]:
+        seen: set[Any] = set()
+        for key_node, _ in node.value:
+            key = self.construct_object(key_node, deep=deep)  # type: ignore[no-untyped-call]
+            try:
+                duplicate = key in seen
+                seen.add(key)
+            except TypeError:  # an unhashable key: SafeLoader's own error follows
+                continue
+            if duplicate:
+                raise yaml.constructor.ConstructorError(
+                    None, None, f"key {short_repr(key)} given twice", key_node.start_mark
+                )
+        return super().construct_mapping(node, deep=deep)
+
+
+ConfigLoader.add_implicit_resolver(  # type: ignore[no-untyped-call]
+    "tag:yaml.org,2002:float",
+    re.compile(r"^[-+]?(?:[0-9][0-9_]*)(?:\.[0-9_]*)?[eE][-+]?[0-9]+$"),
+    list("-+0123456789"),
+)
+
+
+def yaml_problem(err: yaml.YAMLError) -> str:
+    """A YAML error in one line: what is wrong and where (``... at line 3, column 1``)."""
+    mark = getattr(err, "problem_mark", None)
+    where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark else ""
+    return f"{getattr(err, 'problem', None) or 'invalid YAML'}{where}"
+
+
+def yaml_load(text: str) -> Any:
+    """``text`` parsed by :class:`ConfigLoader` (safe: plain data only)."""
+    return yaml.load(text, Loader=ConfigLoader)
+
+
 def load_yaml(path: str | os.PathLike[str]) -> dict[str, Any]:
-    """Read a YAML mapping with ``yaml.safe_load``; an empty file is an empty mapping.
+    """Read a YAML mapping (:func:`yaml_load`); an empty file is an empty mapping.
 
     Raises
     ------
@@ -47,14 +92,11 @@ def load_yaml(path: str | os.PathLike[str]) -> dict[str, Any]:
     if len(data) > MAX_CONFIG_BYTES:
         raise ConfigError(f"larger than {MAX_CONFIG_BYTES >> 20} MiB, not a config file", p)
     try:
-        data = yaml.safe_load(text)
+        data = yaml_load(text)
     except RecursionError as err:  # PyYAML composes nested collections recursively
         raise ConfigError("nested too deeply to be a config file", p) from err
     except yaml.YAMLError as err:
-        mark = getattr(err, "problem_mark", None)
-        where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark else ""
-        problem = getattr(err, "problem", None) or "invalid YAML"
-        raise ConfigError(f"{problem}{where}", p, "fix the YAML syntax") from err
+        raise ConfigError(yaml_problem(err), p, "fix the YAML syntax") from err
     if data is None:
         return {}
     if not isinstance(data, dict):

@@ -40,6 +40,7 @@ from typing import Any
 import numpy as np
 import yaml
 
+from occfuse.config import yaml_load, yaml_problem
 from occfuse.core.sensors.camera.geometry import (
     CameraGeometry,
     Distortion,
@@ -240,12 +241,14 @@ def load_camera(path: str | os.PathLike[str]) -> CameraFile:
     """Read a camera file (see the module docstring)."""
     p = Path(path)
     try:
-        doc = yaml.safe_load(p.read_text(encoding="utf-8"))
+        doc = yaml_load(p.read_text(encoding="utf-8"))
     except FileNotFoundError as err:
         raise ConfigError("no such file", p, "check the --camera path") from err
     except RecursionError as err:  # PyYAML composes nested collections recursively
         raise ConfigError("camera file nested too deeply", p) from err
-    except (OSError, UnicodeDecodeError, yaml.YAMLError) as err:
+    except yaml.YAMLError as err:
+        raise ConfigError(f"cannot read camera file: {yaml_problem(err)}", p) from err
+    except (OSError, UnicodeDecodeError) as err:
         raise ConfigError(f"cannot read camera file: {err}", p) from err
     if not isinstance(doc, dict):
         raise ConfigError("camera file is not a mapping", p)

@@ -65,6 +65,7 @@ import numpy as np
 import yaml
 from numpy.typing import NDArray
 
+from occfuse.config import yaml_load, yaml_problem
 from occfuse.core.grid import UNKNOWN, Grid, GridSpec
 from occfuse.errors import GridError, UsageError
 from occfuse.imaging import imdecode_quiet
@@ -588,10 +589,12 @@ def _sidecar(image: Path) -> Path:
 def _read_yaml(path: Path) -> dict[str, Any]:
     """The YAML document at ``path``, which must be a mapping (``yaml.safe_load``)."""
     try:
-        doc = yaml.safe_load(path.read_text(encoding="utf-8"))
+        doc = yaml_load(path.read_text(encoding="utf-8"))
     except RecursionError as err:  # PyYAML composes nested collections recursively
         raise GridError("unreadable YAML (nested too deeply)", path, _YAML_HINT) from err
-    except (OSError, UnicodeDecodeError, yaml.YAMLError) as err:
+    except yaml.YAMLError as err:
+        raise GridError(f"unreadable YAML ({yaml_problem(err)})", path, _YAML_HINT) from err
+    except (OSError, UnicodeDecodeError) as err:
         raise GridError(f"unreadable YAML ({err})", path, _YAML_HINT) from err
     if not isinstance(doc, dict):
         raise GridError("not a map YAML (expected a mapping of keys)", path, _YAML_HINT)

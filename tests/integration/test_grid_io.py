@@ -372,6 +372,15 @@ def test_bad_yaml_documents(tmp_path: Path, text: str) -> None:
         load_grid(tmp_path / "odd.yaml")
 
 
+def test_a_map_key_given_twice_is_named_in_one_line(tmp_path: Path) -> None:
+    path = write_map(tmp_path, np.zeros((1, 1), np.uint8))
+    path.write_text(path.read_text() + "resolution: 0.1\n")
+    with pytest.raises(GridError) as err:
+        load_grid(path)
+    assert "key 'resolution' given twice at line" in str(err.value)
+    assert "\n" not in str(err.value)
+
+
 def test_undecodable_image(tmp_path: Path) -> None:
     (tmp_path / "broken.pgm").write_bytes(b"P5\nnonsense")
     doc = {"image": "broken.pgm", "resolution": 0.1, "origin": [0, 0, 0], "negate": 0}

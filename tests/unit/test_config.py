@@ -100,3 +100,28 @@ def test_random_mappings_give_config_or_config_error(data: dict[str, object]) ->
         parse_section(Build, data)
     except ConfigError as err:
         assert "\n" not in str(err)
+
+
+@pytest.mark.parametrize(
+    ("text", "value"),
+    [("1e-3", 1e-3), ("2E+5", 2e5), ("-1.5e2", -150.0), ("1.0e3", 1000.0), ("7", 7.0)],
+)
+def test_numbers_in_exponent_notation_are_floats(tmp_path: Path, text: str, value: float) -> None:
+    # YAML 1.1 (PyYAML's) reads 1e-3 and 1.0e3 as strings; every other reader takes numbers
+    path = tmp_path / "c.yaml"
+    path.write_text(f"resolution: {text}\nlaser: {{max_range: {text}}}\n")
+    cfg = parse_section(Build, load_yaml(path), "", path)
+    assert cfg.resolution == value and isinstance(cfg.resolution, float)
+    assert cfg.laser.max_range == value
+    path.write_text("laser: {topic: 1e3x}\n")  # not a number: stays a string
+    assert parse_section(Build, load_yaml(path)).laser.topic == "1e3x"
+
+
+def test_a_key_given_twice_is_an_error_naming_it(tmp_path: Path) -> None:
+    path = tmp_path / "c.yaml"
+    path.write_text("laser:\n  weight: 1.0\n  topic: /scan\n  weight: 3.0\n")
+    with pytest.raises(ConfigError, match=r"key 'weight' given twice at line 4, column 3"):
+        load_yaml(path)
+    path.write_text("- {a: 1, a: 2}\n")
+    with pytest.raises(ConfigError, match="key 'a' given twice at line 1"):
+        load_yaml(path)
