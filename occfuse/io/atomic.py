@@ -43,16 +43,29 @@ def _file_mode() -> int:
     return 0o666 & ~mask
 
 
-def check_outputs(paths: Iterable[str | os.PathLike[str] | None], overwrite: bool) -> None:
+def check_outputs(
+    paths: Iterable[str | os.PathLike[str] | None],
+    overwrite: bool,
+    inputs: Iterable[str | os.PathLike[str] | None] = (),
+) -> None:
     """Refuse, before any work is done, outputs that exist (without ``overwrite``) or clash.
+
+    ``inputs`` are the files the command reads (``-`` and None skipped): no output may be one.
 
     Raises
     ------
     OutputExistsError
         An output exists and ``overwrite`` is false.
     UsageError
-        The same output is named twice, or its folder does not exist.
+        The same output is named twice, an output is an input, or is not a regular file (a
+        device or FIFO: outputs are replaced whole by a rename, which would replace the device
+        node itself), or its folder does not exist.
     """
+    read: set[Path] = set()
+    for raw in inputs:
+        if raw is not None and str(raw) != "-":
+            with contextlib.suppress(OSError, RuntimeError, ValueError):
+                read.add(Path(raw).resolve())
     seen: set[Path] = set()
     for raw in paths:
         if raw is None:
@@ -66,6 +79,14 @@ def check_outputs(paths: Iterable[str | os.PathLike[str] | None], overwrite: boo
         if resolved in seen:
             raise UsageError("output named twice", path, "give each output its own name")
         seen.add(resolved)
+        if resolved in read:
+            raise UsageError("output is also an input", path, "write it to another file")
+        if os.path.exists(path) and not os.path.isfile(path):
+            raise UsageError(
+                "output exists and is not a regular file (a folder, device or FIFO)",
+                path,
+                "name a file; standard output is -, where the option allows it",
+            )
         if os.path.lexists(path) and not overwrite:  # a dangling symlink counts as existing
             raise OutputExistsError("output exists", path, "pass --overwrite to replace it")
         if not resolved.parent.is_dir():

@@ -267,7 +267,10 @@ def build_grid_to_files(
     Figs. 3-7 of frame ``camera.debug_frame`` are written there too. ``pose_options``
     (``source``, ``fixed_frame``, ``base_frame``) override the config's ``poses`` section.
     """
-    outputs.check()
+    cam_files = [] if camera is None else [camera.camera, camera.profile]
+    outputs.check(
+        [log_path, config_path, *(f for f in cam_files if isinstance(f, (str, os.PathLike)))]
+    )
     config = with_poses(load_build_config(config_path), **(pose_options or {}))
     if resolution is not None:
         config = dataclasses.replace(

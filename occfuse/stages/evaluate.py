@@ -125,7 +125,7 @@ def evaluate_to_files(
     check_stdin_once([path_file, pattern_file, grid_file])
     refuse_output_stdio("-o", output, "print the metrics to standard output with --json")
     if output is not None:
-        check_outputs([output], overwrite)
+        check_outputs([output], overwrite, [path_file, pattern_file, grid_file])
     path = read_path_json(path_file) if path_file is not None else None
     pattern = load_grid_input(pattern_file)[0]
     grid = load_grid_input(grid_file)[0] if grid_file is not None else None

@@ -32,7 +32,7 @@ def import_carmen_to_files(
     LogFormatError
         The file holds no CARMEN message (or cannot be decompressed); nothing is written.
     """
-    check_outputs([out], overwrite)
+    check_outputs([out], overwrite, [src])
     path = Path(src)
     if not path.is_file():
         raise UsageError("no such file", path, "check the path")

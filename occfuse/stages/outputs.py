@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+from collections.abc import Iterable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -65,8 +66,8 @@ class GridOutputs:
         else:
             save_grid(grid, path, self.overwrite)
 
-    def check(self) -> None:
-        """Refuse outputs that exist (without ``overwrite``) before any work is done.
+    def check(self, inputs: Iterable[PathLike | None] = ()) -> None:
+        """Refuse outputs that exist (without ``overwrite``), or are ``inputs``, before any work.
 
         ``output`` may be ``-``: the ``.npz`` goes to standard output (not to a terminal),
         after every file is written. The viewing formats need file names.
@@ -81,7 +82,7 @@ class GridOutputs:
         refuse_output_stdio("--mcap-out", self.mcap_out, why["--mcap-out"])
         if is_stdio(self.output):
             check_binary_stdout("a grid .npz")
-        check_outputs([p for p in self.paths() if not is_stdio(p)], self.overwrite)
+        check_outputs([p for p in self.paths() if not is_stdio(p)], self.overwrite, inputs)
 
     def write(
         self,

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import os
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 from typing import Any
 
@@ -55,8 +55,8 @@ class PlanOutputs:
     overwrite: bool = False
     mcap_out: StrPath | None = None
 
-    def check(self) -> None:
-        """Refuse outputs that exist (without ``overwrite``) before any work is done.
+    def check(self, inputs: Iterable[StrPath | None] = ()) -> None:
+        """Refuse outputs that exist (without ``overwrite``), or are ``inputs``, before any work.
 
         ``output`` may be ``-`` (the path JSON on standard output); the others may not.
         """
@@ -65,7 +65,7 @@ class PlanOutputs:
         refuse_output_stdio("--potential", self.potential, "only -o can go to standard output")
         refuse_output_stdio("--mcap-out", self.mcap_out, "MCAP is written with seeks")
         files = [self.output, self.csv, self.png, self.potential, self.mcap_out]
-        check_outputs([f for f in files if not is_stdio(f)], self.overwrite)
+        check_outputs([f for f in files if not is_stdio(f)], self.overwrite, inputs)
 
 
 def plan_on_grid(
@@ -118,7 +118,7 @@ def plan_to_files(
         with ``found: false``.
     """
     check_stdin_once([grid_path])
-    outputs.check()
+    outputs.check([grid_path])
     grid, sha256 = load_grid_input(grid_path)
     source = {"path": str(grid_path), "sha256": sha256, "frame_id": grid.frame_id}
     result = plan_on_grid(grid, start, goal, params, cells, source, progress)

@@ -248,3 +248,44 @@ def test_info_rates_count_distinct_stamps(tmp_path: Path) -> None:
     code, out, _ = invoke("info", log)
     row = next(line for line in out.splitlines() if "/pose" in line)
     assert " - " in row.replace("│", " ") and "365" not in row
+
+
+def test_no_command_writes_over_its_own_input(tmp_path: Path) -> None:
+    log = tmp_path / "in.mcap"
+    log.write_bytes(
+        (Path(__file__).resolve().parents[2] / "sample_logs" / "normal.mcap").read_bytes()
+    )
+    grid = tmp_path / "g.npz"
+    save_grid(Grid(np.zeros((20, 20), np.float32), GridSpec((0.0, 0.0), 0.1, (20, 20))), grid)
+    before = {p: p.read_bytes() for p in (log, grid)}
+    runs = [
+        [
+            "build-grid",
+            str(log),
+            "--sensor",
+            "laser",
+            "-o",
+            str(tmp_path / "x.npz"),
+            "--mcap-out",
+            str(log),
+        ],
+        ["fuse", str(grid), str(grid), "-o", str(grid)],
+        [
+            "plan",
+            str(grid),
+            "--start",
+            "0.5,0.5",
+            "--goal",
+            "1.5,1.5",
+            "-o",
+            str(tmp_path / "p.json"),
+            "--png",
+            str(grid),
+        ],
+    ]
+    for args in runs:
+        result = CliRunner().invoke(cli, [*args, "--overwrite"])
+        assert result.exit_code == 2, result.stderr
+        assert "output is also an input" in result.stderr
+    assert {p: p.read_bytes() for p in before} == before
+    assert not (tmp_path / "x.npz").exists() and not (tmp_path / "p.json").exists()

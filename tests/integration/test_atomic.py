@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import os
+import stat
 from pathlib import Path
 
 import pytest
@@ -46,3 +48,28 @@ def test_check_outputs_rejects_duplicates_and_missing_folders(tmp_path: Path) ->
         check_outputs([tmp_path / "a.png", tmp_path / "a.png"], overwrite=True)
     with pytest.raises(UsageError, match="folder does not exist"):
         check_outputs([tmp_path / "no" / "a.png"], overwrite=True)
+
+
+@pytest.mark.skipif(not hasattr(os, "mkfifo"), reason="needs FIFOs")
+def test_an_output_that_is_no_regular_file_is_refused_and_kept(tmp_path: Path) -> None:
+    # a rename over a FIFO or a device node replaces the node itself (as root: /dev/null)
+    fifo = tmp_path / "fifo"
+    os.mkfifo(fifo)
+    for path in (fifo, Path(os.devnull)):
+        for overwrite in (False, True):
+            with pytest.raises(UsageError, match="not a regular file"):
+                check_outputs([path], overwrite=overwrite)
+    assert stat.S_ISFIFO(fifo.stat().st_mode) and stat.S_ISCHR(os.stat(os.devnull).st_mode)
+
+
+def test_an_output_that_is_an_input_is_refused(tmp_path: Path) -> None:
+    log = tmp_path / "in.mcap"
+    log.write_bytes(b"data")
+    (tmp_path / "sub").mkdir()
+    via = tmp_path / "sub" / ".." / "in.mcap"  # the same file by another name
+    (tmp_path / "link.mcap").symlink_to(log)
+    for out in (log, via, tmp_path / "link.mcap"):
+        with pytest.raises(UsageError, match="output is also an input"):
+            check_outputs([out], overwrite=True, inputs=["-", None, log])
+    check_outputs([tmp_path / "out.mcap"], overwrite=True, inputs=[log])
+    assert log.read_bytes() == b"data"
