@@ -67,7 +67,7 @@ from numpy.typing import NDArray
 
 from occfuse.config import yaml_load, yaml_problem
 from occfuse.core.grid import UNKNOWN, Grid, GridSpec
-from occfuse.errors import GridError, UsageError
+from occfuse.errors import GridError, OutputWriteError, UsageError
 from occfuse.imaging import imdecode_quiet
 from occfuse.io.atomic import atomic_paths
 from occfuse.io.hashing import file_sha256
@@ -176,6 +176,8 @@ def _write_all(
         with atomic_paths(targets, overwrite) as tmps:
             for write, tmp in zip(writers, tmps, strict=True):
                 write(tmp)
+    except OutputWriteError:  # named and with its hint (a full disk: free some space) already
+        raise
     except OSError as err:
         raise GridError(
             f"cannot write: {err.strerror or err}", targets[0], "check the folder is writable"

@@ -7,6 +7,7 @@ to a temporary name and renamed when the writer closes without error.
 
 from __future__ import annotations
 
+import contextlib
 import math
 import os
 from pathlib import Path
@@ -77,11 +78,14 @@ class LogWriter:
                 self._writer.finish()
                 self._stream.close()
             except BaseException as err:
-                self._stream.close()
+                with contextlib.suppress(OSError):  # (flushing the rest fails the same way)
+                    self._stream.close()
+                # the temporary is removed, and an OS error becomes one naming the log
                 self._ctx.__exit__(type(err), err, err.__traceback__)
                 raise
         else:
-            self._stream.close()
+            with contextlib.suppress(OSError):
+                self._stream.close()
         self._ctx.__exit__(exc_type, exc, tb)
 
     # -- generic -----------------------------------------------------------------------------

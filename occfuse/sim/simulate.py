@@ -23,7 +23,7 @@ import yaml
 
 from occfuse.config import to_dict
 from occfuse.core.grid import Grid, GridSpec
-from occfuse.io.atomic import atomic_path, check_outputs
+from occfuse.io.atomic import atomic_path, check_outputs, write_bytes_atomic
 from occfuse.io.grids import save_grid
 from occfuse.io.log_writer import LogWriter, yaw_quaternion
 from occfuse.sim.contacts import contacts
@@ -475,6 +475,8 @@ def write_preview(
         tiles.append(np.zeros_like(tiles[0]))
     rows = [np.hstack(tiles[i : i + 4]) for i in range(0, len(tiles), 4)]
     sheet = np.vstack(rows)
-    with atomic_path(out, overwrite) as tmp:
-        cv2.imwrite(str(tmp), sheet)
+    ok, png = cv2.imencode(".png", sheet)  # in memory: a write error is then Python's own
+    if not ok:  # pragma: no cover - OpenCV does not fail on a valid uint8 image
+        raise OSError(f"cannot encode the preview {out}")
+    write_bytes_atomic(out, png.tobytes(), overwrite)
     return Path(out)

@@ -44,7 +44,9 @@ def calibration_pattern(
     check_outputs([png, truth], overwrite)
     image = render_calibration_pattern(spec)
     with atomic_paths([png, truth], overwrite) as (tmp_png, tmp_truth):
-        if not cv2.imwrite(str(tmp_png), image):
-            raise OSError(f"cannot write {png}")
+        ok, encoded = cv2.imencode(".png", image)  # in memory: write errors are Python's own
+        if not ok:  # pragma: no cover - OpenCV does not fail on a valid uint8 image
+            raise OSError(f"cannot encode {png}")
+        tmp_png.write_bytes(encoded.tobytes())
         tmp_truth.write_text(yaml.safe_dump({"camera": calibration_truth(spec)}, sort_keys=False))
     return [png, truth]

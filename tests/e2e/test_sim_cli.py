@@ -2,6 +2,10 @@
 
 from __future__ import annotations
 
+import os
+import subprocess
+import sys
+from collections.abc import Callable
 from pathlib import Path
 
 import cv2
@@ -153,3 +157,43 @@ def test_a_drive_through_an_obstacle_is_warned_of(tmp_path: Path) -> None:
     assert (tmp_path / "t.mcap").exists()
     code, err = run("simulate", str(small_world(tmp_path)), "-o", str(tmp_path / "s.mcap"))
     assert code == 0 and "warning" not in err, err
+
+
+def _limit_files(limit: int) -> Callable[[], None]:
+    """For the child: files may not grow past ``limit`` bytes (EFBIG, as a full disk fails)."""
+
+    def limit_files() -> None:
+        import resource
+        import signal
+
+        signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
+        resource.setrlimit(resource.RLIMIT_FSIZE, (limit, limit))
+
+    return limit_files
+
+
+@pytest.mark.skipif(not hasattr(os, "fork"), reason="POSIX resource limits")
+@pytest.mark.parametrize("short", [100, 60_000], ids=["at-the-end", "midway"])  # of the log
+def test_a_log_that_cannot_be_written_whole_is_one_line_and_leaves_nothing(
+    tmp_path: Path, short: int
+) -> None:
+    """The write fails while the messages are written, or when the log is finished (its last
+    chunk and summary): one line naming the log, exit 1, nothing left."""
+    world = small_world(tmp_path)
+    code, err = run("simulate", str(world), "-o", str(tmp_path / "whole.mcap"))
+    assert code == 0, err
+    size = (tmp_path / "whole.mcap").stat().st_size
+    out = tmp_path / "out"
+    out.mkdir()
+    proc = subprocess.run(
+        [sys.executable, "-m", "occfuse.cli.main", "simulate", str(world), "-o", "s.mcap"],
+        cwd=out,
+        capture_output=True,
+        text=True,
+        preexec_fn=_limit_files(size - short),
+        env={**os.environ, "PYTHONPATH": str(ROOT)},
+        timeout=120,
+    )
+    assert proc.returncode == 1, proc.stderr
+    assert proc.stderr.splitlines() == ["error: s.mcap: cannot write: File too large"]
+    assert list(out.iterdir()) == []

@@ -2,13 +2,16 @@
 
 from __future__ import annotations
 
+import errno
+import io
 import os
 import stat
 from pathlib import Path
+from typing import Any
 
 import pytest
 
-from occfuse.errors import OutputExistsError, UsageError
+from occfuse.errors import OutputExistsError, OutputWriteError, UsageError
 from occfuse.io.atomic import atomic_paths, check_outputs, write_text_atomic
 
 
@@ -73,3 +76,34 @@ def test_an_output_that_is_an_input_is_refused(tmp_path: Path) -> None:
             check_outputs([out], overwrite=True, inputs=["-", None, log])
     check_outputs([tmp_path / "out.mcap"], overwrite=True, inputs=[log])
     assert log.read_bytes() == b"data"
+
+
+class _FullDisk(io.RawIOBase):
+    """A log's stream on a full disk: closing (flushing what is buffered) fails too."""
+
+    def __init__(self, real: Any) -> None:
+        self.real = real
+
+    def close(self) -> None:
+        self.real.close()
+        raise OSError(errno.ENOSPC, "No space left on device")
+
+
+@pytest.mark.parametrize("where", ["writing", "finishing"])
+def test_a_log_writer_on_a_full_disk_names_the_log_and_leaves_nothing(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, where: str
+) -> None:
+    from occfuse.io import log_writer
+
+    if where == "finishing":
+
+        def finish(self: Any) -> None:
+            raise OSError(errno.ENOSPC, "No space left on device")
+
+        monkeypatch.setattr(log_writer.Writer, "finish", finish)
+    with pytest.raises(OutputWriteError) as err, log_writer.LogWriter(tmp_path / "x.mcap") as w:
+        w._stream = _FullDisk(w._stream)
+        if where == "writing":
+            raise OSError(errno.ENOSPC, "No space left on device")
+    assert Path(err.value.path or "") == tmp_path / "x.mcap"
+    assert "No space left on device" in str(err.value) and list(tmp_path.iterdir()) == []
