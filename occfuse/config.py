@@ -53,11 +53,21 @@ class ConfigLoader(yaml.SafeLoader):
         return super().construct_mapping(node, deep=deep)
 
 
-ConfigLoader.add_implicit_resolver(  # type: ignore[no-untyped-call]
-    "tag:yaml.org,2002:float",
-    re.compile(r"^[-+]?(?:[0-9][0-9_]*)(?:\.[0-9_]*)?[eE][-+]?[0-9]+$"),
-    list("-+0123456789"),
-)
+class ConfigDumper(yaml.SafeDumper):
+    """``yaml.SafeDumper`` that quotes a string :class:`ConfigLoader` would read as a number
+    (``'1e3'``), so that what occfuse writes reads back the same."""
+
+
+_EXPONENT_FLOAT = re.compile(r"^[-+]?(?:[0-9][0-9_]*)(?:\.[0-9_]*)?[eE][-+]?[0-9]+$")
+for _cls in (ConfigLoader, ConfigDumper):
+    _cls.add_implicit_resolver(  # type: ignore[no-untyped-call]
+        "tag:yaml.org,2002:float", _EXPONENT_FLOAT, list("-+0123456789")
+    )
+
+
+def yaml_dump(data: Any, **options: Any) -> str:
+    """``data`` as YAML (:class:`ConfigDumper`; ``sort_keys=False`` unless given)."""
+    return yaml.dump(data, Dumper=ConfigDumper, **{"sort_keys": False, **options})
 
 
 def yaml_problem(err: yaml.YAMLError) -> str:
@@ -242,4 +252,4 @@ def to_dict(section: Any) -> Any:
 
 def dump_yaml(section: Any) -> str:
     """The effective configuration as YAML text."""
-    return yaml.safe_dump(to_dict(section), sort_keys=False, default_flow_style=None)
+    return yaml_dump(to_dict(section), default_flow_style=None)

@@ -34,6 +34,15 @@ _COMMON_SPEC_HINT = (
 )
 
 
+MIN_RESOLUTION_M = 1e-6
+"""The finest cell a grid may have (a micrometre; finer is a unit or file error)."""
+MAX_RESOLUTION_M = 1e4
+"""The coarsest cell a grid may have (10 km)."""
+MAX_COORDINATE_M = 1e9
+"""How far from its frame's origin a grid may lie (the Earth is 1.3e7 m across): beyond, a
+float64 coordinate no longer resolves a fine cell."""
+
+
 def _finite_pair(value: Any) -> tuple[float, float]:
     """``value`` as a pair of finite floats, or a :class:`GridError`."""
     try:
@@ -92,7 +101,19 @@ class GridSpec:
             raise GridError(f"resolution_m must be a number, got {self.resolution_m!r}") from err
         if not (math.isfinite(res) and res > 0.0):
             raise GridError(f"resolution_m must be finite and positive, got {res}")
+        if not MIN_RESOLUTION_M <= res <= MAX_RESOLUTION_M:
+            raise GridError(
+                f"resolution_m {res:g} is outside {MIN_RESOLUTION_M:g}..{MAX_RESOLUTION_M:g} m "
+                "(a cell's side in metres)"
+            )
         object.__setattr__(self, "resolution_m", res)
+        (x, y), (rows, cols) = self.origin_m, self.shape
+        far = max(abs(x), abs(y), abs(x + cols * res), abs(y + rows * res))
+        if far > MAX_COORDINATE_M:
+            raise GridError(
+                f"the grid reaches {far:.3g} m from its frame's origin, more than "
+                f"{MAX_COORDINATE_M:g} m (origin ({x:g}, {y:g}), {rows}x{cols} cells of {res:g} m)"
+            )
 
     def __str__(self) -> str:
         (x, y), (rows, cols) = self.origin_m, self.shape

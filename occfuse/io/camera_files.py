@@ -40,7 +40,7 @@ from typing import Any
 import numpy as np
 import yaml
 
-from occfuse.config import yaml_load, yaml_problem
+from occfuse.config import yaml_dump, yaml_load, yaml_problem
 from occfuse.core.sensors.camera.geometry import (
     CameraGeometry,
     Distortion,
@@ -309,7 +309,7 @@ def _plain(v: Any) -> Any:
 def save_camera(path: str | os.PathLike[str], cf: CameraFile, overwrite: bool = False) -> None:
     """Write ``camera.yaml`` atomically."""
     text = "# occfuse camera: the paper's eq. 1-7 parameters (image v axis down)\n"
-    text += yaml.safe_dump(camera_doc(cf), sort_keys=False)
+    text += yaml_dump(camera_doc(cf))
     write_text_atomic(path, text, overwrite)
 
 
@@ -345,7 +345,7 @@ def load_profile(path: str | os.PathLike[str]) -> ProfileFile:
             meta = json.loads(str(z["meta"])) if "meta" in z else {}
     except FileNotFoundError as err:
         raise ConfigError("no such file", p, "check the --profile path") from err
-    except (OSError, KeyError, ValueError) as err:
+    except (OSError, KeyError, ValueError, RecursionError) as err:
         raise ConfigError(
             f"not a profile.npz: {err}", p, "make one with occfuse calibrate profile"
         ) from err

@@ -65,7 +65,7 @@ import numpy as np
 import yaml
 from numpy.typing import NDArray
 
-from occfuse.config import yaml_load, yaml_problem
+from occfuse.config import yaml_dump, yaml_load, yaml_problem
 from occfuse.core.grid import UNKNOWN, Grid, GridSpec
 from occfuse.errors import GridError, OutputWriteError, UsageError
 from occfuse.imaging import imdecode_quiet
@@ -176,8 +176,8 @@ def _write_all(
         with atomic_paths(targets, overwrite) as tmps:
             for write, tmp in zip(writers, tmps, strict=True):
                 write(tmp)
-    except OutputWriteError:  # named and with its hint (a full disk: free some space) already
-        raise
+    except OutputWriteError as err:  # named, with its hint (a full disk: free some space)
+        raise GridError(err.what, err.path, err.hint) from err
     except OSError as err:
         raise GridError(
             f"cannot write: {err.strerror or err}", targets[0], "check the folder is writable"
@@ -343,6 +343,8 @@ def _npz_meta(arr: NDArray[Any], path: Path) -> dict[str, Any]:
         meta = json.loads(_npz_text(arr, "meta", path), parse_constant=_reject)
     except ValueError as err:
         raise GridError(f"key 'meta' is not valid JSON ({err})", path, _NPZ_HINT) from err
+    except RecursionError as err:  # json decodes nested arrays and objects recursively
+        raise GridError("key 'meta' is nested too deeply", path, _NPZ_HINT) from err
     if not isinstance(meta, dict):
         raise GridError("key 'meta' is not a JSON object", path, _NPZ_HINT)
     return meta
@@ -542,7 +544,7 @@ def _map_yaml_text(
         "occfuse": {"frame_id": grid.frame_id, "meta": json.loads(_meta_json(grid, path))},
     }
     # ASCII only (non-ASCII escaped): a raw U+0085 or U+2028 in meta would be read as a newline
-    return yaml.safe_dump(doc, sort_keys=False, default_flow_style=None)
+    return yaml_dump(doc, default_flow_style=None)
 
 
 def load_map_yaml(path: StrPath) -> Grid:

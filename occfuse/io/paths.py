@@ -137,6 +137,8 @@ def read_path_json(path: StrPath) -> PathFile:
         cells = np.asarray(doc["waypoints"]["cells"], dtype=np.int64).reshape(-1, 2)
         world = np.asarray(doc["waypoints"]["world_m"], dtype=np.float64).reshape(-1, 2)
         found = doc["found"]
+    except RecursionError as err:  # json decodes nested arrays and objects recursively
+        raise PathFormatError("not an occfuse path file (nested too deeply)", p, _HINT) from err
     except (OSError, UnicodeDecodeError, ValueError, KeyError, TypeError) as err:
         raise PathFormatError(f"not an occfuse path file ({err})", p, _HINT) from err
     if doc.get("format") != FORMAT or not isinstance(found, bool) or len(cells) != len(world):

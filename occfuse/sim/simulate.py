@@ -19,9 +19,8 @@ from typing import Any
 
 import cv2
 import numpy as np
-import yaml
 
-from occfuse.config import to_dict
+from occfuse.config import to_dict, yaml_dump
 from occfuse.core.grid import Grid, GridSpec
 from occfuse.io.atomic import atomic_path, check_outputs, write_bytes_atomic
 from occfuse.io.grids import save_grid
@@ -437,7 +436,7 @@ def _write_truth(world: World, seed: int, traj: Trajectory, path: Path, overwrit
 
         doc["camera"] = calibration_truth(world.sensors.camera)
     with atomic_path(path, overwrite) as tmp:
-        tmp.write_text(yaml.safe_dump(doc, sort_keys=False))
+        tmp.write_text(yaml_dump(doc))
 
 
 def write_preview(

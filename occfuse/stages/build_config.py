@@ -6,6 +6,7 @@ A config file (YAML) overrides only what it names; :func:`load_build_config` rea
 from __future__ import annotations
 
 import dataclasses
+import math
 import os
 from dataclasses import dataclass, field
 from typing import Any, Literal
@@ -72,6 +73,10 @@ class PoseSection:
     base_frame: str | None = None
     static: MountSection | None = None
     max_gap: float = 0.2  # s: readings farther than this from every pose are skipped
+
+    def __post_init__(self) -> None:
+        if not (math.isfinite(self.max_gap) and self.max_gap > 0):
+            raise ValueError("max_gap must be a positive number of seconds")
 
 
 @dataclass(frozen=True)

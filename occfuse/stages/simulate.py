@@ -6,9 +6,7 @@ import os
 from collections.abc import Callable
 from pathlib import Path
 
-import yaml
-
-from occfuse.config import load_yaml, parse_section
+from occfuse.config import load_yaml, parse_section, yaml_dump
 from occfuse.io.atomic import atomic_paths, check_outputs
 from occfuse.sim.simulate import SimResult, simulate
 from occfuse.sim.world import CameraSpec, load_world
@@ -48,5 +46,5 @@ def calibration_pattern(
         if not ok:  # pragma: no cover - OpenCV does not fail on a valid uint8 image
             raise OSError(f"cannot encode {png}")
         tmp_png.write_bytes(encoded.tobytes())
-        tmp_truth.write_text(yaml.safe_dump({"camera": calibration_truth(spec)}, sort_keys=False))
+        tmp_truth.write_text(yaml_dump({"camera": calibration_truth(spec)}))
     return [png, truth]

@@ -294,6 +294,9 @@ def npz_with(path: Path, **changes: Any) -> Path:
         ({"meta": np.array("{nope")}, "'meta' is not valid JSON"),
         ({"meta": np.array('{"a": NaN}')}, "'meta' is not valid JSON"),
         ({"meta": np.array({"a": 1}, dtype=object)}, "'meta' is unreadable"),
+        ({"meta": np.array('{"a": ' + "[" * 100_000 + "]" * 100_000 + "}")}, "nested too deeply"),
+        ({"resolution": np.float64(1e300)}, "resolution_m 1e+300 is outside"),
+        ({"origin": np.array([1e308, 0.0])}, "reaches 1e+308 m from its frame's origin"),
     ],
 )
 def test_bad_npz(tmp_path: Path, changes: dict[str, Any], words: str) -> None:

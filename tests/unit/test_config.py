@@ -125,3 +125,12 @@ def test_a_key_given_twice_is_an_error_naming_it(tmp_path: Path) -> None:
     path.write_text("- {a: 1, a: 2}\n")
     with pytest.raises(ConfigError, match="key 'a' given twice at line 1"):
         load_yaml(path)
+
+
+def test_what_occfuse_writes_reads_back_the_same(tmp_path: Path) -> None:
+    # a string that looks like an exponent number is quoted when written (a topic, a frame)
+    cfg = Build(laser=Laser(topic="1e3"), resolution=1e-7)
+    path = tmp_path / "c.yaml"
+    path.write_text(dump_yaml(cfg))
+    assert "'1e3'" in path.read_text()
+    assert parse_section(Build, load_yaml(path)) == cfg

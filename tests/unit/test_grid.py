@@ -64,11 +64,24 @@ def test_core_imports_stay_pure() -> None:
         ((0, 0), 0.1, (True, 2)),
         ((0, 0), 0.1, (2, 2, 2)),
         ((0, 0), 0.1, 4),
+        ((0, 0), 1e-300, (2, 2)),  # no unit makes these cells: a file or unit error
+        ((0, 0), 9e-7, (2, 2)),
+        ((0, 0), 1e300, (2, 2)),
+        ((1e16, 0), 0.1, (2, 2)),  # float64 no longer resolves 10 cm there
+        ((0, -1e308), 0.1, (2, 2)),
+        ((0, 0), 1e4, (2, 200_000)),  # the far corner beyond 1e9 m
     ],
 )
 def test_spec_rejects_bad_values(origin: object, resolution: object, shape: object) -> None:
     with pytest.raises(GridError):
         GridSpec(origin, resolution, shape)  # type: ignore[arg-type]
+
+
+def test_spec_limits_are_inclusive() -> None:
+    assert GridSpec((0, 0), 1e-6, (2, 2)).resolution_m == 1e-6
+    assert GridSpec((-1e9, 0), 1e4, (2, 2)).origin_m == (-1e9, 0.0)
+    with pytest.raises(GridError, match="reaches 1e"):
+        GridSpec((1e9, 0), 1.0, (2, 2))
 
 
 def test_spec_coerces_and_measures() -> None:
