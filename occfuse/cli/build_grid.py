@@ -170,9 +170,9 @@ def build_grid(
         if name == "camera":
             click.echo(f"camera: {jsonout.dumps(h)}", err=True)
             continue
-        extra = ""
+        extra = f", {h['blind_scans']} blind scans" if h.get("blind_scans") else ""
         if "filter" in h:
-            extra = ", filter: " + ", ".join(f"{k} {v}" for k, v in sorted(h["filter"].items()))
+            extra += ", filter: " + ", ".join(f"{k} {v}" for k, v in sorted(h["filter"].items()))
         click.echo(
             f"{name}: {h['messages']} messages, {h['used']} readings used, "
             f"{h['max_range']} max range, {h['invalid']} invalid, "

@@ -34,7 +34,7 @@ from occfuse.core.sensors.footprint import clear_footprint, footprint_window
 from occfuse.core.sensors.laser import ReadingStats, integrate_scan, is_blind
 from occfuse.core.sensors.sonar import classify_ranges, integrate_readings, sane_geometry
 from occfuse.core.sensors.sonar_filter import DECISIONS, FREE_ONLY, REMOVE, classify_readings
-from occfuse.errors import UsageError
+from occfuse.errors import LogFormatError, UsageError
 from occfuse.io.hashing import file_sha256
 from occfuse.io.logs import LogReader
 from occfuse.stages.build_config import (
@@ -244,6 +244,56 @@ class _Recorded(dict[str, Any]):
         return dict(self)
 
 
+def _silence(name: str, h: Any, topic: str | None) -> str | None:
+    """Why sensor ``name`` put nothing into its grid, or None if it put something.
+
+    ``h`` is its :class:`SensorHealth`, or the camera's ``CameraHealth``.
+    """
+    on = f"{name} ({topic})" if topic else name
+    if not isinstance(h, SensorHealth):
+        if h.used:
+            return None
+        return (
+            f"no {on} image was used ({h.messages} messages: {h.pose_gap} without pose, "
+            f"{h.overexposed} overexposed, {h.underexposed} underexposed, {h.skipped} skipped)"
+        )
+    if h.readings.used or h.readings.max_range:
+        return None
+    why = [f"{h.pose_gap} without pose", f"{h.readings.invalid} invalid"]
+    if h.blind_scans:
+        why.insert(0, f"{h.blind_scans} scans blind (every beam at max range or invalid)")
+    return f"no {on} reading was used ({h.messages} messages: {', '.join(why)})"
+
+
+def _check_evidence(
+    log_path: PathLike,
+    health: dict[str, SensorHealth],
+    camera: Any,
+    topics: dict[str, str | None],
+) -> None:
+    """A sensor that gave nothing is worth a warning; a grid no sensor gave anything to, an error.
+
+    Raises
+    ------
+    LogFormatError
+        None of the grid's sensors put a reading into it: it would hold nothing (but the
+        robot's footprint).
+    """
+    sensors: dict[str, Any] = dict(health)
+    if camera is not None:
+        sensors["camera"] = camera
+    silent = {n: s for n in sensors if (s := _silence(n, sensors[n], topics.get(n))) is not None}
+    if silent and len(silent) == len(sensors):
+        raise LogFormatError(
+            "; ".join(silent.values()) + ": the grid would hold nothing",
+            log_path,
+            "check the topic and the poses' time span with occfuse info, and the sensor's "
+            "range limits",
+        )
+    for why in silent.values():
+        log.warning("%s: %s; the grid holds the other sensors' readings only", log_path, why)
+
+
 def _recorded_health(grid: Grid) -> dict[str, Any]:
     return {k: _Recorded(v) for k, v in (grid.meta.get("health") or {}).items()}
 
@@ -397,6 +447,9 @@ class _Build:
                 "stamping every scan alike?); they are all placed at that stamp's pose",
                 self.log_path, self.scan_stamps[2], self.scan_stamps[1],
             )  # fmt: skip
+        for ly in self.layers:
+            cam_health = cam.health if cam is not None and ly is cam_layer else None
+            _check_evidence(self.log_path, ly.health, cam_health, ly.topics)
         if self.config.footprint.enabled:  # the robot was where it drove: free under its disc
             r0, c0, mask = footprint_window(self.spec, track.xy, self.config.footprint.radius)
             for ly in self.layers:

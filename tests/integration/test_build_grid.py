@@ -350,3 +350,38 @@ def test_camera_in_one_grid_with_sonar_keeps_the_low_boxes(tmp_path: Path) -> No
         assert (region(grid, x0 - 0.05, y0 - 0.05, x1 + 0.05, y1 + 0.05) > 0.65).sum() >= 25
     missing = CliRunner().invoke(cli, [*args[:6], "-o", str(tmp_path / "x.npz")])
     assert missing.exit_code == 2 and "needs --camera" in missing.stderr
+
+
+def write_blind_laser_log(path: Path) -> None:
+    """Twenty blind laser scans (every one of 16 beams inf), with sonar echoes at 1.5 m."""
+    with LogWriter(path) as w:
+        write_mounts(w)
+        write_poses(w, 20)
+        for i in range(20):
+            w.write_scan("/scan", scan(i, np.full(16, np.inf, np.float32), step=0.05))
+            w.write_range(
+                "/sonar", RangeReading(i * S // 10, "sonar_0", 1.5, 0.15, 10.0, math.radians(27.0))
+            )
+
+
+def test_a_grid_no_sensor_put_anything_into_is_an_error(tmp_path: Path) -> None:
+    log = tmp_path / "blind.mcap"
+    write_blind_laser_log(log)
+    out = tmp_path / "g.npz"
+    result = CliRunner().invoke(cli, ["build-grid", str(log), "--sensor", "laser", "-o", str(out)])
+    assert result.exit_code == 1, result.stderr
+    (line,) = result.stderr.splitlines()
+    assert line.startswith(f"error: {log}: no laser (/scan) reading was used (20 messages: 20 ")
+    assert "scans blind" in line and "the grid would hold nothing" in line
+    assert not out.exists()
+    # beside a sensor that saw something: a warning, and the grid of the other's readings
+    result = CliRunner().invoke(
+        cli, ["build-grid", str(log), "--sensor", "laser", "--sensor", "sonar", "-o", str(out)]
+    )
+    assert result.exit_code == 0, result.stderr
+    warnings = [ln for ln in result.stderr.splitlines() if ln.startswith("warning:")]
+    assert len(warnings) == 1 and "no laser (/scan) reading was used" in warnings[0]
+    assert (
+        "laser: 20 messages, 0 readings used" in result.stderr and "20 blind scans" in result.stderr
+    )
+    assert (load_grid(out).occupancy > 0.5).any()  # the sonar's arc
