@@ -29,6 +29,7 @@ from typing import Any
 import yaml
 from mcap.records import Channel, Message, Schema
 
+from occfuse.config import yaml_problem
 from occfuse.errors import LogFormatError, TopicNotFoundError, UsageError
 from occfuse.io import decode as dec
 from occfuse.io import rosbag_container as rbc
@@ -72,6 +73,9 @@ class RawMessage:
     data: bytes
 
 
+_REINDEX = "give the metadata.yaml `ros2 bag record` wrote, or rebuild it with `ros2 bag reindex`"
+
+
 def _message_compressed(path: Path) -> bool:
     """Whether ``path`` is a rosbag2 folder whose messages are each zstd-compressed."""
     try:
@@ -105,13 +109,26 @@ def _open_log(path: Path, salvage: bool) -> list[Path] | rbc.RosbagSource:
             "folder is not a rosbag2 bag (no metadata.yaml)", path, "give an .mcap file or a bag"
         )
     try:
-        info = yaml.safe_load(meta_path.read_text())["rosbag2_bagfile_information"]
+        doc = yaml.safe_load(meta_path.read_text())
+        if not isinstance(doc, dict) or not isinstance(
+            doc.get("rosbag2_bagfile_information"), dict
+        ):
+            raise LogFormatError(
+                "not a rosbag2 metadata.yaml (no rosbag2_bagfile_information mapping)",
+                meta_path,
+                _REINDEX,
+            )
+        info = doc["rosbag2_bagfile_information"]
         storage = info.get("storage_identifier", "")
         names = info.get("relative_file_paths") or []
         compression = info.get("compression_mode") or ""
         fmt = info.get("compression_format") or ""
-    except (yaml.YAMLError, KeyError, TypeError, AttributeError) as err:
-        raise LogFormatError(f"unreadable metadata.yaml: {err}", meta_path) from err
+    except yaml.YAMLError as err:
+        raise LogFormatError(
+            f"unreadable metadata.yaml: {yaml_problem(err)}", meta_path, _REINDEX
+        ) from err
+    except (KeyError, TypeError, AttributeError) as err:
+        raise LogFormatError(f"unreadable metadata.yaml: {err}", meta_path, _REINDEX) from err
     if storage not in ("mcap", "sqlite3"):
         raise LogFormatError(
             f"rosbag2 storage {storage!r} is not supported, only mcap and sqlite3",

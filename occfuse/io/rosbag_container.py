@@ -22,6 +22,7 @@ partial read: there ``--salvage`` only skips undecodable messages.
 from __future__ import annotations
 
 import logging
+import re
 from collections.abc import Iterable, Iterator
 from dataclasses import dataclass, replace
 from pathlib import Path
@@ -279,6 +280,30 @@ class RosbagSource:
                 self._db_named(text),
                 "give the folder or .db3 file that `ros2 bag record` wrote",
             )
+        meta = self.path / "metadata.yaml"
+        version = re.search(r"[Vv]ersion (\S+) not supported", text)
+        if version:
+            return LogFormatError(
+                f"rosbag2 metadata version {version.group(1)} is newer than the rosbags "
+                "library reads",
+                meta,
+                "update rosbags (pip install -U rosbags), or convert the bag with "
+                "`ros2 bag convert`",
+            )
+        if "metadata key is missing" in text:
+            key = re.search(r"KeyError\('([^']*)'\)", text)
+            return LogFormatError(
+                f"metadata.yaml lacks the key {key.group(1) if key else '(unknown)'!r}",
+                meta,
+                "rebuild it with `ros2 bag reindex`",
+            )
+        if "database files are missing" in text:
+            return LogFormatError(
+                f"metadata.yaml lists files that are not in the bag folder: "
+                f"{text.split('missing:', 1)[-1].strip()}",
+                meta,
+                "copy the whole bag folder, or rebuild metadata.yaml with `ros2 bag reindex`",
+            )
         db = self._db_named(text)
         if "not a database" in text.lower() or "NotADB" in text:
             return LogFormatError(
@@ -311,7 +336,7 @@ class RosbagSource:
         for f in self.files:
             if str(f) in text:
                 return f
-        return self.path
+        return self.files[0] if len(self.files) == 1 else self.path
 
     def _damaged(self, err: Exception) -> LogFormatError:
         detail = f"{type(err).__name__}: {err}".rstrip(".")

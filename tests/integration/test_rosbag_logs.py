@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import json
 import sqlite3
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -442,6 +443,38 @@ def test_sqlite3_bag_listing_a_missing_file(tmp_path: Path) -> None:
     folder = write_sqlite3(tmp_path / "bag", scan_items(2))
     (folder / "bag.db3").unlink()
     one_line_error(folder, "missing file", "bag.db3", "copy the bag's .db3 files")
+
+
+@pytest.mark.parametrize(
+    ("edit", "phrases"),
+    [
+        (
+            lambda m: m.replace("  version: ", "  version: 99 #"),
+            ["metadata.yaml", "version 99 is newer than the rosbags library reads", "ros2 bag"],
+        ),
+        (
+            lambda m: "\n".join(ln for ln in m.splitlines() if not ln.startswith("  version:")),
+            ["metadata.yaml", "lacks the key 'version'", "ros2 bag reindex"],
+        ),
+        (  # a file outside the folder that exists (rosbags looks for it inside)
+            lambda m: m.replace("- bag.db3", f"- {__file__}").replace(
+                "path: bag.db3", f"path: {__file__}"
+            ),
+            ["metadata.yaml", "lists files that are not in the bag folder", "ros2 bag reindex"],
+        ),
+        (lambda m: "", ["metadata.yaml", "not a rosbag2 metadata.yaml", "ros2 bag reindex"]),
+        (lambda m: "a: [\n  {{{", ["metadata.yaml", "at line 2", "ros2 bag reindex"]),
+    ],
+    ids=["newer-version", "no-version", "absolute-path", "empty", "not-yaml"],
+)
+def test_bad_metadata_is_named_as_such_not_as_a_damaged_database(
+    tmp_path: Path, edit: Callable[[str], str], phrases: list[str]
+) -> None:
+    folder = write_sqlite3(tmp_path / "bag", scan_items(2))
+    meta = folder / "metadata.yaml"
+    meta.write_text(edit(meta.read_text()))
+    err = one_line_error(folder, *phrases)
+    assert "damaged" not in err and ".recover" not in err
 
 
 def test_db3_file_given_directly_is_read(tmp_path: Path) -> None:
