@@ -179,6 +179,8 @@ def build_grid(
             f"{h['pose_gap']} without pose{extra}",
             err=True,
         )
+    if result.grid.meta.get("salvage"):
+        click.echo(f"salvage: {result.grid.meta['salvage']}", err=True)
     click.echo(f"wrote {shown(output)}", err=True)
 
 

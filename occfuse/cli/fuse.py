@@ -187,4 +187,7 @@ def fuse(
                 f"{', ' + shares if shares else ''}",
                 err=True,
             )
+    salvaged = {str(g.meta["salvage"]) for g in result.sources.values() if g.meta.get("salvage")}
+    for line in sorted(salvaged):  # (the sources of one log share its salvage)
+        click.echo(f"salvage: {line}", err=True)
     click.echo(f"wrote {shown(output)}", err=True)

@@ -469,7 +469,7 @@ class McapFile:
                 if not self.salvage:
                     raise
                 self.report.bad_chunks.append((offset, report_err))
-                log.warning("%s: skipping %s", self.path, report_err)
+                self._warn_once(f"{self.path}: skipping {report_err}")
                 return []
         f.seek(offset + 9)
         body = f.read(length)
@@ -490,7 +490,14 @@ class McapFile:
     def _damaged(self, what: str) -> None:
         if not self.salvage:
             raise LogFormatError(f"truncated: {what}", self.path, "rerun with --salvage")
-        log.warning("%s: %s; stopping there", self.path, what)
+        self._warn_once(f"{self.path}: {what}; stopping there")
+
+    def _warn_once(self, message: str) -> None:
+        """Log ``message`` the first time only (a log is read in several passes)."""
+        warned: set[str] = self.__dict__.setdefault("_warned", set())
+        if message not in warned:
+            warned.add(message)
+            log.warning("%s", message)
 
     # -- topics ------------------------------------------------------------------------------
 

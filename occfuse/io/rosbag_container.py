@@ -98,6 +98,7 @@ class RosbagSource:
         self.linear = salvage and kind == ROS1
         self.report = SalvageReport()
         self._conns: dict[int, ros1_bag.Connection] = {}
+        self._warned = False
         self._index: ros1_bag.Ros1Index | None = None
         if self.linear:
             self._topics = self._linear_topics()
@@ -214,7 +215,8 @@ class RosbagSource:
         """Messages read record by record, in file order; what was found goes in the report."""
         report = self.report = SalvageReport(expected=self._indexed_count())
         conns = self._conns
-        for rec in ros1_bag.records(self.path, report):
+        warn, self._warned = not self._warned, True  # the damage is logged on the first pass
+        for rec in ros1_bag.records(self.path, report, warn):
             if isinstance(rec, ros1_bag.Connection):
                 conns.setdefault(rec.id, rec)
                 continue

@@ -97,6 +97,13 @@ def load_poses(reader: LogReader, section: PoseSection) -> Poses:
         no source at all.
     """
     topics = reader.topics()
+    if not topics and section.source != "static":
+        salvaged = reader.salvage_report.summary() if reader.salvage else ""
+        raise LogFormatError(
+            f"the log holds no message{'; salvage: ' + salvaged if salvaged else ''}",
+            reader.path,
+            "record the robot's topics into it, or copy it again from the robot",
+        )
     tf_topics = sorted(t for t, info in topics.items() if info.kind == "tf")
     kind = section.source
     pose_topic = None

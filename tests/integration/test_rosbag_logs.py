@@ -638,3 +638,25 @@ def test_damaged_compressed_mcap_message(tmp_path: Path) -> None:
     log = LogReader(bag, salvage=True)
     assert len(list(log.read())) == 7
     assert log.salvage_report.undecodable == 1
+
+
+def test_build_grid_of_a_cut_ros1_bag_with_salvage_reports_it_once(tmp_path: Path) -> None:
+    bag = write_ros1(tmp_path / "whole.bag", normal_slice(3.0), chunk_bytes=4096)
+    data = bag.read_bytes()
+    cut = tmp_path / "cut.bag"
+    cut.write_bytes(data[: len(data) * 3 // 4])
+    grid = tmp_path / "g.npz"
+    code, _, err = run("build-grid", str(cut), "--sensor", "laser", "-o", str(grid), "--salvage")
+    assert code == 0, err
+    lines = err.splitlines()
+    assert sum("truncated" in ln for ln in lines if ln.startswith("warning:")) == 1, err
+    (report,) = [ln for ln in lines if ln.startswith("salvage: ")]
+    assert "recovered" in report and "truncated" in report
+    # cut before the first message: nothing to build from is a data error, not "no pose topic"
+    (tmp_path / "stub.bag").write_bytes(data[:200])
+    code, _, err = run(
+        "build-grid", str(tmp_path / "stub.bag"), "--sensor", "laser", "-o", str(grid),
+        "--salvage", "--overwrite",
+    )  # fmt: skip
+    assert code == EXIT_DATA, err
+    assert "the log holds no message; salvage: recovered 0 messages" in err.splitlines()[-1]
