@@ -181,9 +181,10 @@ def _report(ctx: click.Context, err: BaseException) -> None:
         _traceback_if_verbose(ctx)
         ctx.exit(named.exit_code)
     if isinstance(err, MemoryError):  # a grid or log too large for this machine: not a bug
+        detail = _one_line(err)
         click.echo(
-            f"error: out of memory: {_one_line(err)} (use a coarser resolution or a "
-            "smaller grid extent)",
+            f"error: out of memory{': ' + detail if detail else ''} (use a coarser resolution "
+            "or a smaller grid extent)",
             err=True,
         )
         _traceback_if_verbose(ctx)

@@ -12,7 +12,7 @@ import numpy as np
 
 from occfuse.core.grid import Grid, GridSpec
 from occfuse.core.planning.planner import Plan, PlanParams, cell_of, plan
-from occfuse.errors import NoPathError, UsageError
+from occfuse.errors import NoPathError, OccfuseError, UsageError
 from occfuse.io.atomic import check_outputs
 from occfuse.io.grids import load_grid_input
 from occfuse.io.paths import (
@@ -121,7 +121,16 @@ def plan_to_files(
     outputs.check([grid_path])
     grid, sha256 = load_grid_input(grid_path)
     source = {"path": str(grid_path), "sha256": sha256, "frame_id": grid.frame_id}
-    result = plan_on_grid(grid, start, goal, params, cells, source, progress)
+    try:
+        result = plan_on_grid(grid, start, goal, params, cells, source, progress)
+    except MemoryError as err:  # the exact solver's factorisations on a very large grid
+        rows, cols = grid.spec.shape
+        solver = (params or PlanParams()).solver
+        raise OccfuseError(
+            f"out of memory planning on {rows}x{cols} cells with the {solver} solver",
+            grid_path,
+            "use --solver fast, or a coarser grid (build-grid --resolution)",
+        ) from err
     write_plan(result, grid, outputs)
     if not result.found:
         s_cell, g_cell = result.plan.start, result.plan.goal

@@ -239,3 +239,22 @@ def test_plan_draws_progress_on_a_terminal_only(tmp_path: Path) -> None:
     assert piped.returncode == 0, piped.stderr
     assert b"planning" not in piped.stderr and b"path:" in piped.stderr
     assert (tmp_path / "a.json").read_bytes() == (tmp_path / "b.json").read_bytes()
+
+
+def test_out_of_memory_while_solving_is_one_line_naming_the_grid(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    from occfuse.core.planning import solvers
+
+    def no_memory(*args: object, **kwargs: object) -> None:
+        raise MemoryError()  # what SuperLU raises when its factors do not fit
+
+    monkeypatch.setitem(solvers.SOLVERS, "exact", no_memory)
+    grid = two_rooms(tmp_path)
+    code, err = run(grid, "--start", "0.5,1", "--goal", "0.5,3", "-o", tmp_path / "p.json")
+    assert code == 1, err
+    assert err.splitlines() == [
+        f"error: {grid}: out of memory planning on 60x80 cells with the exact solver "
+        "(use --solver fast, or a coarser grid (build-grid --resolution))"
+    ]
+    assert not (tmp_path / "p.json").exists()
