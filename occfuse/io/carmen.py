@@ -175,9 +175,15 @@ class _Converter:
         if name.endswith("laser_offset"):
             self.conf.offsets[side] = _finite(value)
         elif name.endswith("laser_fov"):
-            self.conf.fov_deg[side] = _finite(value)
+            fov = _finite(value)
+            if not 0 < fov <= 360:
+                raise ValueError(f"PARAM {name} {value}: a field of view is in (0, 360] degrees")
+            self.conf.fov_deg[side] = fov
         elif name.endswith("laser_max") and self.user_max is None:
-            self.conf.max_range[side] = _finite(value)
+            limit = _finite(value)
+            if not limit > 0:
+                raise ValueError(f"PARAM {name} {value}: a laser's maximum range is positive")
+            self.conf.max_range[side] = limit
 
     def _mount(self, side: str, stamp: int, offset: tuple[float, float, float]) -> None:
         frame = "laser" if side == "front" else "laser_rear"

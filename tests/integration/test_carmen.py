@@ -87,6 +87,26 @@ def test_each_line_type_becomes_its_topic(tmp_path: Path) -> None:
     assert rear.frame_id == "laser_rear" and np.isinf(rear.ranges[3])
 
 
+@pytest.mark.parametrize(
+    "param",
+    [
+        "PARAM robot_front_laser_max -5",
+        "PARAM robot_front_laser_max 0",
+        "PARAM laser_front_laser_fov 0",
+        "PARAM laser_front_laser_fov 400",
+    ],
+)
+def test_impossible_laser_params_are_malformed_lines_not_used(tmp_path: Path, param: str) -> None:
+    # a negative maximum range made every reading a no-return (inf), a zero fov every beam one
+    src = tmp_path / "p.log"
+    src.write_text(param + "\n" + flaser(180, 2.0, 1.0, 2.0, 0.5, 10.1) + "\n")
+    report = import_carmen(src, tmp_path / "p.mcap")
+    assert report.malformed == 1 and report.malformed_lines[0][0] == 1
+    ((_, scan),) = LogReader(tmp_path / "p.mcap").read(["/scan"])
+    assert scan.range_max == 80.0 and np.isfinite(scan.ranges).all()  # the defaults
+    assert scan.angle_increment == pytest.approx(math.pi / 180)
+
+
 @pytest.mark.parametrize("opener", [gzip.open, bz2.open])
 def test_compressed_input_is_streamed(tmp_path: Path, opener) -> None:
     src = tmp_path / "a.log.z"
