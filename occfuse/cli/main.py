@@ -17,7 +17,7 @@ import threading
 import traceback
 from collections.abc import Iterator, Sequence
 from contextlib import contextmanager
-from typing import Any
+from typing import Any, NoReturn
 
 import click
 
@@ -79,6 +79,8 @@ def _usage_line(err: click.ClickException, ctx: click.Context | None) -> str:
 class _Group(click.Group):
     """A click group whose ``invoke`` is the error boundary of every command."""
 
+    finished = False  # the command returned: its outputs are committed
+
     def main(  # type: ignore[override]
         self,
         args: Sequence[str] | None = None,
@@ -90,6 +92,7 @@ class _Group(click.Group):
         """Click's ``main``, with its usage errors (a bad option value, a missing argument, an
         unknown option) as one ``error:`` line and exit code 2 instead of the Usage block, and
         SIGTERM handled as an interrupt."""
+        self.finished = False
         if not standalone_mode:
             with _sigterm_as_interrupt():
                 return super().main(args, prog_name, complete_var, False, **extra)
@@ -102,14 +105,21 @@ class _Group(click.Group):
         except click.ClickException as err:
             click.echo(_usage_line(err, getattr(err, "ctx", None)), err=True)
             sys.exit(EXIT_USAGE if isinstance(err, click.UsageError) else err.exit_code)
-        except click.Abort as err:  # an interrupt outside the group's boundary
+        except (click.Abort, Terminated) as err:
+            if self.finished:  # after the command's outputs were committed: it succeeded
+                sys.exit(0)
+            self._interrupted_outside(err)
+        sys.exit(rv if isinstance(rv, int) else 0)
+
+    @staticmethod
+    def _interrupted_outside(err: BaseException) -> NoReturn:
+        """An interrupt outside the group's boundary (while the options are parsed)."""
+        if isinstance(err, click.Abort):
             ended = _ended(err)
             click.echo(f"error: {ended}; no output was written", err=True)
             sys.exit(EXIT_TERMINATED if ended == "terminated" else EXIT_INTERRUPTED)
-        except Terminated:  # outside the group's boundary (while the options are parsed)
-            click.echo("error: terminated; no output was written", err=True)
-            sys.exit(EXIT_TERMINATED)
-        sys.exit(rv if isinstance(rv, int) else 0)
+        click.echo("error: terminated; no output was written", err=True)
+        sys.exit(EXIT_TERMINATED)
 
     def make_context(
         self,
@@ -136,7 +146,10 @@ class _Group(click.Group):
     def invoke(self, ctx: click.Context) -> Any:
         with output_group() as outputs:
             try:
-                return super().invoke(ctx)
+                rv = super().invoke(ctx)
+                # done: an interrupt from here on (the outputs are kept) does not fail it
+                self.finished = True
+                return rv
             except BaseException as err:
                 if _undo_outputs(ctx, err):
                     outputs.rollback()

@@ -26,7 +26,7 @@ import pytest
 from click.testing import CliRunner
 
 from occfuse.cli.main import cli
-from occfuse.errors import EXIT_DATA, EXIT_INTERRUPTED, EXIT_TERMINATED, GridError
+from occfuse.errors import EXIT_DATA, EXIT_INTERRUPTED, EXIT_TERMINATED, GridError, Terminated
 from occfuse.io.grids import load_grid
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -522,6 +522,29 @@ def test_an_interrupt_while_parsing_the_options_is_one_line(
     result = CliRunner().invoke(cli, ["info", str(SAMPLES / "normal.mcap")])
     assert result.exit_code == EXIT_INTERRUPTED
     assert result.stderr == "error: interrupted; no output was written\n"
+
+
+@pytest.mark.parametrize("late", [KeyboardInterrupt, Terminated], ids=["ctrl-c", "sigterm"])
+def test_an_interrupt_once_the_outputs_are_committed_does_not_fail_the_command(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, late: type[BaseException]
+) -> None:
+    """After the command returned, its outputs are whole and kept: exit 0, no error line (it
+    said "no output was written" and exited 130 while every file was there)."""
+    from occfuse.io.atomic import OutputGroup
+
+    release = OutputGroup.release
+
+    def interrupted_release(self: OutputGroup) -> None:
+        release(self)
+        raise late()
+
+    monkeypatch.setattr(OutputGroup, "release", interrupted_release)
+    result = CliRunner().invoke(cli, build_grid_args(tmp_path))
+    assert result.exit_code == 0, result.stderr
+    assert "error" not in result.stderr
+    for name in ("g.npz", "g.png", "m.yaml", "g.mcap"):
+        assert (tmp_path / name).is_file()
+    load_grid(tmp_path / "g.npz")
 
 
 ESCAPED = """\
