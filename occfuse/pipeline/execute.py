@@ -44,7 +44,20 @@ def execute(job: Job, runner: JobRunner) -> JobOutcome:
     the batch.
     """
     out = Path(job.out_dir)
+    made = [p for p in (out, *out.parents) if not p.exists()]  # the folders this job creates
     out.mkdir(parents=True, exist_ok=True)
+    try:
+        return _execute_in(job, runner, out)
+    except BaseException as err:
+        if not isinstance(err, Exception):  # interrupted: no empty folder of a job never done
+            for folder in made:
+                with contextlib.suppress(OSError):  # (one that is not empty is kept)
+                    folder.rmdir()
+        raise
+
+
+def _execute_in(job: Job, runner: JobRunner, out: Path) -> JobOutcome:
+    """:func:`execute` in the job's folder ``out``."""
     t0 = time.perf_counter()
     manifest: dict[str, Any] = {
         "key": job.key,

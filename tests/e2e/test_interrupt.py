@@ -211,6 +211,7 @@ def test_run_with_two_workers_interrupted(tmp_path: Path, group: bool) -> None:
     assert temporaries(tmp_path) == []
     manifests = list(out.glob("jobs/*/*/manifest.json"))
     assert len(manifests) < 8
+    assert [d for d in out.glob("jobs/*/*") if not any(d.iterdir())] == []  # no empty job
     for path in out.rglob("*"):
         if path.suffix == ".npz":
             load_grid(path)
@@ -255,7 +256,7 @@ def test_run_interrupted_while_a_worker_is_idle(tmp_path: Path, sig: signal.Sign
         assert err.strip().splitlines() == [
             "error: terminated; finished jobs are kept, rerun to resume"
         ]
-    assert not (jobs / "filtered" / "manifest.json").exists()
+    assert not (jobs / "filtered").exists()  # (its folder went with its files)
     assert temporaries(tmp_path) == []
 
 
