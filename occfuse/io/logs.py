@@ -103,6 +103,12 @@ def _open_log(path: Path, salvage: bool) -> list[Path] | rbc.RosbagSource:
         if kind != "mcap":
             raise _not_a_log(path)
         return [path]
+    if not path.is_dir():
+        raise LogFormatError(
+            "not a log: neither a file nor a folder (a device or FIFO?)",
+            path,
+            "give an .mcap, .bag or .db3 file or a rosbag2 folder",
+        )
     meta_path = path / "metadata.yaml"
     if not meta_path.is_file():
         raise LogFormatError(

@@ -246,7 +246,8 @@ class Ros1Index:
             try:
                 header, _, _ = _read_record(f, f.tell(), size)
             except (EOFError, ValueError, struct.error) as err:
-                raise BagIndexError("damaged", f"its header record cannot be read ({err})") from err
+                why = f" ({err})" if str(err) else " (the file ends inside it)"
+                raise BagIndexError("damaged", f"its header record cannot be read{why}") from err
             if header.get("encryptor"):
                 name = header["encryptor"].decode(errors="replace")
                 raise ValueError(f"bag encryption {name!r} is not supported")

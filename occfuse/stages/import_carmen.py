@@ -35,7 +35,8 @@ def import_carmen_to_files(
     check_outputs([out], overwrite, [src])
     path = Path(src)
     if not path.is_file():
-        raise UsageError("no such file", path, "check the path")
+        what = "not a file (a folder, device or FIFO)" if path.exists() else "no such file"
+        raise UsageError(what, path, "check the path")
     report = ImportReport()
     try:
         with open_text(path) as f:  # first pass: the lasers' no-return ranges, the poses

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import os
 from pathlib import Path
 
 import pytest
@@ -156,3 +157,17 @@ def test_non_finite_numbers_are_usage_errors(tmp_path: Path, args: list[str]) ->
     result = CliRunner().invoke(cli, args)
     assert result.exit_code == 2, result.output
     assert "finite" in result.stderr and "Traceback" not in result.output
+
+
+@pytest.mark.skipif(not hasattr(os, "mkfifo"), reason="needs FIFOs")
+def test_a_device_or_fifo_given_as_a_log_says_so(tmp_path: Path) -> None:
+    fifo = tmp_path / "fifo.mcap"
+    os.mkfifo(fifo)
+    for path in (os.devnull, str(fifo)):
+        code, _, err = run("info", path)
+        assert code == EXIT_DATA and err.splitlines() == [
+            f"error: {path}: not a log: neither a file nor a folder (a device or FIFO?) "
+            "(give an .mcap, .bag or .db3 file or a rosbag2 folder)"
+        ]
+        code, _, err = run("import", "carmen", path, "-o", str(tmp_path / "c.mcap"))
+        assert code == EXIT_USAGE and "not a file (a folder, device or FIFO)" in err
