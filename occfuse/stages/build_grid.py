@@ -34,7 +34,7 @@ from occfuse.core.sensors.footprint import clear_footprint, footprint_window
 from occfuse.core.sensors.laser import ReadingStats, integrate_scan, is_blind
 from occfuse.core.sensors.sonar import classify_ranges, integrate_readings, sane_geometry
 from occfuse.core.sensors.sonar_filter import DECISIONS, FREE_ONLY, REMOVE, classify_readings
-from occfuse.errors import LogFormatError, UsageError
+from occfuse.errors import GridError, LogFormatError, UsageError
 from occfuse.io.hashing import file_sha256
 from occfuse.io.logs import LogReader
 from occfuse.stages.build_config import (
@@ -153,6 +153,10 @@ def grid_spec_for(track: Track, conf: GridSection) -> GridSpec:
             hint="set grid.origin and grid.size, or a coarser grid.resolution",
         )
     return GridSpec((float(origin[0]), float(origin[1])), res, (int(shape[1]), int(shape[0])))
+
+
+def _span(values: np.ndarray) -> str:
+    return f"{float(values.min()):.4g}..{float(values.max()):.4g}"
 
 
 def check_sensors(sensors: Sequence[str], filter_sonar: bool, camera: CameraInputs | None) -> None:
@@ -383,7 +387,15 @@ class _Build:
             "laser": Mounts(poses.tree, base, laser_mounts, reader.path),
             "sonar": Mounts(poses.tree, base, dict(config.sonar.mounts), reader.path),
         }
-        self.spec = grid_spec_for(self.track, config.grid)
+        try:
+            self.spec = grid_spec_for(self.track, config.grid)
+        except (UsageError, GridError) as err:  # poses far out, or a grid too large: the log's
+            raise type(err)(
+                f"{err.what} (the poses span x {_span(self.track.xy[:, 0])}, "
+                f"y {_span(self.track.xy[:, 1])} m)",
+                reader.path,
+                err.hint or "check the poses (occfuse info), or set grid.origin and grid.size",
+            ) from err
         clamp = (config.mapping.clamp_min, config.mapping.clamp_max)
         self.layers = []
         for src in sources:

@@ -385,3 +385,22 @@ def test_a_grid_no_sensor_put_anything_into_is_an_error(tmp_path: Path) -> None:
         "laser: 20 messages, 0 readings used" in result.stderr and "20 blind scans" in result.stderr
     )
     assert (load_grid(out).occupancy > 0.5).any()  # the sonar's arc
+
+
+def test_poses_far_from_the_origin_are_an_error_naming_the_log(tmp_path: Path) -> None:
+    log = tmp_path / "far.mcap"
+    with LogWriter(log) as w:
+        write_mounts(w)
+        for i in range(5):
+            w.write_pose(
+                "/pose", PoseStamped(i * S // 10, "map", (1e15, 0.0, 0.0), yaw_quaternion(0))
+            )
+            w.write_scan("/scan", scan(i))
+    result = CliRunner().invoke(
+        cli, ["build-grid", str(log), "--sensor", "laser", "-o", str(tmp_path / "g.npz")]
+    )
+    assert result.exit_code != 0 and "Traceback" not in result.stderr
+    (line,) = result.stderr.splitlines()
+    assert (
+        line.startswith(f"error: {log}: the grid reaches 1e+15 m") and "poses span x 1e+15" in line
+    )
