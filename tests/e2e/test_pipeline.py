@@ -340,23 +340,48 @@ def test_our_method_is_at_least_as_safe_as_the_papers_best(table1: dict) -> None
         assert usable(table1, OURS[1], situation), situation
 
 
-@pytest.mark.slow
-def test_the_findings_hold_in_a_second_building(tmp_path: Path) -> None:
-    """The lab of configs/worlds/lab.yaml, its logs simulated here, the same matrix."""
+def building_table(tmp_path: Path, config: str, world: str) -> tuple[dict, str]:
+    """``configs/CONFIG.yaml`` run on its logs, simulated here from ``WORLD_<situation>.yaml``
+    (seed 0, as README says): the table's rows and its markdown."""
     from occfuse.stages.simulate import simulate_file
 
     logs = tmp_path / "logs"
     logs.mkdir()
-    for name in ("lab_normal", "lab_doorway", "lab_low_obstacles"):
+    for situation in ("normal", "doorway", "low_obstacles"):
+        name = f"{world}_{situation}"
         simulate_file(ROOT / "configs" / "worlds" / f"{name}.yaml", logs / f"{name}.mcap", 0)
-    text = (ROOT / "configs" / "second-building.yaml").read_text()
-    text = text.replace("../out/second-building/logs/", f"{logs}/")
+    text = (ROOT / "configs" / f"{config}.yaml").read_text()
+    text = text.replace(f"../out/{config}/logs/", f"{logs}/")
     text = text.replace("../sample_logs/", f"{SAMPLES}/")
-    text = text.replace("output: ../out/second-building", f"output: {tmp_path / 'out'}")
-    rows, md = run_table(write(tmp_path, text, "second.yaml"), tmp_path / "out")
+    text = text.replace(f"output: ../out/{config}", f"output: {tmp_path / 'out'}")
+    return run_table(write(tmp_path, text, f"{config}.yaml"), tmp_path / "out")
+
+
+def check_headline_findings(rows: dict) -> None:
+    """The laser alone collides at the low obstacles, the sonar alone fails at the door, and
+    sonar+laser in two grids with filtration and different accuracy passes everywhere."""
     assert not ok(rows, "laser", "low_obstacles")
     assert not usable(rows, "sonar", "doorway")
     for situation in COLUMNS:
         assert usable(rows, "sonar+laser, two grids and filtration, different accuracy", situation)
+
+
+@pytest.mark.slow
+def test_the_findings_hold_in_a_second_building(tmp_path: Path) -> None:
+    """The lab of configs/worlds/lab.yaml, its logs simulated here, the same matrix."""
+    rows, md = building_table(tmp_path, "second-building", "lab")
+    check_headline_findings(rows)
     check_ours(rows)
     assert len(disagreements(rows)) <= 6 and "Agreement with the paper: 30 of 36" in md
+
+
+@pytest.mark.slow
+def test_the_findings_in_a_third_building(tmp_path: Path) -> None:
+    """The corridor of configs/worlds/corridor.yaml: what holds there (README says what not)."""
+    rows, md = building_table(tmp_path, "third-building", "corridor")
+    check_headline_findings(rows)
+    for situation in COLUMNS:  # (in the normal column 6.4 cells, the best paper row 6.5)
+        assert usable(rows, OURS[0], situation) and usable(rows, OURS[2], situation), situation
+    # the known exception: camera+sonar at the oblique door, the camera's jambs (README)
+    assert usable(rows, OURS[1], "normal") and usable(rows, OURS[1], "low_obstacles")
+    assert "Agreement with the paper: 28 of 36" in md
