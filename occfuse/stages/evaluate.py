@@ -13,7 +13,7 @@ import numpy as np
 
 from occfuse.core.evaluation import clearance_map, grid_quality, path_safety
 from occfuse.core.grid import Grid, resample_nearest
-from occfuse.errors import GridError
+from occfuse.errors import GridError, short_repr
 from occfuse.io import jsonout
 from occfuse.io.atomic import check_outputs, write_text_atomic
 from occfuse.io.grids import load_grid_input
@@ -164,8 +164,8 @@ def check_against_pattern(
     """
     if frame_id is not None and frame_id != pattern.frame_id:
         raise GridError(
-            f"the path was planned in frame {frame_id!r} but the pattern "
-            f"{pattern_file} is in {pattern.frame_id!r}",
+            f"the path was planned in frame {short_repr(frame_id, 60)} but the pattern "
+            f"{pattern_file} is in {short_repr(pattern.frame_id, 60)}",
             path_file,
             "evaluate against a pattern of the same map",
         )
@@ -204,8 +204,8 @@ def check_grid_against_pattern(
     """
     if grid.frame_id != pattern.frame_id:
         raise GridError(
-            f"frame {grid.frame_id!r} differs from the pattern's "
-            f"{pattern.frame_id!r} ({pattern_file})",
+            f"frame {short_repr(grid.frame_id, 60)} differs from the pattern's "
+            f"{short_repr(pattern.frame_id, 60)} ({pattern_file})",
             grid_file,
             "evaluate against a pattern of the same map",
         )

@@ -401,6 +401,7 @@ def test_no_opencv_message_on_a_truncated_image(tmp_path: Path) -> None:
         ("a third of a cell off", good_grid(origin=(0.0, 1.0 / 30)), "does not line up"),
         ("other frame", good_grid(frame_id="odom"), "frame 'odom' differs"),
         ("far apart", good_grid(origin=(1e7, 1e7)), "far"),
+        ("a huge frame name", good_grid(frame_id="f" * 1_000_000), "differs from"),
     ],
     ids=[
         "other resolution",
@@ -408,6 +409,7 @@ def test_no_opencv_message_on_a_truncated_image(tmp_path: Path) -> None:
         "a third of a cell off",
         "other frame",
         "far apart",
+        "huge frame name",
     ],
 )
 def test_fuse_of_mismatched_grids(
@@ -419,7 +421,7 @@ def test_fuse_of_mismatched_grids(
     for first, second in ((good["npz"], other), (good["yaml"], other)):
         code, err = run("fuse", first, second, "--method", "two-grid", "-o", out)
         assert_clear_error(code, err, other, codes=(1,))
-        assert message in err, err
+        assert message in err and len(err) < 1000, err[:1000]  # (a name is cut, not echoed)
         assert not out.exists()
 
 

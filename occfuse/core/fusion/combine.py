@@ -12,7 +12,7 @@ from typing import Any
 
 from occfuse.core.fusion.rules import FUSION_RULES
 from occfuse.core.grid import Grid, GridSpec, align_to
-from occfuse.errors import GridError
+from occfuse.errors import GridError, short_repr
 
 MAX_FUSED_CELLS = 400_000_000  # as build-grid's largest grid
 _ALIGN_HINT = (
@@ -36,7 +36,8 @@ def common_spec(grids: Sequence[Grid], names: Sequence[str]) -> GridSpec:
     for grid, name in zip(grids[1:], names[1:], strict=True):
         if grid.frame_id != first.frame_id:
             raise GridError(
-                f"frame {grid.frame_id!r} differs from {names[0]}'s {first.frame_id!r}",
+                f"frame {short_repr(grid.frame_id, 60)} differs from {names[0]}'s "
+                f"{short_repr(first.frame_id, 60)}",
                 name,
                 "build both grids in the same frame",
             )
