@@ -188,6 +188,9 @@ _SIGNALS = {signal.SIGINT, signal.SIGTERM}
 @contextlib.contextmanager
 def _signals_blocked() -> Iterator[None]:
     """SIGINT and SIGTERM held back from this thread (and processes it forks) inside."""
+    if not hasattr(signal, "pthread_sigmask"):  # (Windows: no signal masks, no fork)
+        yield
+        return
     previous = signal.pthread_sigmask(signal.SIG_BLOCK, _SIGNALS)
     try:
         yield
@@ -206,7 +209,8 @@ def _idle_worker() -> None:
     """
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, signal.SIG_IGN)
-    signal.pthread_sigmask(signal.SIG_UNBLOCK, _SIGNALS)
+    if hasattr(signal, "pthread_sigmask"):
+        signal.pthread_sigmask(signal.SIG_UNBLOCK, _SIGNALS)
 
 
 def _raise_terminated(signum: int, frame: Any) -> None:
