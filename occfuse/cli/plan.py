@@ -43,6 +43,7 @@ space of a disc robot; give the diameter to follow the paper's wording literally
 softened over --safe-distance (eq. 26; 0 gives the plain harmonic field of eq. 25).
 Solvers: exact (the true field, unlimited range; default), fast (exact on a tube around a
 coarse plan, for large maps), paper-gs (the paper's Gauss-Seidel, iterations = grid size).
+Without --potential, exact and fast solve only as far as the path needs (the same path).
 Exit code 3 when start and goal are not connected (PATH.json then says found: false).
 On a terminal a progress bar shows the solve.
 GRID - reads a grid .npz from standard input; -o - writes the path JSON to standard
@@ -128,7 +129,7 @@ output (the summary line goes to stderr), e.g.
 @click.option(
     "--potential",
     type=click.Path(dir_okay=False),
-    help="Also write ln U as an 8-bit image (U = 0 black).",
+    help="Also write ln U as an 8-bit image (U = 0 black); the field is then solved everywhere.",
 )
 @click.option(
     "--mcap-out",

@@ -76,12 +76,14 @@ def plan_on_grid(
     cells: bool = False,
     grid_source: dict[str, Any] | None = None,
     progress: Callable[[float], None] | None = None,
+    full_field: bool = True,
 ) -> PlanResult:
     """Plan from ``start`` to ``goal`` on ``grid``.
 
     ``start``/``goal`` are world (x, y) in metres, or (row, col) cells with ``cells=True``;
     ``grid_source`` (file, hash) is recorded in the document; ``progress(fraction)`` is called
-    as the potential is solved.
+    as the potential is solved. Without ``full_field`` the potential is solved only as far as
+    the path needs (see :func:`~occfuse.core.planning.planner.plan`).
 
     Raises
     ------
@@ -91,7 +93,7 @@ def plan_on_grid(
     spec = grid.spec
     s_cell, g_cell, s_m, g_m = _ends(spec, start, goal, cells)
     t0 = time.perf_counter()
-    result = plan(grid.occupancy, spec.resolution_m, s_cell, g_cell, params, progress)
+    result = plan(grid.occupancy, spec.resolution_m, s_cell, g_cell, params, progress, full_field)
     seconds = time.perf_counter() - t0
     return PlanResult(result, path_document(result, spec, s_m, g_m, grid_source), seconds)
 
@@ -122,7 +124,9 @@ def plan_to_files(
     grid, sha256 = load_grid_input(grid_path)
     source = {"path": str(grid_path), "sha256": sha256, "frame_id": grid.frame_id}
     try:
-        result = plan_on_grid(grid, start, goal, params, cells, source, progress)
+        # the potential everywhere only when its image is asked for; the path is the same
+        full = outputs.potential is not None
+        result = plan_on_grid(grid, start, goal, params, cells, source, progress, full)
     except MemoryError as err:  # the exact solver's factorisations on a very large grid
         rows, cols = grid.spec.shape
         solver = (params or PlanParams()).solver

@@ -258,3 +258,21 @@ def test_out_of_memory_while_solving_is_one_line_naming_the_grid(
         "(use --solver fast, or a coarser grid (build-grid --resolution))"
     ]
     assert not (tmp_path / "p.json").exists()
+
+
+def test_without_potential_the_solve_stops_early_with_the_same_path(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    from occfuse.core.planning import harmonic
+
+    monkeypatch.setattr(harmonic, "_NEW_CELLS", 300)  # a small grid in many windows
+    grid = two_rooms(tmp_path)
+    docs = []
+    for extra in ([], ["--potential", str(tmp_path / "u.png")]):
+        out = tmp_path / f"p{len(extra)}.json"
+        code, err = run(grid, "--start", "0.5,1.6", "--goal", "0.5,1.0", "-o", out, *extra)
+        assert code == 0, err
+        docs.append(json.loads(out.read_text()))
+    partial, full = docs
+    assert partial["waypoints"] == full["waypoints"]
+    assert partial["iterations"] < full["iterations"]  # the start is in the goal's room

@@ -123,17 +123,23 @@ def test_windows_by_estimate_give_the_exact_field(
         assert np.abs(np.log(u[trusted]) - by_estimate[trusted]).max() < 1e-9
 
 
-@pytest.mark.parametrize("by_estimate", [False, True])
-def test_exact_reports_the_share_of_cells_settled(
-    monkeypatch: pytest.MonkeyPatch, by_estimate: bool
-) -> None:
-    grid = prepare(rooms(), 1.0, SOFT)
+def small_windows(monkeypatch: pytest.MonkeyPatch, by_estimate: bool) -> None:
+    """Windows of about 700 cells on a small grid: by a coarse estimate of 8 x 8 blocks (in
+    nested dissection order), or by the step distance from the goal."""
     if by_estimate:
         monkeypatch.setattr(harmonic, "_ESTIMATE_FROM", 40)
         monkeypatch.setattr(harmonic, "_COARSE_SIDE", 12)
         monkeypatch.setattr(harmonic, "_BIG_CELLS", 700)
     else:
         monkeypatch.setattr(harmonic, "_NEW_CELLS", 700)
+
+
+@pytest.mark.parametrize("by_estimate", [False, True])
+def test_exact_reports_the_share_of_cells_settled(
+    monkeypatch: pytest.MonkeyPatch, by_estimate: bool
+) -> None:
+    grid = prepare(rooms(), 1.0, SOFT)
+    small_windows(monkeypatch, by_estimate)
     fractions: list[float] = []
     shares: list[float] = []  # the share of the goal's component accepted after each window
     window = harmonic._window
@@ -167,3 +173,30 @@ def test_coarse_blocks_keep_connections_and_conduct_by_their_free_share() -> Non
     assert cfree.tolist() == [[True, False, True], [False, True, True]]
     np.testing.assert_allclose(cmax, [[1.0, 0.0, 0.8], [0.0, 0.8, 0.8]])
     np.testing.assert_allclose(cmean, [[(1.0 + 3 * 0.8) / 4, 0.0, 0.8], [0.0, 0.4, 0.8]])
+
+
+@pytest.mark.parametrize("by_estimate", [False, True])
+@pytest.mark.parametrize("start", [(10, 12), (40, 25), (80, 85)])
+def test_a_solve_until_the_start_gives_the_same_path_for_less(
+    monkeypatch: pytest.MonkeyPatch, by_estimate: bool, start: tuple[int, int]
+) -> None:
+    """``partial``: stopped once every cell left is bounded below U(start), the ascent from
+    the start takes the whole field's path cell for cell; what was solved is the same bits."""
+    from occfuse.core.planning.ascent import ascend
+
+    small_windows(monkeypatch, by_estimate)
+    grid = prepare(rooms(), 1.0, SOFT)
+    goal = (7, 7)
+    full = solve_exact(grid.free, grid.factor, goal, start)
+    part = solve_exact(grid.free, grid.factor, goal, start, partial=True)
+    path_full, _ = ascend(full.log_u, grid.free, start, goal)
+    path_part, _ = ascend(part.log_u, grid.free, start, goal)
+    np.testing.assert_array_equal(path_part, path_full)
+    solved = np.isfinite(part.log_u)
+    np.testing.assert_array_equal(part.log_u[solved], full.log_u[solved])
+    below = full.log_u < full.log_u[start]
+    assert solved[~below & np.isfinite(full.log_u)].all()  # all above U(start) are there
+    if start == (10, 12):  # near the goal: a fraction of the windows
+        assert part.iterations < full.iterations and (~solved & np.isfinite(full.log_u)).any()
+    if start == (80, 85):  # the far corner: every window is needed
+        assert part.iterations >= full.iterations - 1

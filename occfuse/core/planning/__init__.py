@@ -25,7 +25,9 @@ and U > 0 exactly on the goal's 4-connected component. Solvers (:data:`SOLVERS`)
     truncation changes it by less than 1e-12 relative, and where its value is far from
     underflow (above 1e-250 in the window's scale). Rejected cells are solved again in the next
     window. The result satisfies the equations to about 1e-12 relative in every cell, however
-    small U is (a 2048 maze reaches U ~ 1e-83500).
+    small U is (a 2048 maze reaches U ~ 1e-83500). With ``partial`` it stops once the start is
+    settled and every cell left is bounded below U(start): the ascent's path is then the
+    whole field's, cell for cell (those cells stay at U = 0).
 ``fast``
     A path planned (by ``exact``) on a grid of blocks of ``k x k`` cells, at most 256 blocks a
     side, refined level by level with blocks half as large down to single cells: each level

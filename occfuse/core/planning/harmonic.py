@@ -118,6 +118,16 @@ class _State:
     progress: Progress = no_progress
     settled: int = 1  # accepted cells (the goal to begin with)
     total: int = 1  # cells of ``inside``
+    stop_at: int | None = None  # stop once this cell is settled above every other (flat)
+    unsettled: float = math.inf  # a bound on ln u of every cell not accepted (after a window)
+
+
+def _determined(st: _State) -> bool:
+    """Whether every cell not settled lies below ``stop_at``'s U: a strict ascent from there
+    (:func:`~occfuse.core.planning.ascent.ascend`) then never looks at one, so its path is the
+    one of the whole field, cell for cell."""
+    s = st.stop_at
+    return s is not None and bool(st.accepted[s]) and st.unsettled + 1e-9 < st.log_u[s]
 
 
 def _assemble(
@@ -195,6 +205,7 @@ def _window(st: _State, cells: NDArray[np.int64], dissect: bool = False) -> NDAr
     both = rhs if edge.any() else rhs[:, :1]
     sol = _solve(matrix, both, None) if order is None else _superlu(matrix, both, "NATURAL")
     v = sol[:, 0]
+    log_m = -math.inf  # bounds u beyond the window (nothing is beyond it without an edge)
     with np.errstate(divide="ignore"):
         log_v = np.log(v) - scale
         bound = np.full(len(cells), -np.inf)
@@ -206,6 +217,11 @@ def _window(st: _State, cells: NDArray[np.int64], dissect: bool = False) -> NDAr
             bound[pos] = log_m + np.log(h[pos])
     # edge cells are never accepted, so no accepted cell ever borders the cells beyond a window
     ok = (v >= _FLOOR) & (log_v >= bound + _LN_TOL) & ~edge
+    if st.stop_at is not None:  # every cell left: u <= v + m h in the window (v below the
+        left = ~ok  # floor taken as twice the floor), u <= m beyond it
+        with np.errstate(divide="ignore"):
+            low = np.maximum(log_v[left], math.log(2 * _FLOOR) - scale[left])
+        st.unsettled = max(log_m, float(np.logaddexp(low, bound[left]).max(initial=-np.inf)))
     st.log_u[cells[ok]] = log_v[ok]
     st.accepted[cells[ok]] = True
     st.settled += int(ok.sum())
@@ -224,6 +240,7 @@ def solve_exact(
     start: Cell | None = None,
     domain: NDArray[np.bool_] | None = None,
     progress: Progress = no_progress,
+    partial: bool = False,
 ) -> Field:
     """``ln U`` of the exact solution of eq. 25/27 (see the module docstring).
 
@@ -236,15 +253,22 @@ def solve_exact(
     goal
         The cell where U = 1.
     start
-        Unused; part of the solver signature.
+        With ``partial``: stop once every cell not yet settled is bounded below
+        ``U(start)`` (those cells are left at ``-inf``): the strict ascent from ``start`` takes
+        the path it takes on the whole field, cell for cell, for a fraction of the work when
+        the start lies near the goal. Otherwise unused.
     domain
         Optional bool mask restricting the free cells further (used by ``fast``).
     progress
         Called with the fraction of the goal's component settled, after each window.
+    partial
+        See ``start``.
     """
     lat = _Lattice(free if domain is None else free & domain, factor)
     st = _start(lat, goal)
     st.progress, st.total = progress, int(st.inside.sum())
+    if partial and start is not None and st.inside[lat.flat(start)]:
+        st.stop_at = lat.flat(start)
     g = lat.flat(goal)
     if domain is None and min(lat.shape) > _ESTIMATE_FROM:
         windows = _by_estimate(st, free, factor, goal)
@@ -284,6 +308,8 @@ def _by_distance(st: _State, g: int) -> int:
         window = np.concatenate([pending, cells[start_at:stop]])
         ok = _window(st, window)
         windows += 1
+        if _determined(st):
+            break
         if not ok.any() and stop == len(cells) == start_at:  # pragma: no cover - a bug
             raise RuntimeError("exact solver: a window with nothing beyond it settled no cell")
         pending = window[~ok]
@@ -323,6 +349,8 @@ def _by_estimate(
         window = np.concatenate([pending, cells[at:stop]])
         ok = _window(st, window, dissect=True)
         windows += 1
+        if _determined(st):
+            break
         if not ok.any() and stop == len(cells) == at:  # pragma: no cover - a bug
             raise RuntimeError("exact solver: a window with nothing beyond it settled no cell")
         pending = window[~ok]

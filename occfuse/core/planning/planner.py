@@ -109,11 +109,14 @@ def plan(
     goal: Cell,
     params: PlanParams | None = None,
     progress: Progress | None = None,
+    full_field: bool = True,
 ) -> Plan:
     """Plan a path on an occupancy grid from cell ``start`` to cell ``goal`` (Section IV).
 
     ``progress(fraction)``, if given, is called as the potential is solved (see
-    :class:`~occfuse.core.planning.solvers.Solver`).
+    :class:`~occfuse.core.planning.solvers.Solver`). Without ``full_field`` the solver may
+    stop once the path is determined: the path is the same, cell for cell, but the potential
+    is left at U = 0 where it lies below U(start) (``exact`` and ``fast``).
 
     Raises
     ------
@@ -126,7 +129,14 @@ def plan(
     _check_cell("start", start, grid, params)
     _check_cell("goal", goal, grid, params)
     solver = SOLVERS[params.solver]
-    field = solver(grid.free, grid.factor, goal, start, progress=progress or no_progress)
+    field = solver(
+        grid.free,
+        grid.factor,
+        goal,
+        start,
+        progress=progress or no_progress,
+        partial=not full_field,
+    )
     labels = components(grid.free)
     found = bool(labels[start] == labels[goal])
     path, completed = (

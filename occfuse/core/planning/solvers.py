@@ -22,10 +22,12 @@ _TUBE = 6  # fast: half-width of the tube around the coarse path, in blocks
 
 
 class Solver(Protocol):
-    """``solver(free, factor, goal, start, progress) -> Field``; see :func:`solve_exact`.
+    """``solver(free, factor, goal, start, progress, partial) -> Field``; see
+    :func:`solve_exact`.
 
     ``progress(fraction)`` is called as the solve goes on (fractions non-decreasing, 1 at the
-    end).
+    end). With ``partial`` a solver may leave cells whose U lies below U(start) unsolved
+    (``-inf``) where that cannot change the ascent's path from ``start``.
     """
 
     def __call__(
@@ -36,6 +38,7 @@ class Solver(Protocol):
         start: Cell,
         *,
         progress: Progress = ...,
+        partial: bool = ...,
     ) -> Field: ...
 
 
@@ -45,6 +48,7 @@ def solve_fast(
     goal: Cell,
     start: Cell,
     progress: Progress = no_progress,
+    partial: bool = False,
 ) -> Field:
     """``exact`` on a tube of cells around a path refined from coarse to fine.
 
@@ -62,7 +66,7 @@ def solve_fast(
     k = math.ceil(max(free.shape) / _COARSE_SIDE)
     labels = components(free)
     if k == 1 or labels[goal] != labels[start] or goal == start:
-        return solve_exact(free, factor, goal, progress=progress)
+        return solve_exact(free, factor, goal, start, progress=progress, partial=partial)
     domain = labels == labels[goal]
     iterations = 0
     levels = k.bit_length() - 1  # coarse levels (k, k // 2, ... above 1); the fine tube weighs
@@ -81,7 +85,7 @@ def solve_fast(
     def fine_progress(fraction: float) -> None:
         progress(0.5 + 0.5 * fraction)
 
-    fine = solve_exact(free, factor, goal, domain=domain, progress=fine_progress)
+    fine = solve_exact(free, factor, goal, start, domain, progress=fine_progress, partial=partial)
     return Field(fine.log_u, iterations + fine.iterations)
 
 
@@ -135,6 +139,7 @@ def solve_paper_gs(
     goal: Cell,
     start: Cell,
     progress: Progress = no_progress,
+    partial: bool = False,
 ) -> Field:
     """The paper's Gauss-Seidel (eq. 25/27) from U = 0, iterations = the grid's longer side.
 
