@@ -220,7 +220,7 @@ def _window(st: _State, cells: NDArray[np.int64], dissect: bool = False) -> NDAr
     if st.stop_at is not None:  # every cell left: u <= v + m h in the window (v below the
         left = ~ok  # floor taken as twice the floor), u <= m beyond it
         with np.errstate(divide="ignore"):
-            low = np.maximum(log_v[left], math.log(2 * _FLOOR) - scale[left])
+            low = np.fmax(log_v[left], math.log(2 * _FLOOR) - scale[left])  # (fmax: no NaN)
         st.unsettled = max(log_m, float(np.logaddexp(low, bound[left]).max(initial=-np.inf)))
     st.log_u[cells[ok]] = log_v[ok]
     st.accepted[cells[ok]] = True
