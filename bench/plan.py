@@ -26,8 +26,12 @@ Each run is a child process, so that its peak memory (ru_maxrss) is its own. Aft
 it prints the ratios to the peer: time (target: ``exact`` <= 3, ``fast`` <= 1) and minimum
 and mean clearance (target: >= 1). Measures and prints; never fails on time.
 
+``--start-at F`` puts the start F of the way from the goal to the far corner, and
+``--path-only`` solves only as far as the path needs (``occfuse plan`` without ``--potential``;
+the "min log10 U" column then covers the solved cells only).
+
 Run: ``PYTHONPATH=. python bench/plan.py [--sizes 256 512 1024 2048] [--solvers exact fast
-paper-gs peer] [--kinds office maze cave] [--gs-max 1024]``
+paper-gs peer] [--kinds office maze cave] [--gs-max 1024] [--start-at 1.0] [--path-only]``
 """
 
 from __future__ import annotations
@@ -168,8 +172,13 @@ def _length(path: np.ndarray) -> float:
     return float(np.hypot(*np.diff(path, axis=0).T).sum() * RES) if len(path) > 1 else 0.0
 
 
-def _run(kind: str, n: int, solver: str, safe: float, queue: mp.Queue) -> None:
+def _run(
+    kind: str, n: int, solver: str, safe: float, queue: mp.Queue, where: float, full: bool
+) -> None:
     occ, start, goal = MAPS[kind](n)
+    if where < 1.0:  # the start that share of the way from the goal to the far corner
+        (sr, sc), (gr, gc) = start, goal
+        start = _free_near(occ, (int(gr + where * (sr - gr)), int(gc + where * (sc - gc))))
     if solver == "peer":
         t = time.perf_counter()
         path, clear_map = peer_plan(occ, start, goal, PlanParams().robot_radius_m)
@@ -181,7 +190,8 @@ def _run(kind: str, n: int, solver: str, safe: float, queue: mp.Queue) -> None:
         queue.put((0, 0, np.nan))
         return
     t = time.perf_counter()
-    result = plan(occ, RES, start, goal, PlanParams(solver=solver, safe_distance_m=safe))
+    params = PlanParams(solver=solver, safe_distance_m=safe)
+    result = plan(occ, RES, start, goal, params, full_field=full)
     wall = time.perf_counter() - t
     peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1e6
     lu = result.log_potential
@@ -195,12 +205,15 @@ def _run(kind: str, n: int, solver: str, safe: float, queue: mp.Queue) -> None:
     queue.put((result.completed_steps, result.iterations, low))
 
 
-def run_one(kind: str, n: int, solver: str, safe: float = 0.5) -> tuple:
+def run_one(
+    kind: str, n: int, solver: str, safe: float = 0.5, where: float = 1.0, full: bool = True
+) -> tuple:
     """One plan in a child process: (wall, peak GB, found, U(s)>0, cells, length, min and mean
-    clearance, search cells, iterations, min log10 U)."""
+    clearance, search cells, iterations, min log10 U). ``where``: the start's share of the way
+    from the goal to the far corner; ``full``: the whole field (else only what the path needs)."""
     ctx = mp.get_context("fork")
     queue = ctx.Queue()
-    proc = ctx.Process(target=_run, args=(kind, n, solver, safe, queue))
+    proc = ctx.Process(target=_run, args=(kind, n, solver, safe, queue, where, full))
     proc.start()
     out = queue.get() + queue.get()
     proc.join()
@@ -214,6 +227,17 @@ def main() -> None:
     ap.add_argument("--solvers", nargs="+", default=["peer", "exact", "fast", "paper-gs"])
     ap.add_argument("--gs-max", type=int, default=2048, help="largest size to run paper-gs on")
     ap.add_argument("--safe-distance", type=float, default=0.5, help="m; 0 for eq. 25")
+    ap.add_argument(
+        "--start-at",
+        type=float,
+        default=1.0,
+        help="the start's share of the way from the goal to the far corner (1: the corner)",
+    )
+    ap.add_argument(
+        "--path-only",
+        action="store_true",
+        help="solve only as far as the path needs (occfuse plan without --potential)",
+    )
     args = ap.parse_args()
     print(
         f"{'grid':>12} {'solver':>9} {'time s':>8} {'peak GB':>8} {'found':>6} {'U(s)>0':>6} "
@@ -226,7 +250,9 @@ def main() -> None:
             for solver in args.solvers:
                 if solver == "paper-gs" and n > args.gs_max:
                     continue
-                out = run_one(kind, n, solver, args.safe_distance)
+                out = run_one(
+                    kind, n, solver, args.safe_distance, args.start_at, not args.path_only
+                )
                 rows[solver] = out
                 wall, peak, found, rule, cells, length, clear, mean, search, iters, low = out
                 print(
