@@ -200,6 +200,7 @@ class McapFile:
         self.indexed = False
         self.profile = ""
         self.library = ""
+        self._warned: set[str] = set()  # damage already warned of (a log is read in passes)
 
     # -- structure ---------------------------------------------------------------------------
 
@@ -494,9 +495,8 @@ class McapFile:
 
     def _warn_once(self, message: str) -> None:
         """Log ``message`` the first time only (a log is read in several passes)."""
-        warned: set[str] = self.__dict__.setdefault("_warned", set())
-        if message not in warned:
-            warned.add(message)
+        if message not in self._warned:
+            self._warned.add(message)
             log.warning("%s", message)
 
     # -- topics ------------------------------------------------------------------------------

@@ -87,6 +87,11 @@ class CameraInputs:
     profile: Any = "gaussian"
     debug_frame: int | None = None
 
+    def files(self) -> list[PathLike]:
+        """The files these name (not a camera given as an object, not ``gaussian``)."""
+        named = (self.camera, None if self.profile == "gaussian" else self.profile)
+        return [f for f in named if isinstance(f, (str, os.PathLike))]
+
 
 class SourceCache(Protocol):
     """Source grids built before (``occfuse run`` keeps them on disk by content hash)."""
@@ -321,10 +326,7 @@ def build_grid_to_files(
     Figs. 3-7 of frame ``camera.debug_frame`` are written there too. ``pose_options``
     (``source``, ``fixed_frame``, ``base_frame``) override the config's ``poses`` section.
     """
-    cam_files = [] if camera is None else [camera.camera, camera.profile]
-    outputs.check(
-        [log_path, config_path, *(f for f in cam_files if isinstance(f, (str, os.PathLike)))]
-    )
+    outputs.check([log_path, config_path, *(camera.files() if camera else [])])
     config = with_poses(load_build_config(config_path), **(pose_options or {}))
     if resolution is not None:
         config = dataclasses.replace(

@@ -333,7 +333,7 @@ def fuse_to_files(
     """
     if layers and Path(outputs.output).suffix.lower() != ".npz" and not is_stdio(outputs.output):
         raise UsageError("--layers needs an .npz output", outputs.output, "write -o FUSED.npz")
-    outputs.check([*inputs, config_path, camera, profile])
+    outputs.check([*inputs, config_path, *CameraInputs(camera, profile or "gaussian").files()])
     config, from_file = load_fuse_config(config_path)
     config = with_poses(config, **(pose_options or {}))
     section = _override(from_file, **dataclasses.asdict(options))

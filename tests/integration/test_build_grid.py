@@ -404,3 +404,11 @@ def test_poses_far_from_the_origin_are_an_error_naming_the_log(tmp_path: Path) -
     assert (
         line.startswith(f"error: {log}: the grid reaches 1e+15 m") and "poses span x 1e+15" in line
     )
+
+
+def test_the_camera_inputs_name_their_files_not_the_gaussian_keyword(tmp_path: Path) -> None:
+    from occfuse.stages.build_grid import CameraInputs
+
+    assert CameraInputs("cam.yaml").files() == ["cam.yaml"]  # (no file called "gaussian")
+    assert CameraInputs(tmp_path / "c.yaml", "p.npz").files() == [tmp_path / "c.yaml", "p.npz"]
+    assert CameraInputs(object(), "p.npz").files() == ["p.npz"]  # a camera given as an object
