@@ -462,3 +462,48 @@ def test_sonar_free_cone_respects_a_surface_already_in_the_grid() -> None:
     assert results[False] < 3.0  # Elfes: the free cone lowers the wall
     # it hardly speaks against it: its share is 2·(1 - P) = 0.095 of Elfes' at P = 0.953
     assert 3.0 - results[True] == pytest.approx(0.095 * (3.0 - results[False]), rel=0.01)
+
+
+@pytest.mark.parametrize(
+    ("range_min", "range_max", "used"),
+    [
+        (0.05, 0.0, 2),
+        (0.05, -1.0, 2),
+        (0.0, 0.0, 2),
+        (float("nan"), 8.0, 0),
+        (0.05, float("nan"), 0),
+    ],
+)
+def test_a_laser_header_that_bounds_nothing_or_is_corrupt(
+    range_min: float, range_max: float, used: int
+) -> None:
+    """An unset (non-positive) range_max bounds nothing; a NaN bound invalidates the scan,
+    its +inf beams included, as a NaN bound does a sonar reading."""
+    m = LogOddsMap(SPEC)
+    angles = np.radians([0.0, 5.0, 10.0])
+    ranges = np.array([2.0, 3.0, np.inf])
+    stats = integrate_scan(m, (0.0, 0.0, 0.0), angles, ranges, range_min, range_max, LaserModel())
+    assert (stats.used, stats.max_range, stats.invalid) == ((used, 1, 0) if used else (0, 0, 3))
+    assert (m.logodds[cell(2.0, 0.0)] > 0) == bool(used)
+    assert bool(m.logodds.any()) == bool(used)
+
+
+def test_a_sonar_header_that_bounds_nothing_or_is_corrupt() -> None:
+    def stats(max_range: float, min_range: float = 0.15) -> tuple[int, int, int]:
+        m = LogOddsMap(SPEC)
+        s = integrate_readings(
+            m,
+            np.array([[0.0, 0.0, 0.0]]),
+            np.array([2.0]),
+            np.array([math.radians(30.0)]),
+            np.array([min_range]),
+            np.array([max_range]),
+            SonarModel(),
+        )
+        assert bool(m.logodds.any()) == bool(s.used)
+        return s.used, s.max_range, s.invalid
+
+    assert stats(10.0) == (1, 0, 0)
+    assert stats(0.0) == (1, 0, 0)  # unset: bounds nothing
+    assert stats(float("nan")) == (0, 0, 1)  # corrupt, as for the laser
+    assert stats(10.0, float("nan")) == (0, 0, 1)

@@ -75,11 +75,18 @@ def classify(
 
     A hit is finite, positive, ``>= range_min``, ``< range_max`` and at most
     :data:`ABSURD_RANGE_M`; a max-range reading is ``+inf`` or finite ``>= range_max``; NaN,
-    negative, ``-inf`` and absurdly long readings are neither.
+    negative, ``-inf`` and absurdly long readings are neither. A ``range_max`` that is not
+    positive (an unset field) bounds nothing: every finite positive reading up to the absurd
+    limit is a hit and only ``+inf`` is max range. A NaN ``range_min`` or ``range_max`` is a
+    corrupt header: every reading of the scan is invalid (as for the sonar).
     """
     r = np.asarray(ranges, np.float64)
-    # comparisons with NaN are False, and r < range_max excludes +inf
-    hit = (r >= range_min) & (r < range_max) if range_min > 0 else (r > 0) & (r < range_max)
+    if math.isnan(range_min) or math.isnan(range_max):
+        none = np.zeros(r.shape, bool)
+        return none, none.copy()
+    top = range_max if range_max > 0 else math.inf
+    # comparisons with NaN are False, and r < top excludes +inf
+    hit = (r >= range_min) & (r < top) if range_min > 0 else (r > 0) & (r < top)
     hit &= r <= ABSURD_RANGE_M
     maxr = r >= range_max if range_max > 0 else r == np.inf
     if range_max > ABSURD_RANGE_M:  # then only +inf, not an absurd finite value, is "max range"

@@ -91,7 +91,11 @@ def classify_ranges(
             & (r <= ABSURD_RANGE_M)
             & ~maxr
         )
-        maxr &= np.isfinite(min_range)  # a corrupt min_range: the reading is invalid
+        # a corrupt (NaN) min_range or max_range: the reading is invalid, as for the laser;
+        # a max_range that is not positive (unset) bounds nothing
+        sound = np.isfinite(min_range) & ~np.isnan(max_range)
+        maxr &= sound
+        echo &= sound
     return echo, maxr
 
 
