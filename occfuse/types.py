@@ -36,10 +36,27 @@ class PoseStamped:
     child_frame_id: str = ""
 
     def to_2d(self) -> Pose2D:
-        """The planar pose: x, y and the yaw of the orientation."""
-        qx, qy, qz, qw = self.orientation
-        yaw = math.atan2(2.0 * (qw * qz + qx * qy), 1.0 - 2.0 * (qy * qy + qz * qz))
-        return Pose2D(self.position[0], self.position[1], yaw)
+        """The planar pose: x, y and the yaw of the orientation (NaN for no rotation).
+
+        The quaternion need not be of unit length (a hand-written ``(0, 0, 1, 1)`` is 90
+        degrees): the yaw is that of the normalised one, as tf2 normalises. A zero or
+        non-finite quaternion is no rotation at all: its yaw is NaN, so the pose is skipped as
+        a corrupt one (ROS 1's default ``(0, 0, 0, 0)`` is not "yaw 0").
+        """
+        return Pose2D(self.position[0], self.position[1], quaternion_yaw(self.orientation))
+
+
+def quaternion_yaw(q: tuple[float, float, float, float]) -> float:
+    """The yaw (heading of the x axis) of the rotation ``q`` = (x, y, z, w), any length > 0.
+
+    ``atan2(2 (wz + xy), w² + x² - y² - z²)`` is the same for ``q`` and ``k q``; it is NaN for a
+    zero, tiny or non-finite ``q``.
+    """
+    qx, qy, qz, qw = q
+    n2 = qx * qx + qy * qy + qz * qz + qw * qw
+    if not math.isfinite(n2) or n2 < 1e-12:
+        return math.nan
+    return math.atan2(2.0 * (qw * qz + qx * qy), qw * qw + qx * qx - qy * qy - qz * qz)
 
 
 @dataclass(frozen=True)

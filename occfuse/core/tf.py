@@ -273,7 +273,7 @@ class TfBuilder:
             if old is not None and old[0] != tr.parent:
                 raise _two_parents(tr.child, old[0], tr.parent, self.source)
             self.static[tr.child] = (tr.parent, (p.x, p.y, p.yaw))
-        elif all(math.isfinite(v) for v in (*tr.translation, *tr.rotation)):
+        elif all(math.isfinite(v) for v in (*tr.translation, *tr.rotation, p.yaw)):
             key = (tr.parent, tr.child)
             rows = self.series.get(key)
             if rows is None:

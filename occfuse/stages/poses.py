@@ -210,9 +210,9 @@ def read_poses(reader: LogReader, topic: str) -> PoseTrack:
 def _track(reader: LogReader, topic: str, messages: list[PoseStamped]) -> PoseTrack:
     """The pose track of ``messages`` (of ``topic``), sorted by stamp.
 
-    A pose with a NaN or infinite position or orientation (a localiser that lost track, a
-    corrupt message) is skipped, with a warning that counts them: the readings around it take
-    the neighbouring poses, or are refused by the pose-gap rule.
+    A pose with a NaN or infinite position or orientation, or a zero quaternion (a localiser
+    that lost track, a corrupt message) is skipped, with a warning that counts them: the
+    readings around it take the neighbouring poses, or are refused by the pose-gap rule.
     """
     # typed arrays, not lists of Python floats: 32 B a pose, not ~250 (an hour at 20 Hz is 72k)
     stamps, xs, ys, yaws = array("q"), array("d"), array("d"), array("d")
@@ -228,7 +228,10 @@ def _track(reader: LogReader, topic: str, messages: list[PoseStamped]) -> PoseTr
         yaws.append(p.yaw)
     if corrupt:
         log.warning(
-            "%s: %d pose(s) on %s with NaN or infinite values skipped", reader.path, corrupt, topic
+            "%s: %d pose(s) on %s with NaN or infinite values or a zero quaternion skipped",
+            reader.path,
+            corrupt,
+            topic,
         )
     if not stamps:
         what = "has no messages" if not corrupt else "has no finite pose"
@@ -301,7 +304,10 @@ class Mounts:
             return (0.0, 0.0, 0.0), None
         edge = self.tree.edges.get(frame)
         if edge is not None and not np.isfinite(edge.poses).all():
-            return None, f"the static transform {edge.parent} -> {frame} has NaN or infinite values"
+            return None, (
+                f"the static transform {edge.parent} -> {frame} has NaN or infinite values"
+                " or a zero quaternion"
+            )
         chain = self.tree.chain(self.base, frame)
         if chain is not None:
             moving = [e for e, _ in chain if not e.static]

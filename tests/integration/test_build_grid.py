@@ -281,7 +281,9 @@ def test_corrupt_poses_are_skipped_and_counted(tmp_path: Path) -> None:
     out = tmp_path / "g.npz"
     result = CliRunner().invoke(cli, ["build-grid", str(log), "--sensor", "laser", "-o", str(out)])
     assert result.exit_code == 0, result.output
-    assert "2 pose(s) on /pose with NaN or infinite values skipped" in result.stderr
+    assert "2 pose(s) on /pose with NaN or infinite values or a zero quaternion skipped" in (
+        result.stderr
+    )
     health = load_grid(out).meta["health"]["laser"]
     # the scans at 0.5 and 0.6 s lie 0.1 s from the good poses at 0.4 and 0.7 s (gap 0.2 s)
     assert health["used"] == 20 * 8 and health["pose_gap"] == 0
@@ -304,6 +306,39 @@ def test_corrupt_poses_are_skipped_and_counted(tmp_path: Path) -> None:
     assert result.exit_code == 1 and "pose topic /pose has no finite pose" in result.stderr
 
 
+def test_quaternions_of_any_length_are_one_rotation_and_a_zero_one_none(tmp_path: Path) -> None:
+    """tf2 normalises: a pose or mount quaternion scaled by k is the same rotation (the yaw of
+    1 - 2 (y² + z²) was 18 degrees for 90 scaled by 0.5); a zero quaternion is no pose."""
+    grids = []
+    for k in (1.0, 0.5, 2.0):
+        q = tuple(k * v for v in yaw_quaternion(math.radians(30.0)))
+        mount = tuple(k * v for v in yaw_quaternion(math.radians(-20.0)))
+        log = tmp_path / f"k{k}.mcap"
+        with LogWriter(log) as w:
+            w.write_transforms(
+                "/tf_static", [Transform(0, "base_link", "laser", (0.1, 0.0, 0.3), mount, True)], 0
+            )
+            write_poses(
+                w,
+                20,
+                {i: ((0.1 * i, 0.0, 0.0), q) for i in range(20)}
+                | {7: ((0.7, 0.0, 0.0), (0.0, 0.0, 0.0, 0.0))},
+            )
+            for i in range(20):
+                w.write_scan("/scan", scan(i))
+        out = tmp_path / f"k{k}.npz"
+        result = CliRunner().invoke(
+            cli, ["build-grid", str(log), "--sensor", "laser", "-o", str(out)]
+        )
+        assert result.exit_code == 0, result.output
+        assert "1 pose(s) on /pose with NaN or infinite values or a zero quaternion skipped" in (
+            result.stderr
+        )
+        grids.append(load_grid(out).occupancy)
+    np.testing.assert_allclose(grids[1], grids[0], atol=1e-5)
+    np.testing.assert_allclose(grids[2], grids[0], atol=1e-5)
+
+
 def test_a_corrupt_static_transform_is_a_data_error_unless_the_config_mounts_it(
     tmp_path: Path,
 ) -> None:
@@ -317,8 +352,8 @@ def test_a_corrupt_static_transform_is_a_data_error_unless_the_config_mounts_it(
     result = CliRunner().invoke(cli, args)
     assert result.exit_code == 1 and "internal error" not in result.stderr
     assert (
-        "static transform base_link -> laser has NaN or infinite values (give laser.mount"
-        in result.stderr
+        "static transform base_link -> laser has NaN or infinite values or a zero quaternion"
+        " (give laser.mount" in result.stderr
     )
     assert not (tmp_path / "g.npz").exists()
     config = tmp_path / "mount.yaml"

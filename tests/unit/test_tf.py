@@ -5,11 +5,13 @@ from __future__ import annotations
 import math
 
 import numpy as np
+import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from occfuse.core.tf import TfTree, compose_arrays, invert_arrays
-from occfuse.types import Transform
+from occfuse.io.log_writer import yaw_quaternion
+from occfuse.types import Transform, quaternion_yaw
 
 
 def _q(yaw: float) -> tuple[float, float, float, float]:
@@ -83,3 +85,19 @@ def test_a_3d_static_chain_composes_translation_and_rotation() -> None:
     assert np.allclose((x, y, z), (0.1, 0.25, 0.7))
     assert np.allclose(q, quat_multiply(qz(math.pi / 2), pitch))
     assert static_chain_3d(static, "map", "camera") is None
+
+
+@pytest.mark.parametrize("k", [1.0, 1e-3, 0.5, 1.1, 2.0, 1e3])
+@pytest.mark.parametrize("yaw_deg", [-170.0, -90.0, 0.0, 30.0, 90.0, 179.0])
+def test_quaternion_yaw_is_the_same_for_any_length(k: float, yaw_deg: float) -> None:
+    q = tuple(k * v for v in yaw_quaternion(math.radians(yaw_deg)))
+    assert math.degrees(quaternion_yaw(q)) == pytest.approx(yaw_deg, abs=1e-9)  # type: ignore[arg-type]
+
+
+def test_quaternion_yaw_of_no_rotation_is_nan_and_of_a_tilted_one_its_heading() -> None:
+    assert math.isnan(quaternion_yaw((0.0, 0.0, 0.0, 0.0)))
+    assert math.isnan(quaternion_yaw((0.0, 0.0, math.nan, 1.0)))
+    # yaw 90 then roll 180 (x axis still along +y): the heading stays 90
+    c = math.sqrt(0.5)
+    assert math.degrees(quaternion_yaw((c, c, 0.0, 0.0))) == pytest.approx(90.0)
+    assert math.degrees(quaternion_yaw((0.0, 0.0, 1.0, 1.0))) == pytest.approx(90.0)
