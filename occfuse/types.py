@@ -46,6 +46,12 @@ class PoseStamped:
         return Pose2D(self.position[0], self.position[1], quaternion_yaw(self.orientation))
 
 
+def frame_name(frame_id: str) -> str:
+    """A frame id as tf2 names it: one leading ``/`` dropped (``/base_link`` is ``base_link``;
+    tf1-era logs and many public data sets carry the slash)."""
+    return frame_id[1:] if frame_id.startswith("/") else frame_id
+
+
 def quaternion_yaw(q: tuple[float, float, float, float]) -> float:
     """The yaw (heading of the x axis) of the rotation ``q`` = (x, y, z, w), any length > 0.
 

@@ -19,7 +19,15 @@ from typing import Any
 import numpy as np
 
 from occfuse.errors import DecodeError
-from occfuse.types import CameraInfo, Image, LaserScan, PoseStamped, RangeReading, Transform
+from occfuse.types import (
+    CameraInfo,
+    Image,
+    LaserScan,
+    PoseStamped,
+    RangeReading,
+    Transform,
+    frame_name,
+)
 
 log = logging.getLogger(__name__)
 
@@ -267,7 +275,7 @@ def _ros_laser(m: Any, t: int, topic: str) -> LaserScan:
     intens = np.asarray(m.intensities, dtype=np.float32) if len(m.intensities) else None
     return LaserScan(
         _stamp_ros(m.header, t),
-        m.header.frame_id,
+        frame_name(m.header.frame_id),
         float(m.angle_min),
         float(m.angle_increment),
         float(m.range_min),
@@ -284,7 +292,7 @@ def _fox_laser(m: Mapping[str, Any], t: int, topic: str) -> LaserScan:
     intens = m.get("intensities")
     return LaserScan(
         _stamp_fox(m, t),
-        str(m.get("frame_id", "")),
+        frame_name(str(m.get("frame_id", ""))),
         start,
         inc,
         0.0,
@@ -297,7 +305,7 @@ def _fox_laser(m: Mapping[str, Any], t: int, topic: str) -> LaserScan:
 def _ros_range(m: Any, t: int, topic: str) -> RangeReading:
     return RangeReading(
         _stamp_ros(m.header, t),
-        m.header.frame_id,
+        frame_name(m.header.frame_id),
         float(m.range),
         float(m.min_range),
         float(m.max_range),
@@ -309,13 +317,13 @@ def _ros_range(m: Any, t: int, topic: str) -> RangeReading:
 def _ros_compressed(m: Any, t: int, topic: str) -> Image:
     fmt = m.format.lower()
     enc = "png" if "png" in fmt else "jpeg"
-    return Image(_stamp_ros(m.header, t), m.header.frame_id, enc, _bytes(m.data))
+    return Image(_stamp_ros(m.header, t), frame_name(m.header.frame_id), enc, _bytes(m.data))
 
 
 def _ros_raw_image(m: Any, t: int, topic: str) -> Image:
     return Image(
         _stamp_ros(m.header, t),
-        m.header.frame_id,
+        frame_name(m.header.frame_id),
         m.encoding,
         _bytes(m.data),
         int(m.width),
@@ -327,13 +335,15 @@ def _ros_raw_image(m: Any, t: int, topic: str) -> Image:
 def _fox_compressed(m: Mapping[str, Any], t: int, topic: str) -> Image:
     fmt = str(m.get("format", "jpeg")).lower()
     enc = "png" if "png" in fmt else "jpeg"
-    return Image(_stamp_fox(m, t), str(m.get("frame_id", "")), enc, _bytes(m.get("data", b"")))
+    return Image(
+        _stamp_fox(m, t), frame_name(str(m.get("frame_id", ""))), enc, _bytes(m.get("data", b""))
+    )
 
 
 def _fox_raw_image(m: Mapping[str, Any], t: int, topic: str) -> Image:
     return Image(
         _stamp_fox(m, t),
-        str(m.get("frame_id", "")),
+        frame_name(str(m.get("frame_id", ""))),
         str(m.get("encoding", "")),
         _bytes(m.get("data", b"")),
         int(m.get("width", 0)),
@@ -346,7 +356,7 @@ def _ros_camera_info(m: Any, t: int, topic: str) -> CameraInfo:
     ros1 = not hasattr(m, "k")  # ROS 1 names the matrices D, K, R, P
     return CameraInfo(
         _stamp_ros(m.header, t),
-        m.header.frame_id,
+        frame_name(m.header.frame_id),
         int(m.width),
         int(m.height),
         m.distortion_model,
@@ -360,7 +370,7 @@ def _fox_camera_info(m: Mapping[str, Any], t: int, topic: str) -> CameraInfo:
     p = np.asarray(m.get("P", np.zeros(12)), dtype=np.float64)
     return CameraInfo(
         _stamp_fox(m, t),
-        str(m.get("frame_id", "")),
+        frame_name(str(m.get("frame_id", ""))),
         int(m.get("width", 0)),
         int(m.get("height", 0)),
         str(m.get("distortion_model", "")),
@@ -374,7 +384,7 @@ def _ros_pose_stamped(m: Any, t: int, topic: str) -> PoseStamped:
     p = m.pose
     return PoseStamped(
         _stamp_ros(m.header, t),
-        m.header.frame_id,
+        frame_name(m.header.frame_id),
         _ros_xyz(p.position),
         _ros_quat(p.orientation),
     )
@@ -384,7 +394,7 @@ def _ros_pose_cov(m: Any, t: int, topic: str) -> PoseStamped:
     p = m.pose.pose
     return PoseStamped(
         _stamp_ros(m.header, t),
-        m.header.frame_id,
+        frame_name(m.header.frame_id),
         _ros_xyz(p.position),
         _ros_quat(p.orientation),
     )
@@ -394,10 +404,10 @@ def _ros_odom(m: Any, t: int, topic: str) -> PoseStamped:
     p = m.pose.pose
     return PoseStamped(
         _stamp_ros(m.header, t),
-        m.header.frame_id,
+        frame_name(m.header.frame_id),
         _ros_xyz(p.position),
         _ros_quat(p.orientation),
-        m.child_frame_id,
+        frame_name(m.child_frame_id),
     )
 
 
@@ -405,7 +415,7 @@ def _fox_pose(m: Mapping[str, Any], t: int, topic: str) -> PoseStamped:
     p = m.get("pose") or {}
     return PoseStamped(
         _stamp_fox(m, t),
-        str(m.get("frame_id", "")),
+        frame_name(str(m.get("frame_id", ""))),
         _xyz(p.get("position")),
         _quat(p.get("orientation")),
     )
@@ -420,8 +430,8 @@ def _ros_tf(m: Any, t: int, topic: str) -> list[Transform]:
     return [
         Transform(
             _stamp_ros(tr.header, t),
-            tr.header.frame_id,
-            tr.child_frame_id,
+            frame_name(tr.header.frame_id),
+            frame_name(tr.child_frame_id),
             _ros_xyz(tr.transform.translation),
             _ros_quat(tr.transform.rotation),
             static,
@@ -433,8 +443,8 @@ def _ros_tf(m: Any, t: int, topic: str) -> list[Transform]:
 def _fox_tf_one(m: Mapping[str, Any], t: int, static: bool) -> Transform:
     return Transform(
         _stamp_fox(m, t),
-        str(m.get("parent_frame_id", "")),
-        str(m.get("child_frame_id", "")),
+        frame_name(str(m.get("parent_frame_id", ""))),
+        frame_name(str(m.get("child_frame_id", ""))),
         _xyz(m.get("translation")),
         _quat(m.get("rotation")),
         static,
@@ -484,10 +494,10 @@ def cdr_frame_id(data: bytes | memoryview) -> str | None:
     if raw[1] in (0, 1):
         n = int.from_bytes(raw[12:16], "little" if raw[1] == 1 else "big")
         if n >= 1 and 16 + n <= len(raw) and raw[16 + n - 1] == 0:
-            return raw[16 : 16 + n - 1].decode("utf-8", errors="replace")
+            return frame_name(raw[16 : 16 + n - 1].decode("utf-8", errors="replace"))
     n = int.from_bytes(raw[12:16], "little")
     if 16 + n <= len(raw) and 0 not in raw[16 : 16 + n]:
-        return raw[16 : 16 + n].decode("utf-8", errors="replace")
+        return frame_name(raw[16 : 16 + n].decode("utf-8", errors="replace"))
     return None
 
 

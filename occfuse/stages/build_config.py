@@ -18,6 +18,7 @@ from occfuse.core.sensors.footprint import FootprintParams
 from occfuse.core.sensors.laser import LaserModel
 from occfuse.core.sensors.sonar import SonarModel
 from occfuse.core.sensors.sonar_filter import SonarFilter
+from occfuse.types import frame_name
 
 RANGE_SENSORS = ("laser", "sonar")
 SENSORS = ("laser", "sonar", "camera")
@@ -77,6 +78,10 @@ class PoseSection:
     def __post_init__(self) -> None:
         if not (math.isfinite(self.max_gap) and self.max_gap > 0):
             raise ValueError("max_gap must be a positive number of seconds")
+        for key in ("fixed_frame", "base_frame"):  # as tf2 names frames: "/map" is "map"
+            value = getattr(self, key)
+            if isinstance(value, str):
+                object.__setattr__(self, key, frame_name(value))
 
 
 @dataclass(frozen=True)
@@ -95,6 +100,10 @@ class SonarSection:
     topic: str | None = None
     mounts: dict[str, MountSection] = field(default_factory=dict)
     model: SonarModel = field(default_factory=SonarModel)
+
+    def __post_init__(self) -> None:
+        if isinstance(self.mounts, dict):  # frame ids as tf2 names them
+            object.__setattr__(self, "mounts", {frame_name(k): v for k, v in self.mounts.items()})
 
 
 @dataclass(frozen=True)

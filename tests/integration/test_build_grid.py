@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 from pathlib import Path
@@ -337,6 +338,57 @@ def test_quaternions_of_any_length_are_one_rotation_and_a_zero_one_none(tmp_path
         grids.append(load_grid(out).occupancy)
     np.testing.assert_allclose(grids[1], grids[0], atol=1e-5)
     np.testing.assert_allclose(grids[2], grids[0], atol=1e-5)
+
+
+def test_frame_ids_with_a_leading_slash_name_the_same_frames(tmp_path: Path) -> None:
+    """tf2 drops one leading slash: a tf1-era tree (/map -> /odom -> /base_link -> /laser) with
+    scans stamped "laser", or the reverse, maps as the same log without slashes."""
+    grids = []
+    for tf_slash, scan_slash in (("", ""), ("/", ""), ("", "/"), ("/", "/")):
+        log = tmp_path / f"s{len(grids)}.mcap"
+        with LogWriter(log) as w:
+            f = tf_slash
+            w.write_transforms(
+                "/tf_static",
+                [
+                    Transform(
+                        0, f + "base_link", f + "laser", (0.1, 0.0, 0.3), yaw_quaternion(0.0), True
+                    )
+                ],
+                0,
+            )
+            for i in range(20):
+                t = i * S // 10
+                w.write_transforms(
+                    "/tf",
+                    [
+                        Transform(t, f + "map", f + "odom", (0.0, 0.0, 0.0), yaw_quaternion(0.0)),
+                        Transform(
+                            t, f + "odom", f + "base_link", (0.1 * i, 0.0, 0.0), yaw_quaternion(0.0)
+                        ),
+                    ],
+                    t,
+                )
+                sc = scan(i)
+                w.write_scan("/scan", dataclasses.replace(sc, frame_id=scan_slash + "laser"))
+        out = tmp_path / f"s{len(grids)}.npz"
+        result = CliRunner().invoke(
+            cli, ["build-grid", str(log), "--sensor", "laser", "-o", str(out)]
+        )
+        assert result.exit_code == 0, result.output
+        health = load_grid(out).meta["health"]["laser"]
+        assert health["used"] == 20 * 8
+        grids.append(load_grid(out).occupancy)
+    for g in grids[1:]:
+        assert np.array_equal(g, grids[0])
+    # the frames given on the command line are named as tf2 names them too
+    args = ["--pose-source", "tf", "--fixed-frame", "/map", "--base-frame", "/base_link"]
+    out = tmp_path / "cli.npz"
+    result = CliRunner().invoke(
+        cli, ["build-grid", str(tmp_path / "s1.mcap"), "--sensor", "laser", *args, "-o", str(out)]
+    )
+    assert result.exit_code == 0, result.output
+    assert np.array_equal(load_grid(out).occupancy, grids[0])
 
 
 def test_a_corrupt_static_transform_is_a_data_error_unless_the_config_mounts_it(
