@@ -32,8 +32,9 @@ Examples:
 
 \b
 Several --sensor flags put all those sensors' readings into one grid (the paper's "one grid").
-Poses come from a pose topic, else the TF chain map -> base_link, else odom -> base_link,
-else an odometry topic (--pose-source); sensor mounts from the TF tree or the config.
+Poses come from the TF chain map -> base_link, else a pose topic (not a command such as
+/goal_pose), else odom -> base_link, else an odometry topic (--pose-source); sensor mounts
+from the TF tree or the config.
 The config file (YAML) may set: grid (resolution, origin, size, extent_range), poses
 (source, topic, fixed_frame, base_frame, static, max_gap), mapping (clamp_min, clamp_max),
 laser (topic, mount, model), sonar (topic, mounts, model), filter (tau_abs, tau_rel,

@@ -93,7 +93,8 @@ def pose_opts(f: F) -> F:
                 type=click.Choice(POSE_SOURCES),
                 help="Poses from a pose topic, the TF tree (--fixed-frame -> --base-frame), an "
                 "odometry topic, or static (a stationary sensor at poses.static in the config). "
-                "Default auto: a pose topic, else TF from map, else TF from odom, else odometry.",
+                "Default auto: TF from map, else a pose topic (not a command such as "
+                "/goal_pose), else TF from odom, else odometry.",
             ),
             click.option(
                 "--fixed-frame",

@@ -62,8 +62,10 @@ class PoseSection:
     ``source``: ``topic`` (a PoseStamped-like topic: ``topic``, default ``/pose`` if present,
     else the first), ``tf`` (the TF chain ``fixed_frame`` -> ``base_frame``), ``odom`` (a
     nav_msgs/Odometry topic: plain odometry, it drifts), ``static`` (a stationary sensor at
-    ``static``, x/y/yaw in the map), or ``auto``: a pose topic if there is one, else TF from
-    ``map``, else TF from ``odom``, else an odometry topic (the last two with a warning).
+    ``static``, x/y/yaw in the map), or ``auto``: TF from ``map`` (a localiser's pose, REP
+    105), else a pose topic (``/pose``, else the first that is not a command such as
+    ``/goal_pose`` or ``/initialpose``), else TF from ``odom``, else an odometry topic (the
+    last two with a warning).
     ``base_frame`` (default ``base_link``, or ``base_footprint`` when the log has only that) is
     the frame sensor mounts are looked up from, through the TF tree.
     """

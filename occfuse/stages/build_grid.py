@@ -274,6 +274,9 @@ def _silence(name: str, h: Any, topic: str | None) -> str | None:
     return f"no {on} reading was used ({h.messages} messages: {', '.join(why)})"
 
 
+POSE_GAP_WARN = 0.25  # a sensor losing more than this share of its readings for want of a pose
+
+
 def _check_evidence(
     log_path: PathLike,
     health: dict[str, SensorHealth],
@@ -301,6 +304,22 @@ def _check_evidence(
         )
     for why in silent.values():
         log.warning("%s: %s; the grid holds the other sensors' readings only", log_path, why)
+    for name, h in sensors.items():
+        if name in silent:
+            continue
+        total = int(h.as_dict()["readings"]) if isinstance(h, SensorHealth) else int(h.messages)
+        if total and h.pose_gap > POSE_GAP_WARN * total:
+            on = f"{name} ({topics[name]})" if topics.get(name) else name
+            log.warning(
+                "%s: %d of %d %s readings (%.0f %%) have no pose within poses.max_gap of their "
+                "stamp and were skipped; check the pose source with occfuse info (a sparse "
+                "pose topic? try --pose-source tf)",
+                log_path,
+                h.pose_gap,
+                total,
+                on,
+                100.0 * h.pose_gap / total,
+            )
 
 
 def _recorded_health(grid: Grid) -> dict[str, Any]:

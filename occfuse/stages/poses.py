@@ -22,7 +22,7 @@ import numpy as np
 from occfuse.core.poses import ConstantTrack, PoseTrack
 from occfuse.core.tf import TfBuilder, TfTrack, TfTree
 from occfuse.errors import LogFormatError, UsageError
-from occfuse.io.logs import LogReader
+from occfuse.io.logs import DEFAULT_TOPICS, LogReader, TopicInfo
 from occfuse.stages.build_config import MountSection, PoseSection
 from occfuse.types import PoseStamped
 
@@ -107,16 +107,21 @@ def load_poses(reader: LogReader, section: PoseSection) -> Poses:
     tf_topics = sorted(t for t, info in topics.items() if info.kind == "tf")
     kind = section.source
     pose_topic = None
-    if kind == "topic" or (
-        kind == "auto"
-        and (section.topic is not None or any(i.kind == "pose" for i in topics.values()))
-    ):
+    if kind == "topic" or (kind == "auto" and section.topic is not None):
         kind, pose_topic = "topic", reader.select_topic("pose", section.topic)
     elif kind == "odom":
         pose_topic = reader.select_topic("odom", section.topic)
+    elif kind == "auto":
+        pose_topic = robot_pose_topic(topics)
     poses, transforms = _read(reader, pose_topic, tf_topics)
     tree = transforms.build()
     base = default_base_frame(tree, section)
+    if kind == "auto" and pose_topic is not None:
+        # a localiser's TF map -> base is the robot's pose (REP 105): it comes first
+        localiser = section.fixed_frame or "map"
+        if localiser != base and tree.chain(localiser, base) is not None:
+            return _tf_poses(reader, tree, localiser, base)
+        kind = "topic"
     if kind in ("topic", "odom"):
         assert pose_topic is not None
         warning = _ODOM_WARNING if kind == "odom" else None
@@ -154,6 +159,21 @@ def load_poses(reader: LogReader, section: PoseSection) -> Poses:
         "give --pose-source static (and poses.static in the config) for a stationary sensor, "
         "or --base-frame for another robot frame",
     )
+
+
+_COMMANDS = ("goal", "initialpose", "initial_pose", "clicked_point")
+"""Pose topics that carry commands to the robot (RViz's goal and initial pose), not its pose."""
+
+
+def robot_pose_topic(topics: Mapping[str, TopicInfo]) -> str | None:
+    """The pose topic ``auto`` reads: ``/pose`` if present, else the first pose topic that is
+    not a command (``/goal_pose``, ``/move_base_simple/goal``, ``/initialpose``); None if none.
+    """
+    of_kind = [t for t, info in topics.items() if info.kind == "pose"]
+    if DEFAULT_TOPICS["pose"] in of_kind:
+        return DEFAULT_TOPICS["pose"]
+    robot = [t for t in of_kind if not any(c in t.lower() for c in _COMMANDS)]
+    return robot[0] if robot else None
 
 
 def _fixed_frame(tree: TfTree, base: str) -> str | None:

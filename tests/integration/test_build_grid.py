@@ -391,6 +391,71 @@ def test_frame_ids_with_a_leading_slash_name_the_same_frames(tmp_path: Path) -> 
     assert np.array_equal(load_grid(out).occupancy, grids[0])
 
 
+def _nav2_log(path: Path, pose_topics: dict[str, list[int]]) -> None:
+    """A log as `ros2 bag record -a` writes it on a Nav2 robot: TF map -> odom -> base_link
+    along x (the truth), scans at 10 Hz, and pose topics ``name: [steps]`` whose poses lie 1 m
+    off the truth (so that a grid built from them differs)."""
+    with LogWriter(path) as w:
+        write_mounts(w)
+        for i in range(20):
+            t = i * S // 10
+            w.write_transforms(
+                "/tf",
+                [
+                    Transform(t, "map", "odom", (0.0, 0.0, 0.0), yaw_quaternion(0.0)),
+                    Transform(t, "odom", "base_link", (0.1 * i, 0.0, 0.0), yaw_quaternion(0.0)),
+                ],
+                t,
+            )
+            for name, steps in pose_topics.items():
+                if i in steps:
+                    pose = PoseStamped(t, "map", (0.1 * i - 1.0, 0.0, 0.0), yaw_quaternion(0.0))
+                    w.write_pose(name, pose)
+            w.write_scan("/scan", scan(i))
+
+
+def test_auto_poses_take_the_tf_tree_over_commands_and_sparse_pose_topics(
+    tmp_path: Path,
+) -> None:
+    """RViz's /goal_pose or /initialpose is a command, not the robot's pose; a localiser's TF
+    map -> base_link (REP 105) comes before a pose topic such as a sparse /amcl_pose."""
+    args = ["--sensor", "laser", "-o"]
+    ref = tmp_path / "ref.npz"
+    _nav2_log(tmp_path / "ref.mcap", {})
+    r = CliRunner().invoke(cli, ["build-grid", str(tmp_path / "ref.mcap"), *args, str(ref)])
+    assert r.exit_code == 0, r.output
+    for k, topics in enumerate(
+        (
+            {"/goal_pose": [3]},
+            {"/initialpose": [0], "/move_base_simple/goal": [5]},
+            {"/amcl_pose": [0, 10]},
+        )
+    ):
+        log, out = tmp_path / f"nav{k}.mcap", tmp_path / f"nav{k}.npz"
+        _nav2_log(log, topics)
+        info = CliRunner().invoke(cli, ["info", str(log), "--json"])
+        assert json.loads(info.stdout)["pose_source"]["source"] == "tf", topics
+        r = CliRunner().invoke(cli, ["build-grid", str(log), *args, str(out)])
+        assert r.exit_code == 0, r.output
+        assert np.array_equal(load_grid(out).occupancy, load_grid(ref).occupancy), topics
+        assert load_grid(out).meta["health"]["laser"]["pose_gap"] == 0
+
+
+def test_a_pose_source_that_misses_most_readings_is_warned_of(tmp_path: Path) -> None:
+    log = tmp_path / "sparse.mcap"
+    with LogWriter(log) as w:
+        write_mounts(w)
+        write_poses(w, 20, {i: None for i in range(20) if i % 10})  # a pose every 1 s
+        for i in range(20):
+            w.write_scan("/scan", scan(i))
+    out = tmp_path / "g.npz"
+    r = CliRunner().invoke(cli, ["build-grid", str(log), "--sensor", "laser", "-o", str(out)])
+    assert r.exit_code == 0, r.output
+    health = load_grid(out).meta["health"]["laser"]
+    assert health["pose_gap"] == 8 * 12  # the scans 0.2 s or more from a pose
+    assert "96 of 160 laser (/scan) readings (60 %) have no pose within poses.max_gap" in (r.stderr)
+
+
 def test_a_corrupt_static_transform_is_a_data_error_unless_the_config_mounts_it(
     tmp_path: Path,
 ) -> None:
