@@ -113,7 +113,8 @@ def _print_table(s: LogInfo) -> None:
         bad = [m for m in rows if "mount" not in m]
         if len(rows) > 3 and not bad:  # a sonar ring: one line
             frames = f"{rows[0]['frame']} .. {rows[-1]['frame']}"
-            console.print(f"mounts of {topic}: {len(rows)} frames ({frames}), all found")
+            unread = "" if rows[0].get("read", True) else " (not read unless the config names it)"
+            console.print(f"mounts of {topic}: {len(rows)} frames ({frames}), all found{unread}")
             continue
         for m in rows:
             where = m.get("mount")
@@ -124,6 +125,7 @@ def _print_table(s: LogInfo) -> None:
             )
             if where and "pitch" in where:  # a camera: its height and downward pitch too
                 at += f" z {where['z']:.3f} pitch {math.degrees(where['pitch']):.2f} deg down"
-            console.print(f"mount of {m['frame']} ({topic}): {at}")
+            unread = "" if m.get("read", True) else " (not read unless the config names it)"
+            console.print(f"mount of {m['frame']} ({topic}): {at}{unread}")
     if s.salvage:
         console.print(f"[yellow]salvage:[/yellow] {s.salvage}")

@@ -21,7 +21,7 @@ from __future__ import annotations
 
 import logging
 import os
-from collections.abc import Iterable, Iterator
+from collections.abc import Iterable, Iterator, Sequence
 from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
@@ -338,6 +338,21 @@ class LogReader:
             )
         default = DEFAULT_TOPICS.get(kind)
         return default if default in of_kind else of_kind[0]
+
+    def select_topics(self, kind: str, names: str | Sequence[str] | None = None) -> tuple[str, ...]:
+        """The topics to read for a sensor ``kind`` that may publish on several (``laser``,
+        ``sonar``: a front and a rear laser, one Range topic per transducer).
+
+        With ``names`` (one or a list), those, each checked as by :meth:`select_topic`. Without,
+        the default name (:data:`DEFAULT_TOPICS`) if present, else every topic of the kind.
+        """
+        if names is not None:
+            given = (names,) if isinstance(names, str) else tuple(names)
+            return tuple(dict.fromkeys(self.select_topic(kind, n) for n in given))
+        first = self.select_topic(kind, None)  # raises when there is none
+        if first == DEFAULT_TOPICS.get(kind):
+            return (first,)
+        return tuple(t for t, info in self.topics().items() if info.kind == kind)
 
     # -- messages ----------------------------------------------------------------------------
 

@@ -88,18 +88,26 @@ class PoseSection:
 
 @dataclass(frozen=True)
 class LaserSection:
-    """The laser: topic, mounting (default: from ``/tf_static``) and model."""
+    """The laser: topic, mounting (default: from ``/tf_static``) and model.
 
-    topic: str | None = None
+    ``topic`` is one name or a list (a front and a rear laser); by default ``/scan`` if the log
+    has it, else every laser topic. ``mount`` overrides TF for every laser topic alike.
+    """
+
+    topic: str | tuple[str, ...] | None = None
     mount: MountSection | None = None
     model: LaserModel = field(default_factory=LaserModel)
 
 
 @dataclass(frozen=True)
 class SonarSection:
-    """The sonar: topic, mountings per frame id (default: from ``/tf_static``) and model."""
+    """The sonar: topic, mountings per frame id (default: from ``/tf_static``) and model.
 
-    topic: str | None = None
+    ``topic`` is one name or a list (one Range topic per transducer); by default ``/sonar`` if
+    the log has it, else every sonar topic.
+    """
+
+    topic: str | tuple[str, ...] | None = None
     mounts: dict[str, MountSection] = field(default_factory=dict)
     model: SonarModel = field(default_factory=SonarModel)
 

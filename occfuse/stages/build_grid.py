@@ -377,6 +377,11 @@ class _Layer:
     topics: dict[str, str | None]
 
 
+def _names(topics: tuple[str, ...]) -> str | None:
+    """Topics as one text for messages and meta (``/scan_front, /scan_rear``)."""
+    return ", ".join(topics) or None
+
+
 class _Build:
     """Builds the grids of several sources of one log as its messages stream by."""
 
@@ -399,8 +404,24 @@ class _Build:
         need_sonar = any("sonar" in s.sensors for s in sources)
         poses = load_poses(reader, config.poses)
         self.pose_source = poses.source
-        self.laser_topic = reader.select_topic("laser", config.laser.topic) if need_laser else None
-        self.sonar_topic = reader.select_topic("sonar", config.sonar.topic) if need_sonar else None
+        self.laser_topics = reader.select_topics("laser", config.laser.topic) if need_laser else ()
+        self.sonar_topics = reader.select_topics("sonar", config.sonar.topic) if need_sonar else ()
+        if config.laser.mount and len(self.laser_topics) > 1:
+            raise UsageError(
+                f"laser.mount is one mount, for {len(self.laser_topics)} laser topics "
+                f"({', '.join(self.laser_topics)})",
+                reader.path,
+                "leave the mounts to TF, or give laser.topic the one laser to map",
+            )
+        for kind, chosen in (("laser", self.laser_topics), ("sonar", self.sonar_topics)):
+            others = [
+                t for t, info in reader.topics().items() if info.kind == kind and t not in chosen
+            ]
+            if chosen and others:
+                log.warning(
+                    "%s: %s topic(s) %s not mapped (give %s.topic a list to map them too)",
+                    reader.path, kind, ", ".join(others), kind,
+                )  # fmt: skip
         self.track = poses.track
         base = poses.source.base_frame
         laser_mounts = {"*": config.laser.mount} if config.laser.mount else {}
@@ -422,8 +443,10 @@ class _Build:
         for src in sources:
             topics: dict[str, str | None] = {
                 "pose": poses.source.topic,
-                "laser": self.laser_topic if "laser" in src.sensors or src.filter_sonar else None,
-                "sonar": self.sonar_topic if "sonar" in src.sensors else None,
+                "laser": _names(self.laser_topics)
+                if "laser" in src.sensors or src.filter_sonar
+                else None,
+                "sonar": _names(self.sonar_topics) if "sonar" in src.sensors else None,
             }
             health = {s: SensorHealth() for s in src.sensors if s in RANGE_SENSORS}
             self.layers.append(_Layer(src, LogOddsMap(self.spec, *clamp), health, topics))
@@ -438,12 +461,13 @@ class _Build:
         shared = any(ly.out is self.filter_map for ly in self.laser_layers)
         self.own_filter_map = None if shared else self.filter_map
         self.max_gap = int(config.poses.max_gap * 1e9)
-        self.scan_stamps: tuple[int, int, int] = (-1, 0, 0)  # last stamp, scans, repeats
+        # per laser topic: the last stamp, the scans and the repeats of the stamp before
+        self.scan_stamps: dict[str, tuple[int, int, int]] = {}
         self.ring: list[RangeReading] = []
 
     def run(self, progress: Callable[[float], None] | None) -> dict[str, BuildResult]:
         reader, track = self.reader, self.track
-        wanted = [t for t in (self.laser_topic, self.sonar_topic) if t is not None]
+        wanted = [*self.laser_topics, *self.sonar_topics]
         cam = cam_layer = None
         if self.camera is not None and any("camera" in ly.source.sensors for ly in self.layers):
             from occfuse.stages.camera import integrate_camera
@@ -465,21 +489,22 @@ class _Build:
         last_stamp = 0  # the last reading's stamp: the grid's time (meta stamp_ns)
         for i, (topic, msg) in enumerate(reader.read(wanted)):
             last_stamp = max(last_stamp, msg_stamp(msg))
-            if topic == self.laser_topic and isinstance(msg, LaserScan):
-                self.scan(msg)
-            elif topic == self.sonar_topic and isinstance(msg, RangeReading):
+            if topic in self.laser_topics and isinstance(msg, LaserScan):
+                self.scan(msg, topic)
+            elif topic in self.sonar_topics and isinstance(msg, RangeReading):
                 self.sonar(msg)
             elif cam is not None and topic == cam.topic and isinstance(msg, Image):
                 cam.image(msg)
             if progress is not None and i % 200 == 0 and t_end > t_start:
                 progress(min(max((msg_stamp(msg) - t_start) / (t_end - t_start), 0.0), 1.0))
         self.flush()
-        if self.scan_stamps[2]:  # one pose for many scans: the map shrinks to that pose's view
-            log.warning(
-                "%s: %d of %d laser scans repeat the stamp of the scan before (a driver "
-                "stamping every scan alike?); they are all placed at that stamp's pose",
-                self.log_path, self.scan_stamps[2], self.scan_stamps[1],
-            )  # fmt: skip
+        for topic, (_, scans, repeats) in self.scan_stamps.items():
+            if repeats:  # one pose for many scans: the map shrinks to that pose's view
+                log.warning(
+                    "%s: %d of %d laser scans on %s repeat the stamp of the scan before (a "
+                    "driver stamping every scan alike?); they are all placed at that stamp's pose",
+                    self.log_path, repeats, scans, topic,
+                )  # fmt: skip
         for ly in self.layers:
             cam_health = cam.health if cam is not None and ly is cam_layer else None
             _check_evidence(self.log_path, ly.health, cam_health, ly.topics)
@@ -523,9 +548,9 @@ class _Build:
             results[src.name] = BuildResult(ly.out.to_grid(meta), health, self.config, debug)
         return results
 
-    def scan(self, scan: LaserScan) -> None:
-        last, n, repeats = self.scan_stamps
-        self.scan_stamps = (scan.stamp_ns, n + 1, repeats + (scan.stamp_ns == last))
+    def scan(self, scan: LaserScan, topic: str) -> None:
+        last, n, repeats = self.scan_stamps.get(topic, (-1, 0, 0))
+        self.scan_stamps[topic] = (scan.stamp_ns, n + 1, repeats + (scan.stamp_ns == last))
         pose = self.track.pose_at(scan.stamp_ns, self.max_gap)
         for ly in self.laser_layers:
             ly.health["laser"].messages += 1

@@ -225,11 +225,17 @@ def _what_build_grid_uses(
         return
     summary.pose_source = {**poses.source.as_dict(), "text": poses.source.describe()}
     mounts = Mounts(poses.tree, poses.source.base_frame, {}, reader.path)
+    read: set[str] = set()
+    for kind in (dec.LASER, dec.SONAR):
+        if any(t.kind == kind for t in topics.values()):
+            read.update(reader.select_topics(kind))
     for t in topics.values():
         if t.kind not in (dec.LASER, dec.SONAR, dec.IMAGE):
             continue
         for frame in t.frames:
             row: dict[str, Any] = {"topic": t.topic, "frame": frame}
+            if t.kind != dec.IMAGE:
+                row["read"] = t.topic in read  # by build-grid without laser/sonar.topic
             if t.kind == dec.IMAGE:  # a camera's optical frame: where it looks, in 3-D
                 chain = static_chain_3d(static, poses.source.base_frame, frame)
                 if chain is None:

@@ -456,6 +456,115 @@ def test_a_pose_source_that_misses_most_readings_is_warned_of(tmp_path: Path) ->
     assert "96 of 160 laser (/scan) readings (60 %) have no pose within poses.max_gap" in (r.stderr)
 
 
+def _two_lasers(path: Path, names: tuple[str, str]) -> None:
+    """A front laser (frame laser_front, facing +x) and a rear one (laser_rear, facing -x) on
+    ``names``, each seeing a wall 2 m away, the robot standing at the origin."""
+    with LogWriter(path) as w:
+        w.write_transforms(
+            "/tf_static",
+            [
+                Transform(
+                    0, "base_link", "laser_front", (0.0, 0.0, 0.3), yaw_quaternion(0.0), True
+                ),
+                Transform(
+                    0, "base_link", "laser_rear", (0.0, 0.0, 0.3), yaw_quaternion(math.pi), True
+                ),
+            ],
+            0,
+        )
+        write_poses(w, 10, {i: ((0.0, 0.0, 0.0), yaw_quaternion(0.0)) for i in range(10)})
+        for i in range(10):
+            for name, frame in zip(names, ("laser_front", "laser_rear"), strict=True):
+                sc = dataclasses.replace(scan(i), frame_id=frame)
+                w.write_scan(name, sc)
+
+
+def test_every_laser_is_mapped_unless_scan_is_there_or_the_config_names_them(
+    tmp_path: Path,
+) -> None:
+    def build(log: Path, config: str | None = None) -> tuple[np.ndarray, str, Grid]:
+        out = tmp_path / f"{log.stem}{len(list(tmp_path.glob('*.npz')))}.npz"
+        args = ["build-grid", str(log), "--sensor", "laser", "-o", str(out)]
+        if config is not None:
+            cfg = tmp_path / "c.yaml"
+            cfg.write_text(config)
+            args += ["-c", str(cfg)]
+        r = CliRunner().invoke(cli, args)
+        assert r.exit_code == 0, r.output
+        g = load_grid(out)
+        return g.occupancy, r.stderr, g
+
+    def walls(g: Grid) -> tuple[float, float]:
+        r, c = g.spec.world_to_cell(np.array([2.0, -2.0]), np.array([0.0, 0.0]))
+        return float(g.occupancy[r[0], c[0]]), float(g.occupancy[r[1], c[1]])
+
+    _two_lasers(tmp_path / "fr.mcap", ("/scan_front", "/scan_rear"))
+    _, err, g = build(tmp_path / "fr.mcap")
+    front, rear = walls(g)
+    assert front > 0.6 and rear > 0.6, (front, rear)  # both walls
+    assert g.meta["topics"]["laser"] == "/scan_front, /scan_rear"
+    assert g.meta["health"]["laser"]["messages"] == 20 and "not mapped" not in err
+    info = CliRunner().invoke(cli, ["info", str(tmp_path / "fr.mcap"), "--json"])
+    assert all(m["read"] for m in json.loads(info.stdout)["mounts"])
+    # /scan is the laser when the log has it: the other is warned of, and the config adds it
+    _two_lasers(tmp_path / "sr.mcap", ("/scan", "/scan_rear"))
+    _, err, g = build(tmp_path / "sr.mcap")
+    front, rear = walls(g)
+    assert front > 0.6 and rear == 0.5
+    assert "laser topic(s) /scan_rear not mapped (give laser.topic a list" in err
+    info = CliRunner().invoke(cli, ["info", str(tmp_path / "sr.mcap")])
+    assert (
+        "(/scan_rear): x 0.000 y 0.000 yaw -180.00 deg (not read unless the config names it)"
+        in (info.stdout)
+    )
+    _, err, g = build(tmp_path / "sr.mcap", "laser:\n  topic: [/scan, /scan_rear]\n")
+    assert min(walls(g)) > 0.6 and "not mapped" not in err
+    # one mount for two lasers cannot be right
+    cfg = tmp_path / "m.yaml"
+    cfg.write_text("laser:\n  mount: {x: 0.0, y: 0.0, yaw: 0.0}\n")
+    r = CliRunner().invoke(
+        cli,
+        [
+            "build-grid",
+            str(tmp_path / "fr.mcap"),
+            "--sensor",
+            "laser",
+            "-c",
+            str(cfg),
+            "-o",
+            str(tmp_path / "m.npz"),
+        ],
+    )
+    assert r.exit_code == 2 and "laser.mount is one mount, for 2 laser topics" in r.stderr
+    assert not (tmp_path / "m.npz").exists()
+
+
+def test_one_range_topic_per_transducer_maps_them_all(tmp_path: Path) -> None:
+    """ROS 2 drivers and Nav2's range layer publish one sensor_msgs/Range topic per sonar."""
+    log = tmp_path / "ring.mcap"
+    with LogWriter(log) as w:
+        w.write_transforms(
+            "/tf_static",
+            [
+                Transform(0, "base_link", f"sonar_{k}", (0.0, 0.0, 0.2), yaw_quaternion(yaw), True)
+                for k, yaw in enumerate((0.0, math.pi))
+            ],
+            0,
+        )
+        write_poses(w, 10, {i: ((0.0, 0.0, 0.0), yaw_quaternion(0.0)) for i in range(10)})
+        for i in range(10):
+            for k in range(2):
+                reading = RangeReading(i * S // 10, f"sonar_{k}", 2.0, 0.15, 10.0, math.radians(27))
+                w.write_range(f"/sonar/sonar_{k}", reading)
+    out = tmp_path / "g.npz"
+    r = CliRunner().invoke(cli, ["build-grid", str(log), "--sensor", "sonar", "-o", str(out)])
+    assert r.exit_code == 0, r.output
+    g = load_grid(out)
+    assert g.meta["health"]["sonar"]["used"] == 20
+    rows, cols = g.spec.world_to_cell(np.array([2.0, -2.0]), np.array([0.0, 0.0]))
+    assert (g.occupancy[rows, cols] > 0.55).all()  # the arcs ahead and behind
+
+
 def test_a_corrupt_static_transform_is_a_data_error_unless_the_config_mounts_it(
     tmp_path: Path,
 ) -> None:
