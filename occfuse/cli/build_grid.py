@@ -172,6 +172,8 @@ def build_grid(
             click.echo(f"camera: {jsonout.dumps(h)}", err=True)
             continue
         extra = f", {h['blind_scans']} blind scans" if h.get("blind_scans") else ""
+        if h.get("outside"):
+            extra += f", {h['outside']} hits beyond the grid"
         if "filter" in h:
             extra += ", filter: " + ", ".join(f"{k} {v}" for k, v in sorted(h["filter"].items()))
         click.echo(

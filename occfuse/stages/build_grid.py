@@ -126,6 +126,8 @@ class SensorHealth:
             "invalid": self.readings.invalid,
             "pose_gap": self.pose_gap,
         }
+        if self.readings.outside:
+            d["outside"] = self.readings.outside
         if self.blind_scans:
             d["blind"], d["blind_scans"] = self.blind, self.blind_scans
         if self.filter:
@@ -275,6 +277,7 @@ def _silence(name: str, h: Any, topic: str | None) -> str | None:
 
 
 POSE_GAP_WARN = 0.25  # a sensor losing more than this share of its readings for want of a pose
+OUTSIDE_WARN = 0.25  # ... or more than this share of its hits beyond the grid
 
 
 def _check_evidence(
@@ -307,6 +310,14 @@ def _check_evidence(
     for name, h in sensors.items():
         if name in silent:
             continue
+        if isinstance(h, SensorHealth) and h.readings.outside > OUTSIDE_WARN * h.readings.used:
+            on = f"{name} ({topics[name]})" if topics.get(name) else name
+            log.warning(
+                "%s: %d of %d %s hits lie beyond the grid (only their beams up to its edge are "
+                "mapped); set grid.extent_range (the grid spans the poses plus it), or "
+                "grid.origin and grid.size",
+                log_path, h.readings.outside, h.readings.used, on,
+            )  # fmt: skip
         total = int(h.as_dict()["readings"]) if isinstance(h, SensorHealth) else int(h.messages)
         if total and h.pose_gap > POSE_GAP_WARN * total:
             on = f"{name} ({topics[name]})" if topics.get(name) else name

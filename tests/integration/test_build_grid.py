@@ -565,6 +565,49 @@ def test_one_range_topic_per_transducer_maps_them_all(tmp_path: Path) -> None:
     assert (g.occupancy[rows, cols] > 0.55).all()  # the arcs ahead and behind
 
 
+def test_hits_beyond_the_grid_are_counted_and_warned_of(tmp_path: Path) -> None:
+    """A wall 10 m from a robot standing still lies beyond the default grid (the poses plus
+    extent_range 8 m): the hits are counted as such, and the warning says what to set."""
+    log = tmp_path / "hall.mcap"
+    with LogWriter(log) as w:
+        write_mounts(w)
+        write_poses(w, 5, {i: ((0.0, 0.0, 0.0), yaw_quaternion(0.0)) for i in range(5)})
+        for i in range(5):
+            w.write_scan(
+                "/scan",
+                LaserScan(
+                    i * S // 10, "laser", -0.4, 0.1, 0.05, 30.0, np.full(8, 10.0, np.float32)
+                ),
+            )
+    out = tmp_path / "g.npz"
+    r = CliRunner().invoke(cli, ["build-grid", str(log), "--sensor", "laser", "-o", str(out)])
+    assert r.exit_code == 0, r.output
+    h = load_grid(out).meta["health"]["laser"]
+    assert (h["used"], h["outside"]) == (40, 40)
+    assert "40 of 40 laser (/scan) hits lie beyond the grid" in r.stderr
+    assert "40 hits beyond the grid" in r.stderr
+    cfg = tmp_path / "c.yaml"
+    cfg.write_text("grid:\n  extent_range: 12.0\n")
+    r = CliRunner().invoke(
+        cli,
+        [
+            "build-grid",
+            str(log),
+            "--sensor",
+            "laser",
+            "-c",
+            str(cfg),
+            "-o",
+            str(tmp_path / "h.npz"),
+        ],
+    )
+    assert r.exit_code == 0 and "beyond the grid" not in r.stderr
+    g = load_grid(tmp_path / "h.npz")
+    assert "outside" not in g.meta["health"]["laser"]
+    rr, cc = g.spec.world_to_cell(np.array([10.0 + 0.01]), np.array([0.0]))
+    assert g.occupancy[rr[0], cc[0]] > 0.6
+
+
 def test_a_corrupt_static_transform_is_a_data_error_unless_the_config_mounts_it(
     tmp_path: Path,
 ) -> None:

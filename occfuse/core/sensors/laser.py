@@ -60,12 +60,14 @@ class ReadingStats:
     used: int = 0
     max_range: int = 0
     invalid: int = 0
+    outside: int = 0  # of ``used``: hits whose end point lies beyond the grid (beam freed only)
 
     def add(self, other: ReadingStats) -> None:
         """Accumulate another count."""
         self.used += other.used
         self.max_range += other.max_range
         self.invalid += other.invalid
+        self.outside += other.outside
 
 
 def classify(
@@ -155,6 +157,7 @@ def integrate_scan(
     c1 = min(math.floor(max(eu.max(), gx)) + 1, cols - 1)
     r1 = min(math.floor(max(fu.max(), gy)) + 1, rows - 1)
     if c1 < c0 or r1 < r0:
+        stats.outside = n_hit
         return stats
     h, w = r1 - r0 + 1, c1 - c0 + 1
     # drawn out to just past the window's farthest corner: the same cells, and no overflow of
@@ -192,6 +195,7 @@ def integrate_scan(
         )
     fc, fr = np.floor(ex[hit]) - c0, np.floor(ey[hit]) - r0
     inside = (fr >= 0) & (fr < h) & (fc >= 0) & (fc < w)  # before the cast: hits may lie far out
+    stats.outside = n_hit - int(np.count_nonzero(inside))  # (the window is within the grid)
     grid.add_scan(
         r0,
         c0,
