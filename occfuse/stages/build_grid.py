@@ -112,6 +112,7 @@ class SensorHealth:
     pose_gap: int = 0
     blind: int = 0  # readings of blind scans (see LaserModel.blind_fraction), not integrated
     blind_scans: int = 0
+    no_width: int = 0  # sonar readings whose field_of_view is unusable (0, NaN, >= 180 deg)
     filter: dict[str, int] = field(default_factory=dict)
 
     def as_dict(self) -> dict[str, Any]:
@@ -128,6 +129,8 @@ class SensorHealth:
         }
         if self.readings.outside:
             d["outside"] = self.readings.outside
+        if self.no_width:
+            d["no_field_of_view"] = self.no_width
         if self.blind_scans:
             d["blind"], d["blind_scans"] = self.blind, self.blind_scans
         if self.filter:
@@ -271,6 +274,10 @@ def _silence(name: str, h: Any, topic: str | None) -> str | None:
     if h.readings.used or h.readings.max_range:
         return None
     why = [f"{h.pose_gap} without pose", f"{h.readings.invalid} invalid"]
+    if h.no_width:
+        why.append(
+            f"{h.no_width} of them with no usable field_of_view: give sonar.model.beam_width_deg"
+        )
     if h.blind_scans:
         why.insert(0, f"{h.blind_scans} scans blind (every beam at max range or invalid)")
     return f"no {on} reading was used ({h.messages} messages: {', '.join(why)})"
@@ -617,6 +624,11 @@ class _Build:
         rmin = np.array([r.min_range for r in ring])
         rmax = np.array([r.max_range for r in ring])
         model = self.config.sonar.model
+        if model.beam_width_deg is None:
+            with np.errstate(invalid="ignore"):
+                no_width = int(np.count_nonzero(~((fov > 0) & (fov < math.pi))))
+            for h in healths:
+                h.no_width += no_width
         everything = np.ones(len(ring), bool)
         filtered: tuple[np.ndarray, np.ndarray, dict[str, int]] | None = None
         for ly in self.sonar_layers:

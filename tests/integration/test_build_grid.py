@@ -608,6 +608,26 @@ def test_hits_beyond_the_grid_are_counted_and_warned_of(tmp_path: Path) -> None:
     assert g.occupancy[rr[0], cc[0]] > 0.6
 
 
+def test_a_range_sensor_without_a_field_of_view_is_named_with_the_fix(tmp_path: Path) -> None:
+    """An infrared Range driver that leaves field_of_view at 0: every reading is unusable, and
+    the error says why and what to set (it said to check the range limits)."""
+    log = tmp_path / "ir.mcap"
+    with LogWriter(log) as w:
+        write_mounts(w)
+        write_poses(w, 10)
+        for i in range(10):
+            w.write_range("/sonar", RangeReading(i * S // 10, "sonar_0", 1.5, 0.05, 4.0, 0.0))
+    args = ["build-grid", str(log), "--sensor", "sonar", "-o", str(tmp_path / "g.npz")]
+    r = CliRunner().invoke(cli, args)
+    assert r.exit_code == 1 and "internal error" not in r.stderr
+    assert "10 of them with no usable field_of_view: give sonar.model.beam_width_deg" in r.stderr
+    cfg = tmp_path / "c.yaml"
+    cfg.write_text("sonar:\n  model: {beam_width_deg: 5.0}\n")
+    r = CliRunner().invoke(cli, [*args, "-c", str(cfg)])
+    assert r.exit_code == 0, r.output
+    assert load_grid(tmp_path / "g.npz").meta["health"]["sonar"]["used"] == 10
+
+
 def test_a_corrupt_static_transform_is_a_data_error_unless_the_config_mounts_it(
     tmp_path: Path,
 ) -> None:
