@@ -123,6 +123,8 @@ def _print_table(s: LogInfo) -> None:
                 if where
                 else m.get("error", "-")
             )
+            if where and where.get("upside_down"):
+                at += " upside down (its scans are mapped mirrored)"
             if where and "pitch" in where:  # a camera: its height and downward pitch too
                 at += f" z {where['z']:.3f} pitch {math.degrees(where['pitch']):.2f} deg down"
             unread = "" if m.get("read", True) else " (not read unless the config names it)"

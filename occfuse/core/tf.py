@@ -62,6 +62,13 @@ def _two_parents(
     )
 
 
+def z_down(q: tuple[float, float, float, float]) -> bool:
+    """Whether the rotation ``q`` (x, y, z, w; any length) turns the z axis below the plane:
+    a planar sensor mounted upside down (roll or pitch 180 degrees) scans mirrored."""
+    qx, qy, qz, qw = q
+    return qw * qw + qz * qz - qx * qx - qy * qy < 0.0
+
+
 @dataclass
 class Edge:
     """One edge of the tree: the child's pose in the parent, static or over time."""
@@ -71,6 +78,7 @@ class Edge:
     static: bool
     stamps_ns: np.ndarray  # int64 (n,), sorted; one entry (unused) for a static edge
     poses: np.ndarray  # float64 (n, 3)
+    flipped: bool = False  # the child's z axis points down in the parent (roll or pitch 180)
 
     @property
     def rate_hz(self) -> float | None:
@@ -184,6 +192,12 @@ class TfTree:
         down = [(self.edges[f], False) for f in reversed(up_s[: up_s.index(common)])]
         return inverted + down
 
+    def mirrored(self, target: str, source: str) -> bool:
+        """Whether ``source`` hangs upside down in ``target`` (an odd number of flipped edges
+        on the chain between them): a planar scan of ``source`` is then mirrored."""
+        chain = self.chain(target, source) or []
+        return sum(e.flipped for e, _ in chain) % 2 == 1
+
     def is_static(self, target: str, source: str) -> bool:
         """Whether the chain between the frames exists and holds only static edges."""
         chain = self.chain(target, source)
@@ -264,6 +278,8 @@ class TfBuilder:
         self.source = source
         self.static: dict[str, tuple[str, tuple[float, float, float]]] = {}
         self.series: dict[tuple[str, str], tuple[array[int], array[float]]] = {}
+        self.flipped: dict[str, bool] = {}  # static edges whose child hangs upside down
+        self.flipped_series: dict[tuple[str, str], bool] = {}  # (by a series' first transform)
 
     def add(self, tr: Transform) -> None:
         """Take one transform."""
@@ -273,11 +289,13 @@ class TfBuilder:
             if old is not None and old[0] != tr.parent:
                 raise _two_parents(tr.child, old[0], tr.parent, self.source)
             self.static[tr.child] = (tr.parent, (p.x, p.y, p.yaw))
+            self.flipped[tr.child] = z_down(tr.rotation)
         elif all(math.isfinite(v) for v in (*tr.translation, *tr.rotation, p.yaw)):
             key = (tr.parent, tr.child)
             rows = self.series.get(key)
             if rows is None:
                 rows = self.series[key] = (array("q"), array("d"))
+                self.flipped_series[key] = z_down(tr.rotation)
             rows[0].append(tr.stamp_ns)
             rows[1].extend((p.x, p.y, p.yaw))
 
@@ -286,6 +304,7 @@ class TfBuilder:
         tree = TfTree()
         for child, (parent, pose) in self.static.items():
             edge = Edge(parent, child, True, np.zeros(1, np.int64), np.array([pose]))
+            edge.flipped = self.flipped.get(child, False)
             tree._add(edge, self.source)
         for (parent, child), (stamp_rows, pose_rows) in self.series.items():
             if child in self.static and self.static[child][0] == parent:
@@ -300,6 +319,7 @@ class TfBuilder:
             yaw_spread = np.abs(_wrap(poses[:, 2] - poses[0, 2])).max()
             constant = spread < _CONSTANT and yaw_spread < _CONSTANT
             edge = Edge(parent, child, bool(constant), stamps, poses)
+            edge.flipped = self.flipped_series.get((parent, child), False)
             if constant:
                 edge.stamps_ns, edge.poses = stamps[:1], poses[:1]
             tree._add(edge, self.source)

@@ -582,9 +582,10 @@ class _Build:
                 ly.health["laser"].blind_scans += 1
                 ly.health["laser"].blind += scan.ranges.shape[0]
             return
+        laser = self.mounts["laser"]
         args = (
-            compose_one(pose, self.mounts["laser"].get(scan.frame_id, "laser")),
-            scan.angles,
+            compose_one(pose, laser.get(scan.frame_id, "laser")),
+            -scan.angles if laser.mirrored(scan.frame_id) else scan.angles,
             scan.ranges,
             scan.range_min,
             scan.range_max,

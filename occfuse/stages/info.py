@@ -249,6 +249,8 @@ def _what_build_grid_uses(
             try:
                 x, y, yaw = mounts.get(frame, t.kind)
                 row["mount"] = {"x": x, "y": y, "yaw": yaw}
+                if t.kind == dec.LASER and mounts.mirrored(frame):
+                    row["mount"]["upside_down"] = True  # its scans are mapped mirrored
             except OccfuseError as err:
                 row["error"] = str(err)
             summary.mounts.append(row)

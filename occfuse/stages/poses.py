@@ -284,6 +284,16 @@ class Mounts:
     ) -> None:
         self.tree, self.base, self.config, self.path = tree, base, config, path
         self.cache: dict[str, tuple[float, float, float]] = {}
+        self.flips: dict[str, bool] = {}
+
+    def mirrored(self, frame: str) -> bool:
+        """Whether the sensor in ``frame`` hangs upside down (roll or pitch 180 degrees in TF):
+        its planar scan is then mirrored (beam angle ``a`` points at ``-a`` on the robot), as
+        laser_geometry's projection through the full transform has it."""
+        hit = self.flips.get(frame)
+        if hit is None:
+            hit = self.flips[frame] = frame != self.base and self.tree.mirrored(self.base, frame)
+        return hit
 
     def get(self, frame: str, sensor: str) -> tuple[float, float, float]:
         hit = self.cache.get(frame)

@@ -628,6 +628,36 @@ def test_a_range_sensor_without_a_field_of_view_is_named_with_the_fix(tmp_path: 
     assert load_grid(tmp_path / "g.npz").meta["health"]["sonar"]["used"] == 10
 
 
+def test_a_laser_mounted_upside_down_is_mapped_as_it_sees(tmp_path: Path) -> None:
+    """A laser hung under the robot (roll 180 degrees in TF) sees at beam angle a what an
+    upright one sees at -a: both logs give one grid (it was mirrored), and info says so."""
+    ranges = np.linspace(1.5, 3.0, 8).astype(np.float32)  # not symmetric: a mirror shows
+    grids = []
+    for roll in (0.0, math.pi):
+        q = (math.sin(roll / 2), 0.0, 0.0, math.cos(roll / 2))  # about x
+        log = tmp_path / f"roll{len(grids)}.mcap"
+        with LogWriter(log) as w:
+            w.write_transforms(
+                "/tf_static", [Transform(0, "base_link", "laser", (0.1, 0.0, 0.3), q, True)], 0
+            )
+            write_poses(w, 10)
+            for i in range(10):  # beam angles -0.35 .. 0.35: symmetric about 0
+                r = ranges if roll == 0.0 else ranges[::-1].copy()
+                w.write_scan("/scan", scan(i, r, angle_min=-0.35))
+        out = tmp_path / f"roll{len(grids)}.npz"
+        result = CliRunner().invoke(
+            cli, ["build-grid", str(log), "--sensor", "laser", "-o", str(out)]
+        )
+        assert result.exit_code == 0, result.output
+        grids.append(load_grid(out).occupancy)
+    np.testing.assert_array_equal(grids[1], grids[0])
+    info = CliRunner().invoke(cli, ["info", str(tmp_path / "roll1.mcap")])
+    assert "upside down (its scans are mapped mirrored)" in info.stdout
+    assert (
+        "upside down" not in CliRunner().invoke(cli, ["info", str(tmp_path / "roll0.mcap")]).stdout
+    )
+
+
 def test_a_corrupt_static_transform_is_a_data_error_unless_the_config_mounts_it(
     tmp_path: Path,
 ) -> None:
