@@ -11,6 +11,7 @@ come from the TF tree, along chains of any depth from the base frame (:class:`Mo
 from __future__ import annotations
 
 import logging
+import math
 from array import array
 from collections.abc import Mapping
 from dataclasses import dataclass
@@ -24,7 +25,7 @@ from occfuse.core.tf import TfBuilder, TfTrack, TfTree
 from occfuse.errors import LogFormatError, UsageError
 from occfuse.io.logs import DEFAULT_TOPICS, LogReader, TopicInfo
 from occfuse.stages.build_config import MountSection, PoseSection
-from occfuse.types import PoseStamped
+from occfuse.types import Pose2D, PoseStamped
 
 log = logging.getLogger(__name__)
 
@@ -127,7 +128,7 @@ def load_poses(reader: LogReader, section: PoseSection) -> Poses:
         warning = _ODOM_WARNING if kind == "odom" else None
         if warning:
             log.warning("%s: %s", reader.path, warning)
-        track = _track(reader, pose_topic, poses)
+        track = _track(reader, pose_topic, poses, tree, base)
         return Poses(track, tree, PoseSource(kind, pose_topic, None, base, warning))
     if kind == "static":
         m = section.static or MountSection()
@@ -150,7 +151,7 @@ def load_poses(reader: LogReader, section: PoseSection) -> Poses:
         topic = reader.select_topic("odom", None)
         log.warning("%s: %s", reader.path, _ODOM_WARNING)
         odom_poses, _ = _read(reader, topic, [])
-        track = _track(reader, topic, odom_poses)
+        track = _track(reader, topic, odom_poses, tree, base)
         return Poses(track, tree, PoseSource("odom", topic, None, base, _ODOM_WARNING))
     raise UsageError(
         "no pose source: no pose topic, no TF chain from map or odom to "
@@ -227,25 +228,59 @@ def read_poses(reader: LogReader, topic: str) -> PoseTrack:
     return _track(reader, topic, _read(reader, topic, [])[0])
 
 
-def _track(reader: LogReader, topic: str, messages: list[PoseStamped]) -> PoseTrack:
+def _base_in(tree: TfTree, base: str | None, frame: str) -> tuple[float, float, float] | None:
+    """The pose of ``base`` in ``frame`` through static TF (None when none links them)."""
+    if base is None or not tree.is_static(frame, base):
+        return None
+    return tree.lookup_one(frame, base, 0)
+
+
+def _track(
+    reader: LogReader,
+    topic: str,
+    messages: list[PoseStamped],
+    tree: TfTree | None = None,
+    base: str | None = None,
+) -> PoseTrack:
     """The pose track of ``messages`` (of ``topic``), sorted by stamp.
 
     A pose with a NaN or infinite position or orientation, or a zero quaternion (a localiser
     that lost track, a corrupt message) is skipped, with a warning that counts them: the
     readings around it take the neighbouring poses, or are refused by the pose-gap rule.
+    With ``tree``, a pose of another frame than ``base`` (an Odometry's ``child_frame_id``) is
+    moved to ``base`` through static TF, or taken as it is with a warning when none links them.
     """
     # typed arrays, not lists of Python floats: 32 B a pose, not ~250 (an hour at 20 Hz is 72k)
     stamps, xs, ys, yaws = array("q"), array("d"), array("d"), array("d")
     corrupt = 0
+    offsets: dict[str, tuple[float, float, float] | None] = {}  # child frame -> base in it
     for msg in messages:
         p = msg.to_2d()
         if not all(np.isfinite((p.x, p.y, p.yaw, *msg.orientation))):
             corrupt += 1
             continue
+        child = msg.child_frame_id
+        if tree is not None and child and child != base:
+            # an Odometry's pose is its child frame's (a tracking camera's, say): the base's
+            # is that pose composed with the base's pose in the child frame, from static TF
+            if child not in offsets:
+                offsets[child] = _base_in(tree, base, child)
+            off = offsets[child]
+            if off is not None:
+                c, sn = math.cos(p.yaw), math.sin(p.yaw)
+                x, y = p.x + c * off[0] - sn * off[1], p.y + sn * off[0] + c * off[1]
+                p = Pose2D(x, y, math.remainder(p.yaw + off[2], math.tau))
         stamps.append(msg.stamp_ns)
         xs.append(p.x)
         ys.append(p.y)
         yaws.append(p.yaw)
+    for child, off in offsets.items():
+        if off is None:
+            log.warning(
+                "%s: the poses on %s are of frame %s, and no static TF links it to %s: they "
+                "are taken as %s's (give poses.base_frame, or record the transform)",
+                reader.path, topic, child, base, base,
+            )  # fmt: skip
     if corrupt:
         log.warning(
             "%s: %d pose(s) on %s with NaN or infinite values or a zero quaternion skipped",

@@ -658,6 +658,49 @@ def test_a_laser_mounted_upside_down_is_mapped_as_it_sees(tmp_path: Path) -> Non
     )
 
 
+def test_odometry_of_another_frame_is_moved_to_the_base_frame(tmp_path: Path) -> None:
+    """nav_msgs/Odometry gives its child_frame_id's pose (a tracking camera's, say): the base's
+    pose is that composed with the base's pose in the camera frame (static TF)."""
+    cam = (0.3, 0.1, 0.5)  # base_link -> camera_pose_frame: x, y, yaw
+    grids = []
+    for child in ("base_link", "camera_pose_frame", "nowhere"):
+        log = tmp_path / f"{child}.mcap"
+        with LogWriter(log) as w:
+            write_mounts(w)
+            w.write_transforms(
+                "/tf_static",
+                [
+                    Transform(
+                        0,
+                        "base_link",
+                        "camera_pose_frame",
+                        (cam[0], cam[1], 0.2),
+                        yaw_quaternion(cam[2]),
+                        True,
+                    )
+                ],
+                0,
+            )
+            for i in range(20):
+                bx, yaw = 0.1 * i, 0.2
+                if child == "base_link":
+                    x, y, a = bx, 0.0, yaw
+                else:  # the camera frame's pose: base ∘ cam
+                    c, sn = math.cos(yaw), math.sin(yaw)
+                    x, y, a = bx + c * cam[0] - sn * cam[1], sn * cam[0] + c * cam[1], yaw + cam[2]
+                pose = PoseStamped(i * S // 10, "odom", (x, y, 0.0), yaw_quaternion(a), child)
+                w.write_odometry("/odom", pose)
+                w.write_scan("/scan", scan(i))
+        out = tmp_path / f"{child}.npz"
+        r = CliRunner().invoke(cli, ["build-grid", str(log), "--sensor", "laser", "-o", str(out)])
+        assert r.exit_code == 0, r.output
+        grids.append((load_grid(out).occupancy, r.stderr))
+    (base, _), (moved, _), (unlinked, err) = grids
+    assert np.mean(np.abs(moved - base) > 0.01) < 0.002  # the same map, to rounding
+    assert unlinked.shape != base.shape  # (taken as the base's: the test tells them apart)
+    assert "are of frame nowhere, and no static TF links it to base_link" in err
+
+
 def test_a_corrupt_static_transform_is_a_data_error_unless_the_config_mounts_it(
     tmp_path: Path,
 ) -> None:
