@@ -98,6 +98,7 @@ class LaserScan:
     range_max: float
     ranges: np.ndarray = field(repr=False)
     intensities: np.ndarray | None = field(default=None, repr=False)
+    origin: tuple[float, float, float] = (0.0, 0.0, 0.0)  # the scan's x, y, yaw in frame_id
 
     @property
     def angles(self) -> np.ndarray:

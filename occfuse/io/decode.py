@@ -27,6 +27,7 @@ from occfuse.types import (
     RangeReading,
     Transform,
     frame_name,
+    quaternion_yaw,
 )
 
 log = logging.getLogger(__name__)
@@ -290,6 +291,9 @@ def _fox_laser(m: Mapping[str, Any], t: int, topic: str) -> LaserScan:
     start, end = float(m.get("start_angle", 0.0)), float(m.get("end_angle", 0.0))
     inc = (end - start) / (ranges.shape[0] - 1) if ranges.shape[0] > 1 else 0.0
     intens = m.get("intensities")
+    pose = m.get("pose") or {}  # the scan's origin in its frame (Foxglove's schema)
+    (x, y, _), q = _xyz(pose.get("position")), _quat(pose.get("orientation"))
+    yaw = quaternion_yaw(q) if any(q) else 0.0
     return LaserScan(
         _stamp_fox(m, t),
         frame_name(str(m.get("frame_id", ""))),
@@ -299,6 +303,7 @@ def _fox_laser(m: Mapping[str, Any], t: int, topic: str) -> LaserScan:
         float("inf"),
         ranges,
         None if intens is None or len(intens) == 0 else np.asarray(intens, dtype=np.float32),
+        (x, y, yaw),
     )
 
 

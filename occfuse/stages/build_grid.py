@@ -583,8 +583,15 @@ class _Build:
                 ly.health["laser"].blind += scan.ranges.shape[0]
             return
         laser = self.mounts["laser"]
+        mount = laser.get(scan.frame_id, "laser")
+        if scan.origin != (0.0, 0.0, 0.0):  # a scan placed in its frame (Foxglove's pose)
+            if not all(math.isfinite(v) for v in scan.origin):  # a corrupt pose: no beam
+                for ly in self.laser_layers:
+                    ly.health["laser"].readings.invalid += scan.ranges.shape[0]
+                return
+            mount = compose_one(mount, scan.origin)
         args = (
-            compose_one(pose, laser.get(scan.frame_id, "laser")),
+            compose_one(pose, mount),
             -scan.angles if laser.mirrored(scan.frame_id) else scan.angles,
             scan.ranges,
             scan.range_min,

@@ -701,6 +701,39 @@ def test_odometry_of_another_frame_is_moved_to_the_base_frame(tmp_path: Path) ->
     assert "are of frame nowhere, and no static TF links it to base_link" in err
 
 
+def test_a_foxglove_scan_is_placed_by_its_pose_in_its_frame(tmp_path: Path) -> None:
+    """foxglove.LaserScan carries the scan's origin in its frame (``pose``): scans in base_link
+    with pose (0.5, 0, 90 deg) map as a ROS laser mounted there by TF."""
+    from tests.support.logs import POSE_T, SCAN_T, TF_T, Item, write_foxglove_json
+
+    at = (0.5, 0.0, math.pi / 2)
+    mount = Transform(0, "base_link", "laser", (at[0], at[1], 0.3), yaw_quaternion(at[2]), True)
+    ros, fox = tmp_path / "ros.mcap", tmp_path / "fox.mcap"
+    with LogWriter(ros) as w:
+        w.write_transforms("/tf_static", [mount], 0)
+        write_poses(w, 10)
+        for i in range(10):
+            w.write_scan("/scan", scan(i))
+    items = [Item("/tf_static", TF_T, [mount], 0)]
+    for i in range(10):
+        t = i * S // 10
+        pose = PoseStamped(t, "map", (0.1 * i, 0.0, 0.0), yaw_quaternion(0.0))
+        items.append(Item("/pose", POSE_T, pose, t))
+        sc = dataclasses.replace(
+            scan(i), frame_id="base_link", origin=at, intensities=np.zeros(8, np.float32)
+        )
+        items.append(Item("/scan", SCAN_T, sc, t))
+    write_foxglove_json(fox, items)
+    grids = []
+    for log in (ros, fox):
+        out = log.with_suffix(".npz")
+        r = CliRunner().invoke(cli, ["build-grid", str(log), "--sensor", "laser", "-o", str(out)])
+        assert r.exit_code == 0, r.output
+        grids.append(load_grid(out).occupancy)
+    assert grids[0].shape == grids[1].shape
+    assert np.mean(np.abs(grids[0] - grids[1]) > 0.01) < 0.002
+
+
 def test_a_corrupt_static_transform_is_a_data_error_unless_the_config_mounts_it(
     tmp_path: Path,
 ) -> None:

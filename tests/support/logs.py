@@ -423,9 +423,11 @@ def foxglove_dict(item: Item) -> dict[str, Any]:
         return {
             "timestamp": _fox_time(v.stamp_ns),
             "frame_id": v.frame_id,
-            "pose": {
-                "position": _fox_xyz((0.0, 0.0, 0.0)),
-                "orientation": _fox_quat((0.0, 0.0, 0.0, 1.0)),
+            "pose": {  # the scan's origin in its frame
+                "position": _fox_xyz((v.origin[0], v.origin[1], 0.0)),
+                "orientation": _fox_quat(
+                    (0.0, 0.0, math.sin(v.origin[2] / 2), math.cos(v.origin[2] / 2))
+                ),
             },
             "start_angle": v.angle_min,
             "end_angle": v.angle_min + v.angle_increment * (n - 1),
