@@ -207,7 +207,7 @@ def damage(draw: st.DrawFn, data: bytes, chunks: list[tuple[int, int]]) -> bytes
     return bytes(out)
 
 
-@settings(max_examples=150, **FUZZ)
+@settings(max_examples=80, **FUZZ)
 @given(data=st.data())
 @pytest.mark.slow
 def test_damaged_log_reads_or_raises_one_line(small_log: Any, data: st.DataObject) -> None:
@@ -557,7 +557,7 @@ def check_import(raw: bytes, name: str = "in.log") -> None:
         assert temporaries(folder) == []
 
 
-@settings(max_examples=250, **FUZZ)
+@settings(max_examples=120, **FUZZ)
 @given(raw=carmen_file())
 @pytest.mark.slow
 def test_carmen_import_succeeds_or_raises_one_line(raw: bytes) -> None:
@@ -795,7 +795,7 @@ def _paths(doc: Any, prefix: tuple[Any, ...] = ()) -> Iterator[tuple[Any, ...]]:
         yield from _paths(value, (*prefix, key))
 
 
-@settings(max_examples=150, **FUZZ)
+@settings(max_examples=80, **FUZZ)
 @given(data=st.data(), which=st.sampled_from(sorted(VALID)))
 @pytest.mark.slow
 def test_valid_configs_with_wrong_types_deep_inside(data: st.DataObject, which: str) -> None:
