@@ -50,6 +50,18 @@ DEFAULT_TOPICS = {
 }
 
 
+AVOIDED = {
+    dec.POSE: ("goal", "initialpose", "initial_pose", "clicked_point"),  # commands to the robot
+    dec.IMAGE: ("depth",),  # a depth camera's images are no colour camera's
+}
+"""Name parts of topics of a kind that are not taken without being named, while another is."""
+
+
+def avoided(kind: str, topic: str) -> bool:
+    """Whether ``topic`` is one :data:`AVOIDED` leaves out for ``kind`` when not named."""
+    return any(part in topic.lower() for part in AVOIDED.get(kind, ()))
+
+
 @dataclass(frozen=True)
 class TopicInfo:
     """What a log holds on one topic. Times are log times in ns; ``count`` may be -1 (unknown)."""
@@ -309,7 +321,9 @@ class LogReader:
         """The topic to read for ``kind`` (``laser``, ``sonar``, ``image``, ``pose`` ...).
 
         With ``name``, that topic, which must exist and be of the kind. Without, the default
-        name (:data:`DEFAULT_TOPICS`) if present, else the first topic of the kind.
+        name (:data:`DEFAULT_TOPICS`) if present, else the first topic of the kind that is not
+        :func:`avoided` (a goal is no robot pose, a depth image no colour image), else the
+        first.
 
         Raises
         ------
@@ -337,7 +351,10 @@ class LogReader:
                 f"topics present: {', '.join(topics) or 'none'}",
             )
         default = DEFAULT_TOPICS.get(kind)
-        return default if default in of_kind else of_kind[0]
+        if default in of_kind:
+            return default
+        preferred = [t for t in of_kind if not avoided(kind, t)]
+        return (preferred or of_kind)[0]
 
     def select_topics(self, kind: str, names: str | Sequence[str] | None = None) -> tuple[str, ...]:
         """The topics to read for a sensor ``kind`` that may publish on several (``laser``,

@@ -23,7 +23,7 @@ import numpy as np
 from occfuse.core.poses import ConstantTrack, PoseTrack
 from occfuse.core.tf import TfBuilder, TfTrack, TfTree
 from occfuse.errors import LogFormatError, UsageError
-from occfuse.io.logs import DEFAULT_TOPICS, LogReader, TopicInfo
+from occfuse.io.logs import DEFAULT_TOPICS, LogReader, TopicInfo, avoided
 from occfuse.stages.build_config import MountSection, PoseSection
 from occfuse.types import Pose2D, PoseStamped
 
@@ -162,10 +162,6 @@ def load_poses(reader: LogReader, section: PoseSection) -> Poses:
     )
 
 
-_COMMANDS = ("goal", "initialpose", "initial_pose", "clicked_point")
-"""Pose topics that carry commands to the robot (RViz's goal and initial pose), not its pose."""
-
-
 def robot_pose_topic(topics: Mapping[str, TopicInfo]) -> str | None:
     """The pose topic ``auto`` reads: ``/pose`` if present, else the first pose topic that is
     not a command (``/goal_pose``, ``/move_base_simple/goal``, ``/initialpose``); None if none.
@@ -173,7 +169,7 @@ def robot_pose_topic(topics: Mapping[str, TopicInfo]) -> str | None:
     of_kind = [t for t, info in topics.items() if info.kind == "pose"]
     if DEFAULT_TOPICS["pose"] in of_kind:
         return DEFAULT_TOPICS["pose"]
-    robot = [t for t in of_kind if not any(c in t.lower() for c in _COMMANDS)]
+    robot = [t for t in of_kind if not avoided("pose", t)]  # a goal is no robot pose
     return robot[0] if robot else None
 
 

@@ -314,6 +314,34 @@ def test_select_topic_takes_the_first_of_the_kind_without_a_default(tmp_path: Pa
         assert log.select_topic("laser") == "/a_scan"
 
 
+def test_select_topic_leaves_goals_and_depth_images_unless_named(tmp_path: Path) -> None:
+    """A goal is no robot pose and a depth image no colour image, even when they sort first
+    (RealSense's aligned_depth_to_color before color); named, they are taken."""
+    jpeg = b"\xff\xd8\xff"
+    items = [
+        Item(
+            "/camera/aligned_depth_to_color/image_raw/compressedDepth",
+            CIMG_T,
+            Image(10, "camera", "png", jpeg),
+            10,
+        ),
+        Item("/camera/color/image_raw/compressed", CIMG_T, Image(11, "camera", "jpeg", jpeg), 11),
+        Item(
+            "/goal_pose", POSE_T, PoseStamped(12, "map", (1.0, 0.0, 0.0), (0.0, 0.0, 0.0, 1.0)), 12
+        ),
+        Item(
+            "/robot_pose", POSE_T, PoseStamped(13, "map", (0.0, 0.0, 0.0), (0.0, 0.0, 0.0, 1.0)), 13
+        ),
+    ]
+    with LogReader(write_with_occfuse(tmp_path / "x.mcap", items)) as log:
+        assert log.select_topic("image") == "/camera/color/image_raw/compressed"
+        assert log.select_topic("pose") == "/robot_pose"
+        assert log.select_topic("pose", "/goal_pose") == "/goal_pose"
+    with LogReader(write_with_occfuse(tmp_path / "y.mcap", items[:1] + items[2:3])) as log:
+        assert log.select_topic("image").endswith("compressedDepth")  # the only one
+        assert log.select_topic("pose") == "/goal_pose"
+
+
 def test_unknown_topic_lists_the_topics_of_that_kind(two_laser_log: Path) -> None:
     with LogReader(two_laser_log) as log, pytest.raises(TopicNotFoundError) as err:
         log.select_topic("laser", "/nope")
