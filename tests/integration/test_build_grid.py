@@ -734,6 +734,46 @@ def test_a_foxglove_scan_is_placed_by_its_pose_in_its_frame(tmp_path: Path) -> N
     assert np.mean(np.abs(grids[0] - grids[1]) > 0.01) < 0.002
 
 
+def test_a_frame_below_an_upside_down_one_turns_the_other_way(tmp_path: Path) -> None:
+    """base_link -> bracket (roll 180, at (0.2, 0.1)) -> laser ((0.05, 0.03), yaw 10 deg) is
+    one transform base_link -> laser at (0.25, 0.07), heading -10 deg, upside down."""
+    h = math.radians(5.0)
+    flip = (1.0, 0.0, 0.0, 0.0)  # roll 180
+    chains = {
+        "two": [
+            Transform(0, "base_link", "bracket", (0.2, 0.1, 0.4), flip, True),
+            Transform(
+                0, "bracket", "laser", (0.05, 0.03, 0.0), (0.0, 0.0, math.sin(h), math.cos(h)), True
+            ),
+        ],
+        "one": [
+            Transform(
+                0,
+                "base_link",
+                "laser",
+                (0.25, 0.07, 0.4),
+                (math.cos(h), -math.sin(h), 0.0, 0.0),
+                True,
+            )
+        ],
+    }
+    grids = []
+    ranges = np.linspace(1.5, 3.0, 8).astype(np.float32)
+    for name, chain in chains.items():
+        log = tmp_path / f"{name}.mcap"
+        with LogWriter(log) as w:
+            w.write_transforms("/tf_static", chain, 0)
+            write_poses(w, 10)
+            for i in range(10):
+                w.write_scan("/scan", scan(i, ranges))
+        out = tmp_path / f"{name}.npz"
+        r = CliRunner().invoke(cli, ["build-grid", str(log), "--sensor", "laser", "-o", str(out)])
+        assert r.exit_code == 0, r.output
+        grids.append(load_grid(out).occupancy)
+    assert grids[0].shape == grids[1].shape
+    assert np.mean(np.abs(grids[0] - grids[1]) > 0.01) < 0.002
+
+
 def test_a_corrupt_static_transform_is_a_data_error_unless_the_config_mounts_it(
     tmp_path: Path,
 ) -> None:
