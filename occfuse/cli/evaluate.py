@@ -22,10 +22,11 @@ Safety (eq. 28-29): the minimum and average distance from the path to the neares
 obstacle, in metres and in cells of --cell-size (the paper's 10 cm); collision when the minimum
 is below the robot radius, below_diameter the paper's criterion. With --grid: confusion counts,
 F1 and IoU of occupied cells within --tolerance cells, Cohen's kappa, coverage, the share of
-pattern obstacles the grid calls free, cross-entropy. A path or grid in another frame than the
-pattern, or wholly outside it, is an error; waypoints partly outside are scored at clearance 0,
-with a warning. One input may be -, read from standard input (PATH.json from occfuse plan
-... -o -, or an .npz grid for --pattern or --grid).
+pattern obstacles the grid calls free, cross-entropy, all on the pattern's cells (the grid is
+resampled onto them: counts and --tolerance are pattern cells). A path or grid in another
+frame than the pattern, or wholly outside it, is an error; waypoints partly outside are scored
+at clearance 0, with a warning. One input may be -, read from standard input (PATH.json from
+occfuse plan ... -o -, or an .npz grid for --pattern or --grid).
 """
 )
 @click.argument("path_file", type=click.Path(dir_okay=False, allow_dash=True), metavar="PATH.json")
@@ -60,7 +61,7 @@ with a warning. One input may be -, read from standard input (PATH.json from occ
     default=1,
     show_default=True,
     type=click.IntRange(min=0),
-    help="Cells, for matching occupied cells of --grid.",
+    help="Pattern cells, for matching occupied cells of --grid (compared on the pattern's cells).",
 )
 @click.option(
     "-o",
@@ -120,7 +121,9 @@ def _print(result: dict[str, Any]) -> None:
     console.print(table)
     q = result.get("grid_quality")
     if q:
-        gq = Table(title=f"{Path(str(result['grid'])).name}, tolerance {q['tolerance']} cells")
+        gq = Table(
+            title=f"{Path(str(result['grid'])).name}, tolerance {q['tolerance']} pattern cells"
+        )
         gq.add_column("measure")
         gq.add_column("value", justify="right")
         for key in (

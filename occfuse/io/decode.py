@@ -14,7 +14,7 @@ import base64
 import json
 import logging
 from collections.abc import Callable, Mapping
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 
@@ -486,7 +486,15 @@ NORMALISERS: dict[str, Callable[[Any, int, str], Any]] = {
 
 
 def cdr_frame_id(data: bytes | memoryview) -> str | None:
-    """The ``header.frame_id`` of a message that starts with a std_msgs/Header, no decode.
+    """The ``header.frame_id`` of a message that starts with a std_msgs/Header, no decode
+    (see :func:`cdr_header`)."""
+    head = cdr_header(data)
+    return None if head is None else head[1]
+
+
+def cdr_header(data: bytes | memoryview) -> tuple[int, str] | None:
+    """The ``header.stamp`` (ns) and ``frame_id`` of a message that starts with a
+    std_msgs/Header, without decoding it.
 
     CDR: 4-byte encapsulation, int32 sec, uint32 nanosec, uint32 length (with the NUL), chars.
     ROS 1: uint32 seq, uint32 sec, uint32 nsec, uint32 length (no NUL), chars. The two are told
@@ -497,12 +505,17 @@ def cdr_frame_id(data: bytes | memoryview) -> str | None:
     if len(raw) < 16:
         return None
     if raw[1] in (0, 1):
-        n = int.from_bytes(raw[12:16], "little" if raw[1] == 1 else "big")
+        order: Literal["little", "big"] = "little" if raw[1] == 1 else "big"
+        n = int.from_bytes(raw[12:16], order)
         if n >= 1 and 16 + n <= len(raw) and raw[16 + n - 1] == 0:
-            return frame_name(raw[16 : 16 + n - 1].decode("utf-8", errors="replace"))
+            sec = int.from_bytes(raw[4:8], order, signed=True)
+            stamp = sec * 1_000_000_000 + int.from_bytes(raw[8:12], order)
+            return stamp, frame_name(raw[16 : 16 + n - 1].decode("utf-8", errors="replace"))
     n = int.from_bytes(raw[12:16], "little")
     if 16 + n <= len(raw) and 0 not in raw[16 : 16 + n]:
-        return frame_name(raw[16 : 16 + n].decode("utf-8", errors="replace"))
+        stamp = int.from_bytes(raw[4:8], "little") * 1_000_000_000
+        stamp += int.from_bytes(raw[8:12], "little")
+        return stamp, frame_name(raw[16 : 16 + n].decode("utf-8", errors="replace"))
     return None
 
 

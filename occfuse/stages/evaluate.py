@@ -26,7 +26,7 @@ PathLike = str | os.PathLike[str]
 @dataclass(frozen=True)
 class EvaluateParams:
     """The robot radius (m; a collision below it), the cell size the safety is reported in (m;
-    the paper's 10 cm) and the tolerance (cells) for matching occupied cells of a grid."""
+    the paper's 10 cm) and the tolerance (pattern cells) for matching occupied cells of a grid."""
 
     robot_radius: float = 0.2
     cell_size: float = 0.1

@@ -41,23 +41,30 @@ class TopicSummary:
     frames: list[str] = field(default_factory=list)
     stamps: int = 0
     _previous_ns: int | None = field(default=None, repr=False)
+    _first_key: int | None = field(default=None, repr=False)
+    _last_key: int | None = field(default=None, repr=False)
 
-    def add_time(self, log_time: int) -> None:
-        """Count one message at ``log_time``."""
+    def add_time(self, log_time: int, stamp: int | None = None) -> None:
+        """Count one message at ``log_time``, with header stamp ``stamp`` if it has one."""
         self.count += 1
         self.first_ns = log_time if self.first_ns is None else min(self.first_ns, log_time)
         self.last_ns = log_time if self.last_ns is None else max(self.last_ns, log_time)
-        if log_time != self._previous_ns:
+        # the readings of a ring share a header stamp, though a recorder logs them apart
+        key = stamp if stamp else log_time
+        if key != self._previous_ns:
             self.stamps += 1
-        self._previous_ns = log_time
+        self._previous_ns = key
+        self._first_key = key if self._first_key is None else min(self._first_key, key)
+        self._last_key = key if self._last_key is None else max(self._last_key, key)
 
     @property
     def rate_hz(self) -> float:
-        """Mean rate of distinct stamps over the topic's span (messages sharing a stamp, such
-        as the readings of one sonar ring, count once); NaN when there is no second stamp."""
-        if self.stamps < 2 or self.first_ns is None or self.last_ns is None:
+        """Mean rate of distinct stamps (header stamps, else log times) over their span
+        (messages sharing a stamp, such as the readings of one sonar ring, count once); NaN
+        when there is no second stamp."""
+        if self.stamps < 2 or self._first_key is None or self._last_key is None:
             return math.nan
-        span = (self.last_ns - self.first_ns) / 1e9
+        span = (self._last_key - self._first_key) / 1e9
         return (self.stamps - 1) / span if span > 0 else math.nan
 
 
@@ -150,11 +157,10 @@ def log_info(
     static: dict[tuple[str, str], dict[str, Any]] = {}
     for i, raw in enumerate(reader.raw_messages()):
         t = topics[raw.topic]
-        t.add_time(raw.log_time)
-        if dec.header_first(t.type):
-            frame = dec.cdr_frame_id(raw.data)
-            if frame is not None:
-                frames[raw.topic].add(frame)
+        head = dec.cdr_header(raw.data) if dec.header_first(t.type) else None
+        t.add_time(raw.log_time, head[0] if head is not None else None)
+        if head is not None:
+            frames[raw.topic].add(head[1])
         if progress is not None and i % 1000 == 0:
             progress(i)
     tree = TfBuilder(reader.path)
