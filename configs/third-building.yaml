@@ -12,8 +12,8 @@
 #
 # The robot and sensors are the office's, so the office's calibration applies. Start and goal
 # lie at least 0.7 m from the nearest obstacle. The oblique door leaves little room: a plan on
-# the pattern grid itself keeps 4.47 cells, against the 4 a pass needs. Paths are relative to
-# this file.
+# the 5 cm pattern grid itself keeps 4.47 cells, against the 4 a pass needs. Paths are relative
+# to this file.
 name: third-building
 output: ../out/third-building
 

@@ -19,6 +19,7 @@ from dataclasses import asdict, dataclass
 import numpy as np
 from scipy import ndimage
 
+from occfuse.core.grid import cell_floor
 from occfuse.core.polyline import densify
 
 OCCUPIED = 0.65
@@ -166,8 +167,8 @@ def path_safety(
         nan = math.nan
         return PathSafety(False, nan, nan, nan, nan, 0.0, 0, False, False, cell_size)
     samples = densify(pts, resolution / 2.0)
-    cols = np.floor((samples[:, 0] - origin[0]) / resolution).astype(int)
-    rows = np.floor((samples[:, 1] - origin[1]) / resolution).astype(int)
+    cols = cell_floor((samples[:, 0] - origin[0]) / resolution).astype(int)
+    rows = cell_floor((samples[:, 1] - origin[1]) / resolution).astype(int)
     inside = (rows >= 0) & (rows < clearance.shape[0]) & (cols >= 0) & (cols < clearance.shape[1])
     d = np.zeros(samples.shape[0])
     d[inside] = clearance[rows[inside], cols[inside]]

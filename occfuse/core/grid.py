@@ -69,6 +69,20 @@ def _positive_shape(value: Any) -> tuple[int, int]:
     return int(dims[0]), int(dims[1])
 
 
+CELL_SNAP = 1e-9  # cells: a coordinate this close below a cell border lies on it
+
+
+def cell_floor(v: ArrayLike) -> NDArray[np.float64]:
+    """``floor`` of coordinates in cells, a point on a border in the cell above it.
+
+    ``(0.95 + 0.5) / 0.05`` is 28.999999999999996 in floating point: a bare floor would put a
+    point on the border of cells 28 and 29 (where paths on a coarser grid's centres lie, and
+    starts given in round metres) in 28 or 29 by rounding noise. Within :data:`CELL_SNAP` cells
+    below a border counts as on it.
+    """
+    return np.floor(np.asarray(v, dtype=np.float64) + CELL_SNAP)
+
+
 @dataclass(frozen=True)
 class GridSpec:
     """Where a grid's cells are: origin of cell (0, 0)'s corner, cell size and shape.
@@ -172,11 +186,12 @@ class GridSpec:
         -------
         row, col
             int64 arrays of the broadcast shape:
-            ``floor((y - oy) / res)`` and ``floor((x - ox) / res)``.
+            ``floor((y - oy) / res)`` and ``floor((x - ox) / res)``, a point on a cell border
+            in the cell above it however the division rounds (see :func:`cell_floor`).
         """
         ox, oy = self.origin_m
-        col = np.floor((np.asarray(x, dtype=np.float64) - ox) / self.resolution_m)
-        row = np.floor((np.asarray(y, dtype=np.float64) - oy) / self.resolution_m)
+        col = cell_floor((np.asarray(x, dtype=np.float64) - ox) / self.resolution_m)
+        row = cell_floor((np.asarray(y, dtype=np.float64) - oy) / self.resolution_m)
         row, col = np.broadcast_arrays(row, col)
         return row.astype(np.int64), col.astype(np.int64)
 

@@ -882,3 +882,19 @@ def test_the_camera_inputs_name_their_files_not_the_gaussian_keyword(tmp_path: P
     assert CameraInputs("cam.yaml").files() == ["cam.yaml"]  # (no file called "gaussian")
     assert CameraInputs(tmp_path / "c.yaml", "p.npz").files() == [tmp_path / "c.yaml", "p.npz"]
     assert CameraInputs(object(), "p.npz").files() == ["p.npz"]  # a camera given as an object
+
+
+def test_info_counts_a_ring_once_though_its_readings_are_logged_apart(tmp_path: Path) -> None:
+    """A recorder logs the 8 readings of one sonar ring 1 ms apart; their header stamp is one:
+    the ring rate is 5 Hz, not the 40-odd Hz of distinct log times."""
+    log = tmp_path / "rings.mcap"
+    with LogWriter(log) as w:
+        write_mounts(w)
+        for i in range(10):
+            t = S + i * S // 5  # (a zero header stamp would read as "none")
+            for k in range(8):
+                reading = RangeReading(t, "sonar_0", 1.5, 0.15, 10.0, math.radians(27.0))
+                w.write_range("/sonar", reading, log_time_ns=t + k * 1_000_000)
+    info = json.loads(CliRunner().invoke(cli, ["info", str(log), "--json"]).stdout)
+    sonar = next(t for t in info["topics"] if t["topic"] == "/sonar")
+    assert sonar["count"] == 80 and sonar["rate_hz"] == pytest.approx(5.0)

@@ -98,3 +98,38 @@ def test_resample_nearest_onto_a_finer_pattern() -> None:
     fine = resample_nearest(coarse, GridSpec((0.0, -0.05), 0.05, (3, 5)))
     # rows at y -0.025 (outside), 0.025 and 0.075; cols at x 0.025 .. 0.225 (the last outside)
     assert fine.occupancy.tolist() == [[0.5] * 5, [0, 0, 1, 1, 0.5], [0, 0, 1, 1, 0.5]]
+
+
+def test_path_safety_does_not_depend_on_rounding_or_on_where_the_scene_lies() -> None:
+    """Waypoints on the centres of 10 cm cells lie on the borders of a 5 cm pattern's cells:
+    ``(0.95 + 0.5) / 0.05`` is 28.999999999999996, which a bare floor put in cell 28; and a
+    0.1 m segment came out 2 or 3 half-cell samples by rounding. Moving the path and the
+    pattern together by whole cells must not change a number."""
+    from occfuse.core.evaluation import clearance_map, path_safety
+
+    occ = np.zeros((60, 80), bool)
+    occ[:, 60] = True  # a wall at column 60 of a 5 cm pattern (x 3.0 .. 3.05)
+    clear = clearance_map(occ, 0.05)
+    straight = np.array([[0.05 + 0.1 * k, 0.05] for k in range(25)])  # x 0.05 .. 2.45
+    zigzag = np.array([[0.05 + 0.1 * k, 0.05 + 0.1 * (k % 3)] for k in range(25)])
+    for path in (straight, zigzag):
+        results = set()
+        for shift in [(0.0, 0.0), (-0.5, -0.5), (10.0, 20.0), (-3.3, 7.7), (123.45, -67.85)]:
+            s = path_safety(path + np.array(shift), clear, shift, 0.05, 0.2, cell_size=0.05)
+            results.add((round(s.min_m, 9), round(s.avg_m, 9), s.samples))
+        assert len(results) == 1, results
+    ((lo, _, samples),) = {
+        (round(s.min_m, 9), 0, s.samples)
+        for s in [path_safety(straight, clear, (0.0, 0.0), 0.05, 0.2, cell_size=0.05)]
+    }
+    assert samples == 4 * 24 + 1  # every half pattern cell on each 0.1 m segment, and the end
+    # the end x = 2.45 lies on the border of cells 48 and 49, and counts in 49 (y 0.05: row 1)
+    assert lo == pytest.approx(float(clear[1, 49]))
+
+
+def test_densify_takes_whole_steps_as_whole() -> None:
+    from occfuse.core.polyline import densify
+
+    for origin in (0.0, 0.3, 1e3 + 0.1):
+        pts = densify(np.array([[origin, 0.0], [origin + 0.1, 0.0]]), 0.05)
+        assert len(pts) == 3, origin  # 0.1 / 0.05 is 2 steps, not 3 by rounding

@@ -279,3 +279,18 @@ def test_align_to_rejects_misaligned(target: GridSpec) -> None:
     message = str(info.value)
     assert str(grid.spec) in message and str(target) in message
     assert "same resolution" in message and "origin" in message
+
+
+def test_a_point_on_a_cell_border_lies_in_the_cell_above_however_the_division_rounds() -> None:
+    """``0.3 / 0.1`` is 2.9999999999999996: a start given as 0.3 m on 10 cm cells went to cell 2,
+    the documented [c res, (c + 1) res) convention says 3; so for every border of a grid."""
+    for origin, res in [((0.0, 0.0), 0.1), ((-0.5, -0.5), 0.05), ((-7.4, -7.1), 0.1)]:
+        spec = GridSpec(origin, res, (400, 400))
+        k = np.arange(1, 300)
+        x = np.array([float(f"{origin[0] + kk * res:.10f}") for kk in k])  # as a user types it
+        y = np.array([float(f"{origin[1] + kk * res:.10f}") for kk in k])
+        row, col = spec.world_to_cell(x, y)
+        assert np.array_equal(col, k) and np.array_equal(row, k), (origin, res)
+        # just inside a cell stays there
+        row, col = spec.world_to_cell(x - res / 3, y + res / 3)
+        assert np.array_equal(col, k - 1) and np.array_equal(row, k)
