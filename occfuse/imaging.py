@@ -96,7 +96,7 @@ def decode_image(image: Image) -> np.ndarray:
 def _decode_raw(image: Image) -> np.ndarray:
     enc = image.encoding.lower()
     if enc == "mono16" or enc == "16uc1":
-        arr = _rows(image, 2).view("<u2")[:, : image.width]
+        arr = _rows(image, 2).view(">u2" if image.big_endian else "<u2")[:, : image.width]
         gray = (arr >> 8).astype(np.uint8)
         return cv2.cvtColor(gray, cv2.COLOR_GRAY2BGR)
     if enc not in _CHANNELS:

@@ -142,6 +142,7 @@ class Image:
     width: int = 0
     height: int = 0
     step: int = 0
+    big_endian: bool = False  # a raw 16-bit image's byte order (sensor_msgs/Image is_bigendian)
 
     @cached_property
     def bgr(self) -> np.ndarray:

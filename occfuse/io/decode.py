@@ -334,6 +334,7 @@ def _ros_raw_image(m: Any, t: int, topic: str) -> Image:
         int(m.width),
         int(m.height),
         int(m.step),
+        bool(m.is_bigendian),
     )
 
 

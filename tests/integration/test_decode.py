@@ -358,6 +358,10 @@ def test_decode_raw_image_with_padded_rows() -> None:
     mono16 = (np.arange(30, dtype="<u2").reshape(6, 5) * 2000).astype("<u2")
     out16 = decode_image(Image(1, "camera", "mono16", mono16.tobytes(), 5, 6, 10))
     np.testing.assert_array_equal(out16[:, :, 0], (mono16 >> 8).astype(np.uint8))
+    # is_bigendian: the same pixels in the other byte order
+    big = mono16.astype(">u2").tobytes()
+    out_big = decode_image(Image(1, "camera", "mono16", big, 5, 6, 10, big_endian=True))
+    np.testing.assert_array_equal(out_big, out16)
 
 
 _RANGE_IDL = """\
