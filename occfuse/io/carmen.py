@@ -4,9 +4,9 @@ One message per line, fields separated by white space, ``#`` starts a comment. U
 
 - ``FLASER n r1..rn x y theta odom_x odom_y odom_theta ipc_timestamp host logger_timestamp``
   (and ``RLASER``, the rear laser): ``x y theta`` is the laser's pose in the world (corrected by
-  SLAM in corrected logs). 180 readings span 180 degrees unless ``PARAM`` says otherwise; beam
-  ``i`` points at ``-fov/2 + i * fov/n`` (the convention of ``ROBOTLASER1`` with start angle
-  ``-fov/2`` and resolution ``fov/n``).
+  SLAM in corrected logs). The readings span 180 degrees unless ``PARAM`` says otherwise; beam
+  ``i`` points at ``-fov/2 + i * step`` with CARMEN's step (:func:`beam_spacing`: 1 degree for
+  180 or 181 readings, half a degree for 360 or 361, else ``fov / (n - 1)``).
 - ``ROBOTLASER1 type start_angle fov angular_res max_range accuracy remission_mode n r1..rn m
   i1..im laser_x laser_y laser_theta robot_x robot_y robot_theta tv rv forward_safety
   side_safety turn_axis timestamp host logger_timestamp``.
@@ -143,6 +143,20 @@ def _finite(token: str) -> float:
     return value
 
 
+def beam_spacing(n: int, fov: float) -> float:
+    """The angle between FLASER/RLASER beams, as CARMEN's reader has it (logtools'
+    ``carmen_laser_guess_angle_increment``): a SICK over 180 degrees gives 180 or 181 beams
+    1 degree apart and 360 or 361 half a degree apart (the 181st and 361st at +90 degrees);
+    otherwise the beams span ``fov`` end to end (``fov / (n - 1)``)."""
+    if abs(fov - math.pi) < 1e-9 and n in (180, 181):
+        return math.pi / 180.0
+    if abs(fov - math.pi) < 1e-9 and n in (360, 361):
+        return math.pi / 360.0
+    if abs(fov - math.radians(100.0)) < 1e-9 and n in (400, 401):
+        return math.pi / 720.0
+    return fov / (n - 1) if n > 1 else 0.0
+
+
 class _Converter:
     """Turns parsed CARMEN records into messages on the writer."""
 
@@ -247,7 +261,7 @@ class _Converter:
         fov = math.radians(self.conf.fov_deg[side])
         off = self.conf.offsets[side]
         self._mount(side, stamp, (off, 0.0, 0.0))
-        self._scan(side, stamp, ranges, -fov / 2.0, fov / n, self.conf.max_range[side])
+        self._scan(side, stamp, ranges, -fov / 2.0, beam_spacing(n, fov), self.conf.max_range[side])
         if side == "front":
             self._pose("/pose", stamp, lx - off * math.cos(lth), ly - off * math.sin(lth), lth)
 

@@ -203,3 +203,21 @@ def test_the_structure_test_fails_on_a_smeared_map(tmp_path: Path) -> None:
                 )
     s = structure(drifted)
     assert s["thickness"] > 1.5 or s["enclosed"] < 0.65
+
+
+@pytest.mark.parametrize(
+    ("n", "step_deg", "last_deg"),
+    [(180, 1.0, 89.0), (181, 1.0, 90.0), (360, 0.5, 89.5), (361, 0.5, 90.0), (91, 2.0, 90.0)],
+)
+def test_flaser_beams_are_spaced_as_carmen_reads_them(
+    tmp_path: Path, n: int, step_deg: float, last_deg: float
+) -> None:
+    """CARMEN's reader puts 181 beams 1 degree apart (the last at +90), 361 half a degree
+    apart; dividing 180 degrees by n (0.9945 degrees for 181) bent the walls of such logs."""
+    src = tmp_path / "n.log"
+    src.write_text(flaser(n, 2.0, 1.0, 2.0, 0.0, 10.0) + "\n")
+    import_carmen(src, tmp_path / "n.mcap")
+    scan = next(m for t, m in LogReader(tmp_path / "n.mcap").read() if t == "/scan")
+    assert scan.angle_min == pytest.approx(-math.pi / 2)
+    assert math.degrees(scan.angle_increment) == pytest.approx(step_deg)
+    assert math.degrees(scan.angles[-1]) == pytest.approx(last_deg)
