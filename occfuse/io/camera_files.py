@@ -119,6 +119,12 @@ class CameraFile:
                     "run occfuse calibrate ground, or give K, D and mount",
                 )
             k, m = self.distortion.k, self.mount
+            if not (k[0][0] > 0 and k[1][1] > 0):  # (NaN fails too)
+                raise ConfigError(
+                    f"camera.yaml's K has no positive focal length (fx {k[0][0]}, fy {k[1][1]})",
+                    path,
+                    "run occfuse calibrate distortion, or give the calibrated K",
+                )
             floor = floor_from_pinhole(
                 k[0][0],
                 k[1][1],

@@ -30,7 +30,7 @@ from occfuse.core.sensors.camera.profiles import (
     HistogramProfile,
     fit_gaussian,
 )
-from occfuse.errors import ConfigError, LogFormatError, OccfuseError, UsageError
+from occfuse.errors import ConfigError, DecodeError, LogFormatError, OccfuseError, UsageError
 from occfuse.io.atomic import atomic_path
 from occfuse.io.camera_files import (
     CameraFile,
@@ -101,7 +101,16 @@ def camera_file(camera: StrPath | CameraFile, reader: LogReader | None = None) -
     if cf.from_camera_info:
         if reader is None:
             raise UsageError("the camera's intrinsics come from a log's CameraInfo; give a log")
-        cf = cf.with_camera_info(_first_camera_info(reader))
+        info = _first_camera_info(reader)
+        k = np.asarray(info.k, float).reshape(-1)
+        if k.size < 5 or not (np.isfinite(k).all() and k[0] > 0 and k[4] > 0):
+            raise LogFormatError(
+                f"the log's CameraInfo has no focal length (K = {k.tolist()[:9]}: an "
+                "uncalibrated camera driver)",
+                reader.path,
+                "calibrate the camera (occfuse calibrate distortion) and give its camera.yaml",
+            )
+        cf = cf.with_camera_info(info)
     if cf.floor is None and cf.mount is None and reader is not None:
         mount = _tf_mount(reader)
         if mount is not None:
@@ -195,9 +204,10 @@ class CameraIntegrator:
         every: int = 1,
         topic: str | None = None,
         brightness: tuple[float, float] = (0.0, 255.0),
+        path: str | os.PathLike[str] | None = None,
     ) -> None:
         self.pipeline, self.out, self.track, self.topic = pipeline, out, track, topic
-        self.brightness = brightness
+        self.brightness, self.path = brightness, path
         self.max_gap, self.every = max_gap_ns, max(1, every)
         self.health = CameraHealth()
         self.debug: tuple[np.ndarray, FrameResult] | None = None
@@ -214,12 +224,26 @@ class CameraIntegrator:
         if not ok[0]:
             h.pose_gap += 1
             return
-        bgr = msg.bgr
-        lk = self.pipeline.lookup
-        if bgr.shape[1] != lk.width or bgr.shape[0] < lk.row0 + lk.matrix.shape[1] // lk.width:
+        try:
+            bgr = msg.bgr
+        except DecodeError as err:
+            if "unsupported raw image encoding" not in str(err):
+                raise
             raise LogFormatError(
-                f"image of {bgr.shape[1]}x{bgr.shape[0]} px does not match the camera calibration",
-                hint="calibrate this camera",
+                f"{err} on {self.topic}",
+                self.path,
+                "record bgr8, rgb8, mono8 or compressed (jpeg/png) images, or convert the log's "
+                "images (e.g. with image_transport republish)",
+            ) from err
+        lk = self.pipeline.lookup
+        height = lk.row0 + lk.matrix.shape[1] // lk.width
+        if bgr.shape[1] != lk.width or bgr.shape[0] != height:
+            raise LogFormatError(
+                f"an image on {self.topic} is {bgr.shape[1]}x{bgr.shape[0]} px, the camera "
+                f"calibration is for {lk.width}x{height} px",
+                self.path,
+                "calibrate the camera at the size the log records (occfuse calibrate), or give "
+                "the camera file of that size",
             )
         fault = exposure_fault(bgr[lk.row0 :], self.brightness)
         if fault is not None:
@@ -263,7 +287,9 @@ def integrate_camera(
     geom = camera_geometry(camera, reader)
     prof = resolve_profile(profile, reader, topic)
     pipe = camera_pipeline(geom, prof, out.spec.resolution_m, options)
-    return CameraIntegrator(pipe, out, track, max_gap_ns, options.every, topic, options.brightness)
+    return CameraIntegrator(
+        pipe, out, track, max_gap_ns, options.every, topic, options.brightness, reader.path
+    )
 
 
 # ---- debug images (the paper's Figs. 3-7) ------------------------------------------------------

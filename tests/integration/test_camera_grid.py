@@ -150,3 +150,53 @@ def test_camera_yaml_round_trip_and_standard_calibration(tmp_path: Path) -> None
     )
     c, _ = info.pixel_to_base(uv)
     assert np.abs(a - c).max() < 0.02
+
+
+def test_images_the_calibration_cannot_take_are_one_line_errors_naming_the_log() -> None:
+    """A taller image (a re-configured camera) crashed in a reshape; a yuv422 one said only
+    "unsupported raw image encoding"; both now name the log, the topic and what to do."""
+    from occfuse.errors import LogFormatError
+    from occfuse.stages.poses import read_poses
+
+    log = SAMPLES / "low_obstacles.mcap"
+    reader = LogReader(log)
+    track = read_poses(reader, "/pose")
+    out = LogOddsMap(load_npz(SAMPLES / "low_obstacles.pattern.npz").spec)
+    cam = cs.integrate_camera(reader, track, out, SAMPLES / "low_obstacles.truth.yaml")
+    stamp = int(track.stamps_ns[5])
+    for size, msg in [
+        ((320, 256), "is 320x256 px, the camera calibration is for 320x240 px"),
+        ((640, 480), "is 640x480 px, the camera calibration is for 320x240 px"),
+        ((320, 200), "is 320x200 px, the camera calibration is for 320x240 px"),
+    ]:
+        w, h = size
+        img = Image(stamp, "camera", "bgr8", bytes(w * h * 3), w, h, w * 3)
+        with pytest.raises(LogFormatError) as err:
+            cam.image(img)
+        assert msg in str(err.value) and str(log) in str(err.value), err.value
+    yuv = Image(stamp, "camera", "yuv422", bytes(320 * 240 * 2), 320, 240, 640)
+    with pytest.raises(LogFormatError) as err:
+        cam.image(yuv)
+    assert "unsupported raw image encoding 'yuv422' on " in str(err.value)
+    assert "image_transport" in str(err.value) and str(log) in str(err.value)
+
+
+def test_a_camera_info_without_focal_length_is_named() -> None:
+    """An uncalibrated driver publishes K all zeros: a ZeroDivisionError before."""
+    from occfuse.errors import LogFormatError
+    from occfuse.types import CameraInfo
+
+    class Reader:  # the one CameraInfo the camera file asks the log for
+        path = Path("cam.mcap")
+
+        def select_topic(self, kind: str, name: str | None = None) -> str:
+            return "/camera/camera_info"
+
+        def read(self, topic: str):  # type: ignore[no-untyped-def]
+            yield (
+                topic,
+                CameraInfo(1, "camera", 320, 240, "plumb_bob", np.zeros(5), np.zeros((3, 3))),
+            )
+
+    with pytest.raises(LogFormatError, match="the log's CameraInfo has no focal length"):
+        cs.camera_file(parse_camera({"camera": {"distortion": "camera_info"}}), Reader())  # type: ignore[arg-type]
