@@ -110,6 +110,7 @@ class Survey:
     param_max: dict[str, tuple[float, str]] = field(default_factory=dict)
     flaser: int = 0
     truepos: int = 0
+    neff: int = 0  # NEFF lines: a SLAM tool (gmapping) wrote the log, its poses are corrected
     _yaw_dev: float = 0.0
     _dist_lo: float = math.inf
     _dist_hi: float = -math.inf
@@ -120,11 +121,13 @@ class Survey:
     @property
     def odometry_only(self) -> bool:
         """Every FLASER pose is its odometry fields' (up to a fixed offset), those fields follow
-        the ODOM lines (a corrected log may have overwritten both FLASER poses), and no
-        TRUEPOS."""
+        the ODOM lines (a corrected log may have overwritten both FLASER poses), no TRUEPOS,
+        and no NEFF (gmapping rewrites the poses, their odometry and the ODOM lines alike, and
+        leaves its effective sample sizes)."""
         return (
             self.flaser > 0
             and self.truepos == 0
+            and self.neff == 0
             and self._yaw_dev <= _POSE_TOL_RAD
             and self._dist_hi - self._dist_lo <= _POSE_TOL_M
             and self._odom_gap_m <= _ODOM_GAP_M
@@ -200,6 +203,8 @@ def survey(f: IO[str], path: Path, progress: Callable[[int], None] | None = None
         if not tokens or tokens[0].startswith("#"):
             continue
         kind = tokens[0]
+        if kind == "NEFF":  # a particle filter's effective sample size: written by SLAM
+            out.neff += 1
         if kind not in _KNOWN:
             unknown += 1
             if not known and unknown > 50:

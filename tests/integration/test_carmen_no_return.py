@@ -131,6 +131,16 @@ def test_plain_odometry_poses_are_warned_about(tmp_path: Path) -> None:
         assert result.exit_code == 0, result.output
         assert ("plain odometry" in result.stderr) is warned, name
         assert ("correct the poses with a SLAM tool first" in result.stderr) is warned
+    # gmapping rewrites the poses, their odometry fields and the ODOM lines alike (the shipped
+    # corrected Intel log): its NEFF lines say a SLAM tool wrote the log
+    text, _ = carmen_log(corrected=False)
+    lines = text.splitlines()
+    lines.insert(3, "NEFF 29.5 0.0 host 0.0")
+    src = tmp_path / "gmapping.clf"
+    src.write_text("\n".join(lines) + "\n")
+    result = CliRunner().invoke(cli, ["import", "carmen", str(src), "-o", str(tmp_path / "g.mcap")])
+    assert result.exit_code == 0, result.output
+    assert "plain odometry" not in result.stderr
 
 
 def test_build_grid_counts_the_no_return_readings_as_max_range(tmp_path: Path) -> None:
