@@ -173,7 +173,7 @@ class CameraHealth:
     messages: int = 0
     used: int = 0
     pose_gap: int = 0
-    skipped: int = 0
+    skipped: int = 0  # by camera.every, or repeating the stamp of the frame before
     overexposed: int = 0  # frames rejected: the floor view too bright to tell colours apart
     underexposed: int = 0  # frames rejected: too dark
     beams_hit: int = 0
@@ -186,6 +186,15 @@ class CameraHealth:
             keys = ("used", "pose_gap", "skipped", "overexposed", "underexposed")
             d["share"] = {k: round(d[k] / self.messages, 4) for k in keys}
         return d
+
+
+def _is_grey(bgr: np.ndarray) -> bool:
+    """Whether an image holds no colour: its channels agree (within 2 levels) on a sample."""
+    sample = bgr[::7, ::7].astype(np.int16)
+    return bool(
+        np.abs(sample[..., 0] - sample[..., 1]).max(initial=0) <= 2
+        and np.abs(sample[..., 1] - sample[..., 2]).max(initial=0) <= 2
+    )
 
 
 class CameraIntegrator:
@@ -208,6 +217,8 @@ class CameraIntegrator:
     ) -> None:
         self.pipeline, self.out, self.track, self.topic = pipeline, out, track, topic
         self.brightness, self.path = brightness, path
+        self._last_stamp: int | None = None
+        self._warned_grey = False
         self.max_gap, self.every = max_gap_ns, max(1, every)
         self.health = CameraHealth()
         self.debug: tuple[np.ndarray, FrameResult] | None = None
@@ -217,9 +228,10 @@ class CameraIntegrator:
         """Integrate one image at its stamp's interpolated pose."""
         h = self.health
         h.messages += 1
-        if (h.messages - 1) % self.every:
-            h.skipped += 1
+        if (h.messages - 1) % self.every or msg.stamp_ns == self._last_stamp:
+            h.skipped += 1  # (a frame repeating the stamp before it is the same frame again)
             return
+        self._last_stamp = msg.stamp_ns
         pose, ok = self.track.lookup(np.array([msg.stamp_ns]), self.max_gap)
         if not ok[0]:
             h.pose_gap += 1
@@ -245,6 +257,14 @@ class CameraIntegrator:
                 "calibrate the camera at the size the log records (occfuse calibrate), or give "
                 "the camera file of that size",
             )
+        if not self._warned_grey and _is_grey(bgr):
+            self._warned_grey = True
+            log.warning(
+                "%s: the images on %s have no colour (mono or grey): the colour profile cannot "
+                "tell the floor from obstacles in them, and the camera's grid will be wrong; "
+                "record colour images (or calibrate the profile on these)",
+                self.path, self.topic,
+            )  # fmt: skip
         fault = exposure_fault(bgr[lk.row0 :], self.brightness)
         if fault is not None:
             setattr(h, fault, getattr(h, fault) + 1)

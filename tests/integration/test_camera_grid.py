@@ -200,3 +200,34 @@ def test_a_camera_info_without_focal_length_is_named() -> None:
 
     with pytest.raises(LogFormatError, match="the log's CameraInfo has no focal length"):
         cs.camera_file(parse_camera({"camera": {"distortion": "camera_info"}}), Reader())  # type: ignore[arg-type]
+
+
+def test_a_repeated_frame_counts_once_and_grey_frames_are_warned_of(
+    caplog: pytest.LogCaptureFixture,
+) -> None:
+    """A log that holds every image twice (same stamp) changed the grid; grey images under a
+    colour profile made every beam stop at its first cell without a word."""
+    import cv2
+
+    from occfuse.stages.poses import read_poses
+
+    reader = LogReader(SAMPLES / "low_obstacles.mcap")
+    track = read_poses(reader, "/pose")
+    spec = load_npz(SAMPLES / "low_obstacles.pattern.npz").spec
+    frames = [m for i, (_, m) in enumerate(reader.read("/camera/image/compressed")) if i < 6]
+    once, twice = LogOddsMap(spec), LogOddsMap(spec)
+    for out, copies in ((once, 1), (twice, 2)):
+        cam = cs.integrate_camera(reader, track, out, SAMPLES / "low_obstacles.truth.yaml")
+        for msg in frames:
+            for _ in range(copies):
+                cam.image(msg)
+        assert cam.health.used == 6 and cam.health.skipped == 6 * (copies - 1)
+    assert np.array_equal(once.logodds, twice.logodds)
+    assert "have no colour" not in caplog.text
+    cam = cs.integrate_camera(reader, track, LogOddsMap(spec), SAMPLES / "low_obstacles.truth.yaml")
+    grey = cv2.cvtColor(cv2.cvtColor(frames[0].bgr, cv2.COLOR_BGR2GRAY), cv2.COLOR_GRAY2BGR)
+    ok, png = cv2.imencode(".png", grey)
+    assert ok
+    with caplog.at_level("WARNING"):
+        cam.image(Image(frames[0].stamp_ns, "camera", "png", png.tobytes()))
+    assert "have no colour (mono or grey)" in caplog.text
