@@ -55,6 +55,13 @@ def import_carmen_to_files(
                 )
     except OccfuseError:  # (an output that cannot be written is also an OSError)
         raise
+    except EOFError as err:  # a .gz / .bz2 cut short (a copy that did not finish)
+        raise LogFormatError(
+            f"the compressed file is cut short ({err})",
+            path,
+            "copy it again; or import what is readable: zcat FILE > part.log (gzip) or "
+            "bzcat FILE > part.log (bzip2), then occfuse import carmen part.log",
+        ) from err
     except READ_ERRORS as err:
         raise LogFormatError(f"cannot read: {err}", path) from err
     return report

@@ -221,3 +221,21 @@ def test_flaser_beams_are_spaced_as_carmen_reads_them(
     assert scan.angle_min == pytest.approx(-math.pi / 2)
     assert math.degrees(scan.angle_increment) == pytest.approx(step_deg)
     assert math.degrees(scan.angles[-1]) == pytest.approx(last_deg)
+
+
+@pytest.mark.parametrize("suffix", [".gz", ".bz2"])
+def test_a_compressed_log_cut_short_says_so_and_how_to_read_the_rest(
+    tmp_path: Path, suffix: str
+) -> None:
+    import bz2
+    import gzip
+
+    text = "\n".join(flaser(180, 2.0, 0.1 * k, 0.0, 0.0, 10.0 + k) for k in range(300)) + "\n"
+    packed = (gzip.compress if suffix == ".gz" else bz2.compress)(text.encode())
+    src = tmp_path / f"cut.log{suffix}"
+    src.write_bytes(packed[: len(packed) // 2])
+    out = tmp_path / "cut.mcap"
+    result = CliRunner().invoke(cli, ["import", "carmen", str(src), "-o", str(out)])
+    assert result.exit_code == 1 and "internal error" not in result.stderr
+    assert "the compressed file is cut short" in result.stderr and "part.log" in result.stderr
+    assert not out.exists()
