@@ -110,6 +110,14 @@ def camera_file(camera: StrPath | CameraFile, reader: LogReader | None = None) -
                 reader.path,
                 "calibrate the camera (occfuse calibrate distortion) and give its camera.yaml",
             )
+        known = ("plumb_bob", "rational_polynomial", "equidistant", "fisheye", "")
+        if info.distortion_model.lower() not in known:
+            raise LogFormatError(
+                f"the log's CameraInfo has distortion model {info.distortion_model[:40]!r}, "
+                "not one occfuse reads (plumb_bob, rational_polynomial, equidistant)",
+                reader.path,
+                "calibrate the camera (occfuse calibrate distortion) and give its camera.yaml",
+            )
         cf = cf.with_camera_info(info)
     if cf.floor is None and cf.mount is None and reader is not None:
         mount = _tf_mount(reader)

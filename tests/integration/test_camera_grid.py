@@ -163,18 +163,18 @@ def test_images_the_calibration_cannot_take_are_one_line_errors_naming_the_log()
     track = read_poses(reader, "/pose")
     out = LogOddsMap(load_npz(SAMPLES / "low_obstacles.pattern.npz").spec)
     cam = cs.integrate_camera(reader, track, out, SAMPLES / "low_obstacles.truth.yaml")
-    stamp = int(track.stamps_ns[5])
+    stamps = iter(int(t) for t in track.stamps_ns[5:])  # (one stamp each: none is a repeat)
     for size, msg in [
         ((320, 256), "is 320x256 px, the camera calibration is for 320x240 px"),
         ((640, 480), "is 640x480 px, the camera calibration is for 320x240 px"),
         ((320, 200), "is 320x200 px, the camera calibration is for 320x240 px"),
     ]:
         w, h = size
-        img = Image(stamp, "camera", "bgr8", bytes(w * h * 3), w, h, w * 3)
+        img = Image(next(stamps), "camera", "bgr8", bytes(w * h * 3), w, h, w * 3)
         with pytest.raises(LogFormatError) as err:
             cam.image(img)
         assert msg in str(err.value) and str(log) in str(err.value), err.value
-    yuv = Image(stamp, "camera", "yuv422", bytes(320 * 240 * 2), 320, 240, 640)
+    yuv = Image(next(stamps), "camera", "yuv422", bytes(320 * 240 * 2), 320, 240, 640)
     with pytest.raises(LogFormatError) as err:
         cam.image(yuv)
     assert "unsupported raw image encoding 'yuv422' on " in str(err.value)
@@ -200,6 +200,14 @@ def test_a_camera_info_without_focal_length_is_named() -> None:
 
     with pytest.raises(LogFormatError, match="the log's CameraInfo has no focal length"):
         cs.camera_file(parse_camera({"camera": {"distortion": "camera_info"}}), Reader())  # type: ignore[arg-type]
+
+    class Kannala(Reader):  # a model occfuse has no formula for: not read as plumb_bob
+        def read(self, topic: str):  # type: ignore[no-untyped-def]
+            k = np.array([[200.0, 0, 160], [0, 200.0, 120], [0, 0, 1]])
+            yield topic, CameraInfo(1, "camera", 320, 240, "kannala_brandt", np.zeros(4), k)
+
+    with pytest.raises(LogFormatError, match="distortion model 'kannala_brandt', not one"):
+        cs.camera_file(parse_camera({"camera": {"distortion": "camera_info"}}), Kannala())  # type: ignore[arg-type]
 
 
 def test_a_repeated_frame_counts_once_and_grey_frames_are_warned_of(
