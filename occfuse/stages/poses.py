@@ -121,7 +121,10 @@ def load_poses(reader: LogReader, section: PoseSection) -> Poses:
         # a localiser's TF map -> base is the robot's pose (REP 105): it comes first
         localiser = section.fixed_frame or "map"
         if localiser != base and tree.chain(localiser, base) is not None:
-            return _tf_poses(reader, tree, localiser, base)
+            try:
+                return _tf_poses(reader, tree, localiser, base)
+            except LogFormatError:  # a chain never whole at one time: the topic then
+                pass
         kind = "topic"
     if kind in ("topic", "odom"):
         assert pose_topic is not None

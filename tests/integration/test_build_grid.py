@@ -898,3 +898,29 @@ def test_info_counts_a_ring_once_though_its_readings_are_logged_apart(tmp_path: 
     info = json.loads(CliRunner().invoke(cli, ["info", str(log), "--json"]).stdout)
     sonar = next(t for t in info["topics"] if t["topic"] == "/sonar")
     assert sonar["count"] == 80 and sonar["rate_hz"] == pytest.approx(5.0)
+
+
+def test_auto_poses_fall_back_to_the_pose_topic_when_the_tf_chain_is_never_whole(
+    tmp_path: Path,
+) -> None:
+    """map -> odom recorded only before odom -> base_link starts: no time holds the whole
+    chain, so auto takes the pose topic (it did before TF came first) instead of failing."""
+    log = tmp_path / "apart.mcap"
+    with LogWriter(log) as w:
+        write_mounts(w)
+        write_poses(w, 20)
+        for i in range(3):
+            t = i * S // 10
+            tr = Transform(t, "map", "odom", (0.1 * i, 0.0, 0.0), yaw_quaternion(0.1 * i))
+            w.write_transforms("/tf", [tr], t)
+        for i in range(10, 13):
+            t = i * S // 10
+            tr = Transform(t, "odom", "base_link", (0.1 * i, 0.0, 0.0), yaw_quaternion(0.0))
+            w.write_transforms("/tf", [tr], t)
+        for i in range(20):
+            w.write_scan("/scan", scan(i))
+    out = tmp_path / "g.npz"
+    r = CliRunner().invoke(cli, ["build-grid", str(log), "--sensor", "laser", "-o", str(out)])
+    assert r.exit_code == 0, r.output
+    g = load_grid(out)
+    assert g.meta["poses"]["source"] == "topic" and g.meta["health"]["laser"]["used"] == 160
