@@ -481,6 +481,7 @@ class _Build:
         self.max_gap = int(config.poses.max_gap * 1e9)
         # per laser topic: the last stamp, the scans and the repeats of the stamp before
         self.scan_stamps: dict[str, tuple[int, int, int]] = {}
+        self.scan_frames: dict[str, str] = {}  # each laser topic's frame (its first scan's)
         self.ring: list[RangeReading] = []
 
     def run(self, progress: Callable[[float], None] | None) -> dict[str, BuildResult]:
@@ -516,6 +517,16 @@ class _Build:
             if progress is not None and i % 200 == 0 and t_end > t_start:
                 progress(min(max((msg_stamp(msg) - t_start) / (t_end - t_start), 0.0), 1.0))
         self.flush()
+        by_frame: dict[str, list[str]] = {}
+        for topic, frame in self.scan_frames.items():
+            by_frame.setdefault(frame, []).append(topic)
+        for frame, same in by_frame.items():
+            if len(same) > 1:  # /scan_raw beside /scan_filtered: one laser's evidence twice
+                log.warning(
+                    "%s: laser topics %s come from one frame (%s): the same laser twice (raw and "
+                    "filtered?); its evidence counts twice; give laser.topic the one to map",
+                    self.log_path, ", ".join(same), frame,
+                )  # fmt: skip
         for topic, (_, scans, repeats) in self.scan_stamps.items():
             if repeats:  # one pose for many scans: the map shrinks to that pose's view
                 log.warning(
@@ -567,6 +578,7 @@ class _Build:
         return results
 
     def scan(self, scan: LaserScan, topic: str) -> None:
+        self.scan_frames.setdefault(topic, scan.frame_id)
         last, n, repeats = self.scan_stamps.get(topic, (-1, 0, 0))
         self.scan_stamps[topic] = (scan.stamp_ns, n + 1, repeats + (scan.stamp_ns == last))
         pose = self.track.pose_at(scan.stamp_ns, self.max_gap)

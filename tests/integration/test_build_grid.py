@@ -924,3 +924,33 @@ def test_auto_poses_fall_back_to_the_pose_topic_when_the_tf_chain_is_never_whole
     assert r.exit_code == 0, r.output
     g = load_grid(out)
     assert g.meta["poses"]["source"] == "topic" and g.meta["health"]["laser"]["used"] == 160
+
+
+def test_two_laser_topics_from_one_frame_are_warned_of(tmp_path: Path) -> None:
+    """/base_scan beside /base_scan_filtered (no /scan): both are mapped, as a front and a
+    rear laser would be, but one frame says it is one laser twice."""
+    log = tmp_path / "twice.mcap"
+    with LogWriter(log) as w:
+        write_mounts(w)
+        write_poses(w, 10)
+        for i in range(10):
+            w.write_scan("/base_scan", scan(i))
+            w.write_scan("/base_scan_filtered", scan(i))
+    r = CliRunner().invoke(
+        cli, ["build-grid", str(log), "--sensor", "laser", "-o", str(tmp_path / "g.npz")]
+    )
+    assert r.exit_code == 0, r.output
+    assert "laser topics /base_scan, /base_scan_filtered come from one frame (laser)" in r.stderr
+    _two_lasers(tmp_path / "fr.mcap", ("/scan_front", "/scan_rear"))  # two frames: no word
+    r = CliRunner().invoke(
+        cli,
+        [
+            "build-grid",
+            str(tmp_path / "fr.mcap"),
+            "--sensor",
+            "laser",
+            "-o",
+            str(tmp_path / "h.npz"),
+        ],
+    )
+    assert r.exit_code == 0 and "come from one frame" not in r.stderr
