@@ -936,21 +936,16 @@ def test_two_laser_topics_from_one_frame_are_warned_of(tmp_path: Path) -> None:
         for i in range(10):
             w.write_scan("/base_scan", scan(i))
             w.write_scan("/base_scan_filtered", scan(i))
-    r = CliRunner().invoke(
-        cli, ["build-grid", str(log), "--sensor", "laser", "-o", str(tmp_path / "g.npz")]
-    )
-    assert r.exit_code == 0, r.output
-    assert "laser topics /base_scan, /base_scan_filtered come from one frame (laser)" in r.stderr
     _two_lasers(tmp_path / "fr.mcap", ("/scan_front", "/scan_rear"))  # two frames: no word
-    r = CliRunner().invoke(
-        cli,
-        [
-            "build-grid",
-            str(tmp_path / "fr.mcap"),
-            "--sensor",
-            "laser",
-            "-o",
-            str(tmp_path / "h.npz"),
-        ],
+    said = {}
+    for name in ("twice", "fr"):
+        out = tmp_path / f"{name}.npz"
+        log_in = str(tmp_path / f"{name}.mcap")
+        r = CliRunner().invoke(cli, ["build-grid", log_in, "--sensor", "laser", "-o", str(out)])
+        assert r.exit_code == 0, r.output
+        said[name] = r.stderr
+    assert (
+        "laser topics /base_scan, /base_scan_filtered come from one frame (laser)"
+        in (said["twice"])
     )
-    assert r.exit_code == 0 and "come from one frame" not in r.stderr
+    assert "come from one frame" not in said["fr"]
