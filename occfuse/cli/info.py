@@ -15,6 +15,9 @@ if TYPE_CHECKING:
     from occfuse.stages.info import LogInfo
 
 
+_UNREAD = " (not read unless the config names it)"  # a topic build-grid leaves out
+
+
 @click.command(
     epilog="""\b
 Examples:
@@ -31,8 +34,9 @@ def info(log: str, as_json: bool, salvage: bool) -> None:
     source and sensor mounts build-grid would use.
 
     LOG is an .mcap file, a rosbag2 folder (MCAP or sqlite3 storage) or a ROS 1 .bag. This is
-    the first thing to run on your own log: it shows the topic names that the other commands'
-    --topic options take.
+    the first thing to run on your own log: it shows the topic names a build config's
+    laser.topic, sonar.topic, poses.topic and camera.topic take, and which topics build-grid
+    reads without them.
     """
     from occfuse.io import jsonout
     from occfuse.stages.info import log_info
@@ -113,7 +117,7 @@ def _print_table(s: LogInfo) -> None:
         bad = [m for m in rows if "mount" not in m]
         if len(rows) > 3 and not bad:  # a sonar ring: one line
             frames = f"{rows[0]['frame']} .. {rows[-1]['frame']}"
-            unread = "" if rows[0].get("read", True) else " (not read unless the config names it)"
+            unread = "" if rows[0].get("read", True) else _UNREAD
             console.print(f"mounts of {topic}: {len(rows)} frames ({frames}), all found{unread}")
             continue
         for m in rows:
@@ -127,7 +131,7 @@ def _print_table(s: LogInfo) -> None:
                 at += " upside down (its scans are mapped mirrored)"
             if where and "pitch" in where:  # a camera: its height and downward pitch too
                 at += f" z {where['z']:.3f} pitch {math.degrees(where['pitch']):.2f} deg down"
-            unread = "" if m.get("read", True) else " (not read unless the config names it)"
+            unread = "" if m.get("read", True) else _UNREAD
             console.print(f"mount of {m['frame']} ({topic}): {at}{unread}")
     if s.salvage:
         console.print(f"[yellow]salvage:[/yellow] {s.salvage}")

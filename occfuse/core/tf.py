@@ -250,11 +250,15 @@ class TfTree:
         return x, y, (a + math.pi) % (2.0 * math.pi) - math.pi
 
     def static_pose(self, target: str, source: str) -> tuple[float, float, float] | None:
-        """The fixed pose of ``source`` in ``target`` (None: not connected, or not static)."""
+        """The fixed pose of ``source`` in ``target`` (None: not connected, or not static); a
+        chain through a frame hung upside down is composed as :func:`_through_flips` says."""
         if target == source:
             return (0.0, 0.0, 0.0)
         if not self.is_static(target, source):
             return None
+        chain = self.chain(target, source) or []
+        if any(e.flipped for e, _ in chain):  # a frame upside down on the way
+            return _through_flips(chain)
         pose, _ = self.lookup(target, source, np.zeros(1, np.int64))
         return float(pose[0, 0]), float(pose[0, 1]), float(pose[0, 2])
 
@@ -263,6 +267,29 @@ class TfTree:
         chain = self.chain(target, source) or []
         parts = [e.stamps_ns for e, _ in chain if not e.static]
         return np.unique(np.concatenate(parts)) if parts else np.zeros(0, np.int64)
+
+
+def _through_flips(chain: list[tuple[Edge, bool]]) -> tuple[float, float, float]:
+    """A static chain's planar pose where some frames hang upside down: each edge is a turn by
+    its yaw after, when flipped, a mirror of y (what roll or pitch 180 degrees does to the
+    plane), so a frame below a flipped one turns the other way (``x, y, yaw`` of the end)."""
+    x = y = yaw = 0.0
+    mirror = False
+    for edge, inverted in chain:
+        ex, ey, eyaw = (float(v) for v in edge.poses[0])
+        if inverted:  # the inverse of t, R(yaw) F: -(R F)^-1 t, and (R F)^-1 (F R F = R^-1)
+            c, sn = math.cos(eyaw), math.sin(eyaw)
+            if edge.flipped:  # (R F)^-1 = R F
+                ex, ey = -(c * ex + sn * ey), -(sn * ex - c * ey)
+            else:
+                ex, ey, eyaw = -(c * ex + sn * ey), sn * ex - c * ey, -eyaw
+        if mirror:
+            ey, eyaw = -ey, -eyaw
+        c, sn = math.cos(yaw), math.sin(yaw)
+        x, y = x + c * ex - sn * ey, y + sn * ex + c * ey
+        yaw = math.remainder(yaw + eyaw, math.tau)
+        mirror ^= edge.flipped
+    return x, y, yaw
 
 
 class TfBuilder:

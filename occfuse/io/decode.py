@@ -486,13 +486,6 @@ NORMALISERS: dict[str, Callable[[Any, int, str], Any]] = {
 }
 
 
-def cdr_frame_id(data: bytes | memoryview) -> str | None:
-    """The ``header.frame_id`` of a message that starts with a std_msgs/Header, no decode
-    (see :func:`cdr_header`)."""
-    head = cdr_header(data)
-    return None if head is None else head[1]
-
-
 def cdr_header(data: bytes | memoryview) -> tuple[int, str] | None:
     """The ``header.stamp`` (ns) and ``frame_id`` of a message that starts with a
     std_msgs/Header, without decoding it.
@@ -521,7 +514,7 @@ def cdr_header(data: bytes | memoryview) -> tuple[int, str] | None:
 
 
 def header_first(typename: str) -> bool:
-    """Whether a type's CDR form starts with a std_msgs/Header (see :func:`cdr_frame_id`)."""
+    """Whether a type's CDR form starts with a std_msgs/Header (see :func:`cdr_header`)."""
     return typename in _HEADER_FIRST
 
 

@@ -258,12 +258,17 @@ class _Recorded(dict[str, Any]):
         return dict(self)
 
 
+def _named(name: str, topic: str | None) -> str:
+    """A sensor as messages name it: ``laser (/scan)``."""
+    return f"{name} ({topic})" if topic else name
+
+
 def _silence(name: str, h: Any, topic: str | None) -> str | None:
     """Why sensor ``name`` put nothing into its grid, or None if it put something.
 
     ``h`` is its :class:`SensorHealth`, or the camera's ``CameraHealth``.
     """
-    on = f"{name} ({topic})" if topic else name
+    on = _named(name, topic)
     if not isinstance(h, SensorHealth):
         if h.used:
             return None
@@ -317,8 +322,8 @@ def _check_evidence(
     for name, h in sensors.items():
         if name in silent:
             continue
+        on = _named(name, topics.get(name))
         if isinstance(h, SensorHealth) and h.readings.outside > OUTSIDE_WARN * h.readings.used:
-            on = f"{name} ({topics[name]})" if topics.get(name) else name
             log.warning(
                 "%s: %d of %d %s hits lie beyond the grid (only their beams up to its edge are "
                 "mapped); set grid.extent_range (the grid spans the poses plus it), or "
@@ -327,7 +332,6 @@ def _check_evidence(
             )  # fmt: skip
         total = int(h.as_dict()["readings"]) if isinstance(h, SensorHealth) else int(h.messages)
         if total and h.pose_gap > POSE_GAP_WARN * total:
-            on = f"{name} ({topics[name]})" if topics.get(name) else name
             log.warning(
                 "%s: %d of %d %s readings (%.0f %%) have no pose within poses.max_gap of their "
                 "stamp and were skipped; check the pose source with occfuse info (a sparse "

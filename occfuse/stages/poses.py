@@ -21,7 +21,7 @@ from typing import Any
 import numpy as np
 
 from occfuse.core.poses import ConstantTrack, PoseTrack
-from occfuse.core.tf import Edge, TfBuilder, TfTrack, TfTree
+from occfuse.core.tf import TfBuilder, TfTrack, TfTree
 from occfuse.errors import LogFormatError, UsageError
 from occfuse.io.logs import DEFAULT_TOPICS, LogReader, TopicInfo, avoided
 from occfuse.stages.build_config import MountSection, PoseSection
@@ -305,29 +305,6 @@ def _track(
         raise LogFormatError(f"poses on {topic}: {err}", reader.path) from err
 
 
-def _through_flips(chain: list[tuple[Edge, bool]]) -> tuple[float, float, float]:
-    """A static chain's planar pose where some frames hang upside down: each edge is a turn by
-    its yaw after, when flipped, a mirror of y (what roll or pitch 180 degrees does to the
-    plane), so a frame below a flipped one turns the other way (``x, y, yaw`` of the end)."""
-    x = y = yaw = 0.0
-    mirror = False
-    for edge, inverted in chain:
-        ex, ey, eyaw = (float(v) for v in edge.poses[0])
-        if inverted:  # the inverse of t, R(yaw) F: -(R F)^-1 t, and (R F)^-1 (F R F = R^-1)
-            c, sn = math.cos(eyaw), math.sin(eyaw)
-            if edge.flipped:  # (R F)^-1 = R F
-                ex, ey = -(c * ex + sn * ey), -(sn * ex - c * ey)
-            else:
-                ex, ey, eyaw = -(c * ex + sn * ey), sn * ex - c * ey, -eyaw
-        if mirror:
-            ey, eyaw = -ey, -eyaw
-        c, sn = math.cos(yaw), math.sin(yaw)
-        x, y = x + c * ex - sn * ey, y + sn * ex + c * ey
-        yaw = math.remainder(yaw + eyaw, math.tau)
-        mirror ^= edge.flipped
-    return x, y, yaw
-
-
 class Mounts:
     """Sensor frame -> (x, y, yaw) on the base frame: the config's, or the TF tree's.
 
@@ -404,8 +381,6 @@ class Mounts:
                     f"the {frame} frame moves on {self.base} (dynamic transform {e.parent} -> "
                     f"{e.child}): occfuse maps sensors fixed on the robot"
                 )
-            if any(e.flipped for e, _ in chain):  # a frame upside down on the way
-                return _through_flips(chain), None
             return self.tree.static_pose(self.base, frame), None
         if edge is not None and edge.static:
             log.warning(

@@ -319,11 +319,14 @@ def test_normalise_type_name(name: str, want: str) -> None:
     assert dec.normalise_type_name(name) == want
 
 
-def test_cdr_frame_id_reads_the_header_without_decoding(occfuse_log: Path) -> None:
+def test_cdr_header_reads_the_header_without_decoding(occfuse_log: Path) -> None:
     with LogReader(occfuse_log) as log:
         raws = list(log.raw_messages(["/scan", "/sonar", "/camera/image_raw"]))
+        decoded = [m for _, m in log.read(["/scan", "/sonar", "/camera/image_raw"])]
     assert all(dec.header_first(r.msgtype) for r in raws)
-    assert [dec.cdr_frame_id(r.data) for r in raws] == [
+    heads = [dec.cdr_header(r.data) for r in raws]
+    assert [h[0] for h in heads if h] == [m.stamp_ns for m in decoded]
+    assert [h[1] for h in heads if h] == [
         "laser",
         "sonar_0",
         "laser",
@@ -333,7 +336,7 @@ def test_cdr_frame_id_reads_the_header_without_decoding(occfuse_log: Path) -> No
         "camera",
     ]
     assert not dec.header_first("tf2_msgs/msg/TFMessage")
-    assert dec.cdr_frame_id(b"\x00\x01") is None
+    assert dec.cdr_header(b"\x00\x01") is None
 
 
 def test_decode_image_rejects_bad_bytes() -> None:

@@ -186,10 +186,10 @@ def test_ros1_laserscan_decode_matches_rosbags(tmp_path: Path) -> None:
         assert isinstance(scan, LaserScan)
         np.testing.assert_array_equal(scan.ranges, m.ranges)
         assert scan.stamp_ns == m.header.stamp.sec * S + m.header.stamp.nanosec
-        assert dec.cdr_frame_id(raw.data) == m.header.frame_id == "laser"
+        assert dec.cdr_header(raw.data) == (scan.stamp_ns, "laser") and m.header.frame_id == "laser"
 
 
-def test_frame_id_of_cdr_and_ros1_headers() -> None:
+def test_stamp_and_frame_id_of_cdr_and_ros1_headers() -> None:
     cdr, ros1 = humble_store(), ros1_store()
     for i, frame in [(0, "laser"), (256, "l"), (1, ""), (70000, "sonar_12")]:
         items = [it for it in scan_items(1) if it.topic == "/scan"]
@@ -215,8 +215,8 @@ def test_frame_id_of_cdr_and_ros1_headers() -> None:
         header_seq = i.to_bytes(4, "little")
         data1 = header_seq + bytes(data1[4:])
         data2 = cdr.serialize_cdr(ros_message(rosbags_mk(cdr), it), it.msgtype)
-        assert dec.cdr_frame_id(data1) == frame
-        assert dec.cdr_frame_id(data2) == frame
+        assert dec.cdr_header(data1) == (scan.stamp_ns, frame)
+        assert dec.cdr_header(data2) == (scan.stamp_ns, frame)
 
 
 # ---------------------------------------------------------------------------------------------
