@@ -18,8 +18,9 @@ Examples:
   occfuse plan fused.npz --start 1,1 --goal 3,7 -o - | occfuse evaluate - --pattern P.npz
 
 \b
-Safety (eq. 28-29): the minimum and average distance from the path to the nearest pattern
-obstacle, in metres and in cells of --cell-size (the paper's 10 cm); collision when the minimum
+Safety (eq. 28-29): the minimum and average distance from the path (sampled every half pattern
+cell, each sample where it lies) to the nearest pattern obstacle cell's centre, in metres and in
+cells of --cell-size (the paper's 10 cm); collision when the minimum
 is below the robot radius, below_diameter the paper's criterion. With --grid: confusion counts,
 F1 and IoU of occupied cells within --tolerance cells, Cohen's kappa, coverage, the share of
 pattern obstacles the grid calls free, cross-entropy, all on the pattern's cells (the grid is

@@ -18,12 +18,14 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 from scipy import ndimage
+from scipy.spatial import cKDTree
 
 from occfuse.core.grid import cell_floor
 from occfuse.core.polyline import densify
 
 OCCUPIED = 0.65
 FREE = 0.35
+_FOUR_CONN = ndimage.generate_binary_structure(2, 1)
 
 
 @dataclass(frozen=True)
@@ -140,38 +142,71 @@ class PathSafety:
         return asdict(self)
 
 
-def clearance_map(pattern_occupied: np.ndarray, resolution: float) -> np.ndarray:
-    """Distance (m) from each cell centre to the nearest pattern obstacle's centre; 0 on one."""
-    if not pattern_occupied.any():
-        return np.full(pattern_occupied.shape, np.inf)
-    return ndimage.distance_transform_edt(~pattern_occupied) * resolution
+class Clearance:
+    """Distance (m) from points of the world to the nearest obstacle cell centre of a pattern.
+
+    A point is measured where it is, not at the centre of the pattern cell it falls in: a path
+    planned on 10 cm cells runs along the corners of a 5 cm pattern's cells, and snapping it to
+    a cell centre shifted it by half a pattern cell in both axes, so that the same door passed
+    at the same distance from either jamb scored 0.50 m on one side and 0.45 m on the other. A
+    point in an obstacle cell, or outside the pattern, has clearance 0 (``cell_floor`` decides
+    the cell of a point on a border). The nearest obstacle centre of a point outside the
+    obstacles is always on the obstacles' rim (a cell with a free 4-neighbour: from an inner
+    one, the neighbour towards the point is nearer), so only the rim goes into the k-d tree.
+    """
+
+    def __init__(
+        self, occupied: np.ndarray, origin: tuple[float, float], resolution: float
+    ) -> None:
+        self.occupied = np.asarray(occupied, bool)
+        self.origin = (float(origin[0]), float(origin[1]))
+        self.resolution = float(resolution)
+        inner = ndimage.binary_erosion(self.occupied, _FOUR_CONN, border_value=1)
+        rows, cols = np.nonzero(self.occupied & ~inner)
+        centres = np.column_stack(
+            [
+                self.origin[0] + (cols + 0.5) * self.resolution,
+                self.origin[1] + (rows + 0.5) * self.resolution,
+            ]
+        )
+        self._tree = cKDTree(centres) if len(centres) else None
+
+    def at(self, points: np.ndarray) -> np.ndarray:
+        """Clearance (m) of each of ``points`` (n, 2) in the world; ``inf`` without obstacles."""
+        pts = np.asarray(points, float).reshape(-1, 2)
+        cols = cell_floor((pts[:, 0] - self.origin[0]) / self.resolution).astype(int)
+        rows = cell_floor((pts[:, 1] - self.origin[1]) / self.resolution).astype(int)
+        h, w = self.occupied.shape
+        inside = (rows >= 0) & (rows < h) & (cols >= 0) & (cols < w)
+        clear = np.zeros(len(pts))
+        inside[inside] = ~self.occupied[rows[inside], cols[inside]]
+        if self._tree is None:
+            clear[inside] = np.inf
+        elif inside.any():
+            clear[inside] = self._tree.query(pts[inside])[0]
+        return clear
 
 
 def path_safety(
     points: np.ndarray,
-    clearance: np.ndarray,
-    origin: tuple[float, float],
-    resolution: float,
+    clearance: Clearance,
     robot_radius: float,
     cell_size: float = 0.1,
 ) -> PathSafety:
     """Safety of a path (eq. 28: minimum, eq. 29: average clearance) on a pattern grid.
 
     ``points`` (n, 2) are the path's waypoints in the world (m); the path is sampled every half
-    pattern cell between them so that it cannot step over a thin obstacle. ``clearance`` is
-    :func:`clearance_map` of the pattern. A sample outside the pattern has clearance 0. The
-    average is the mean over the samples (the printed eq. 29 divides a sum of n + 1 terms by n).
+    pattern cell between them so that it cannot step over a thin obstacle, and each sample is
+    measured by ``clearance`` (see :class:`Clearance`: 0 in an obstacle or outside the pattern).
+    The average is the mean over the samples (the printed eq. 29 divides a sum of n + 1 terms by
+    n).
     """
     pts = np.asarray(points, float).reshape(-1, 2)
     if pts.shape[0] == 0:
         nan = math.nan
         return PathSafety(False, nan, nan, nan, nan, 0.0, 0, False, False, cell_size)
-    samples = densify(pts, resolution / 2.0)
-    cols = cell_floor((samples[:, 0] - origin[0]) / resolution).astype(int)
-    rows = cell_floor((samples[:, 1] - origin[1]) / resolution).astype(int)
-    inside = (rows >= 0) & (rows < clearance.shape[0]) & (cols >= 0) & (cols < clearance.shape[1])
-    d = np.zeros(samples.shape[0])
-    d[inside] = clearance[rows[inside], cols[inside]]
+    samples = densify(pts, clearance.resolution / 2.0)
+    d = clearance.at(samples)
     seg = np.diff(pts, axis=0)
     length = float(np.hypot(seg[:, 0], seg[:, 1]).sum()) if len(pts) > 1 else 0.0
     lo, avg = float(d.min()), float(d.mean())

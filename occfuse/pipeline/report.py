@@ -350,16 +350,12 @@ def _collisions(xy: np.ndarray, pattern: Any, radius: float) -> np.ndarray:
     obstacle of the pattern: where the robot would touch one."""
     if pattern is None or len(xy) < 2:
         return np.zeros((0, 2))
-    from occfuse.core.evaluation import clearance_map
+    from occfuse.core.evaluation import Clearance
     from occfuse.core.polyline import densify
 
     spec = pattern.spec
-    clear = clearance_map(pattern.occupancy > 0.5, spec.resolution_m)
     pts = densify(xy, spec.resolution_m / 2.0)
-    r, c = spec.world_to_cell(pts[:, 0], pts[:, 1])
-    inside = spec.contains(r, c)
-    d = np.zeros(len(pts))
-    d[inside] = clear[r[inside], c[inside]]
+    d = Clearance(pattern.occupancy > 0.5, spec.origin_m, spec.resolution_m).at(pts)
     return pts[d < radius - 1e-9]
 
 

@@ -11,7 +11,7 @@ from typing import Any
 
 import numpy as np
 
-from occfuse.core.evaluation import clearance_map, grid_quality, path_safety
+from occfuse.core.evaluation import Clearance, grid_quality, path_safety
 from occfuse.core.grid import Grid, resample_nearest
 from occfuse.errors import GridError, short_repr
 from occfuse.io import jsonout
@@ -88,16 +88,9 @@ def evaluate(
             path.waypoints_m if path.found else None,
             (path.document.get("grid") or {}).get("frame_id"),
         )
-    clear = clearance_map(pattern.occupancy > 0.5, pattern.spec.resolution_m)
+    clear = Clearance(pattern.occupancy > 0.5, pattern.spec.origin_m, pattern.spec.resolution_m)
     points = path.waypoints_m if path is not None and found else np.zeros((0, 2))
-    safety = path_safety(
-        points,
-        clear,
-        pattern.spec.origin_m,
-        pattern.spec.resolution_m,
-        params.robot_radius,
-        params.cell_size,
-    ).as_dict()
+    safety = path_safety(points, clear, params.robot_radius, params.cell_size).as_dict()
     result = EvaluateResult(path_name, pattern_name, params, safety, warnings=warnings)
     if grid is not None:
         check_grid_against_pattern(pattern, pattern_name, grid, grid_name or "")

@@ -313,10 +313,16 @@ def test_table1_agrees_with_the_paper_in_29_of_36_cells(table1_run: tuple[dict, 
     }
 
 
+SAME_SAFETY_CELLS = 0.05
+"""Safety values closer than this (5 mm in 10 cm cells, a tenth of a pattern cell) are equal:
+the samples of two paths that keep the same distance lie at other points of the pattern's
+cells (5.75 and 5.755 cells, 0.5 mm apart, print as 5.7 and 5.8)."""
+
+
 def shortfalls(rows: dict, variants: tuple[str, ...] = OURS) -> set[tuple[str, str]]:
-    """Our method passes every column with the given sensor sets (asserted), and the
-    three-sensor variant is at least as safe as sonar+laser (asserted); returned: the (variant,
-    column) where a variant is less safe than the best paper row there."""
+    """The given variants of our method pass every column (asserted), and the three-sensor
+    variant is at least as safe as sonar+laser (asserted); returned: the (variant, column)
+    where a variant is less safe than the best paper row there."""
     from occfuse.pipeline.report import PAPER_TABLE1
 
     short = set()
@@ -327,7 +333,7 @@ def shortfalls(rows: dict, variants: tuple[str, ...] = OURS) -> set[tuple[str, s
         )
         for ours in variants:
             assert usable(rows, ours, situation), (ours, situation)
-            if min_safety(rows, ours, situation) < best - 1e-9:
+            if min_safety(rows, ours, situation) < best - SAME_SAFETY_CELLS:
                 short.add((ours, situation))
         three, two = OURS[2], OURS[0]
         assert min_safety(rows, three, situation) >= min_safety(rows, two, situation) - 1e-9
@@ -336,18 +342,15 @@ def shortfalls(rows: dict, variants: tuple[str, ...] = OURS) -> set[tuple[str, s
 
 @pytest.mark.slow
 def test_our_method_is_at_least_as_safe_as_the_papers_best(table1: dict) -> None:
-    """Every column, with every sensor set; as safe as the best paper row but in the doorway
-    (4.5 cells against the one-grid sonar+laser row's 5.0: the paths leave the door at a
-    slightly different angle) and camera+sonar at the low obstacles (6.0 against 6.5, which
-    the paper rows reach by blowing the box up with sonar blur; see README)."""
-    assert shortfalls(table1) == {
-        (OURS[0], "doorway"),
-        (OURS[1], "doorway"),
-        (OURS[2], "doorway"),
-        (OURS[1], "low_obstacles"),
-    }
-    assert min_safety(table1, OURS[0], "doorway") == pytest.approx(4.5)
-    assert min_safety(table1, "sonar+laser, one grid", "doorway") == pytest.approx(5.0)
+    """Every column, with every sensor set; as safe as the best paper row but camera+sonar at
+    the low obstacles (6.0 against 6.8, which the paper rows reach by blowing the box up with
+    sonar blur; see README)."""
+    assert shortfalls(table1) == {(OURS[1], "low_obstacles")}
+    # the door, passed at the same distance from either jamb, scores the same (it scored 4.5
+    # for ours and 5.0 for the one-grid sonar+laser row while paths were measured at the
+    # centre of the pattern cell each sample fell in)
+    for method in (*OURS, "laser", "sonar+laser, one grid", "camera"):
+        assert min_safety(table1, method, "doorway") == pytest.approx(4.75), method
 
 
 def building_table(tmp_path: Path, config: str, world: str) -> tuple[dict, str]:
@@ -390,7 +393,13 @@ def test_the_findings_in_a_third_building(tmp_path: Path) -> None:
     """The corridor of configs/worlds/corridor.yaml: what holds there (README says what not)."""
     rows, md = building_table(tmp_path, "third-building", "corridor")
     check_headline_findings(rows)
-    # every column with every sensor set (the oblique door too: 4.0 cells with camera+sonar)
+    # with sonar+laser and all three sensors: every column, as safe as the best paper row
     assert shortfalls(rows, (OURS[0], OURS[2])) == set()
-    assert shortfalls(rows) == {(OURS[1], s) for s in COLUMNS}  # the camera's, below (README)
-    assert "Agreement with the paper: 27 of 36" in md
+    # camera+sonar passes the normal and low-obstacle columns, below the best row (README)
+    for situation in ("normal", "low_obstacles"):
+        assert usable(rows, OURS[1], situation)
+        assert min_safety(rows, OURS[1], situation) < min_safety(rows, OURS[0], situation)
+    # and fails the oblique door by a quarter cell, with the camera's own grid (README)
+    assert min_safety(rows, OURS[1], "doorway") == pytest.approx(3.75)
+    assert min_safety(rows, "camera", "doorway") == pytest.approx(3.75)
+    assert "Agreement with the paper: 28 of 36" in md
