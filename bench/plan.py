@@ -12,7 +12,8 @@ safe distance of 0.5 m, as in ``occfuse plan``'s defaults) it builds
 
 plans from one corner to the opposite one and prints wall time, peak memory, whether a path
 was found (from connectivity) and whether the paper's rule ``U(start) > 0`` would say so, the
-path (cells, length, minimum and mean clearance, cells added by search after a stall), the
+path (waypoints, length, minimum and mean clearance at the waypoints' cells, cells added by
+search after a stall), the
 solver's iterations and the smallest U, for ``exact``, ``fast`` and the paper's Gauss-Seidel
 (``paper-gs``, vectorised, iterations = grid size), and for the peer:
 
@@ -197,7 +198,7 @@ def _run(
     lu = result.log_potential
     low = float(lu[np.isfinite(lu)].min()) / np.log(10)
     rule = bool(np.isfinite(lu[start]))  # the paper's rule: a path iff U(start) > 0
-    path = result.path
+    path = result.point_cells  # the cell of each waypoint (half a cell apart, along the gradient)
     clear = result.grid.clearance_m[path[:, 0], path[:, 1]] if len(path) else np.array([np.nan])
     queue.put(
         (wall, peak, result.found, rule, len(path), result.length_m, clear.min(), clear.mean())
@@ -241,7 +242,7 @@ def main() -> None:
     args = ap.parse_args()
     print(
         f"{'grid':>12} {'solver':>9} {'time s':>8} {'peak GB':>8} {'found':>6} {'U(s)>0':>6} "
-        f"{'cells':>7} {'length m':>9} {'min cl m':>8} {'mean cl':>8} {'search':>6} "
+        f"{'points':>7} {'length m':>9} {'min cl m':>8} {'mean cl':>8} {'search':>6} "
         f"{'iters':>6} {'min log10 U':>12}"
     )
     for kind in args.kinds:

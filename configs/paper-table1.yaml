@@ -44,6 +44,7 @@ stages:
     robot_radius: 0.2             # the paper's robot: 4 cells across
     safe_distance: 0.3
     solver: exact
+    path: gradient                # along the field's gradient (cells: 8-neighbour steps)
   evaluate:
     robot_radius: 0.2
     cell_size: 0.1                # safety reported in 10 cm cells, as in Table I

@@ -50,6 +50,7 @@ stages:
     robot_radius: 0.2
     safe_distance: 0.3
     solver: exact
+    path: gradient                # along the field's gradient (cells: 8-neighbour steps)
   evaluate:
     robot_radius: 0.2
     cell_size: 0.1

@@ -9,7 +9,7 @@ import click
 
 from occfuse.cli.options import FiniteFloatRange, overwrite_opt, shown
 from occfuse.cli.progress import progress
-from occfuse.core.planning import FREE, OCCUPIED, SOLVERS
+from occfuse.core.planning import FREE, OCCUPIED, PATHS, SOLVERS
 
 log = logging.getLogger(__name__)
 
@@ -44,6 +44,8 @@ softened over --safe-distance (eq. 26; 0 gives the plain harmonic field of eq. 2
 Solvers: exact (the true field, unlimited range; default), fast (exact on a tube around a
 coarse plan, for large maps), paper-gs (the paper's Gauss-Seidel, iterations = grid size).
 Without --potential, exact and fast solve only as far as the path needs (the same path).
+The path follows the field's gradient (waypoints half a cell apart); --path cells steps to
+the 8-neighbour of largest U as the paper does (cell centres; it cuts no corner).
 Exit code 3 when start and goal are not connected (PATH.json then says found: false).
 On a terminal a progress bar shows the solve.
 GRID - reads a grid .npz from standard input; -o - writes the path JSON to standard
@@ -90,6 +92,15 @@ output (the summary line goes to stderr), e.g.
     default="exact",
     show_default=True,
     help="How the potential is computed.",
+)
+@click.option(
+    "--path",
+    "path_kind",
+    type=click.Choice(list(PATHS)),
+    default="gradient",
+    show_default=True,
+    help="Follow the potential's gradient (waypoints half a cell apart), or step to the "
+    "8-neighbour of largest U (cell centres).",
 )
 @click.option(
     "--unknown",
@@ -146,6 +157,7 @@ def plan(
     robot_radius: float,
     safe_distance: float,
     solver: str,
+    path_kind: str,
     unknown: str,
     occupied: float,
     free_: float,
@@ -167,6 +179,7 @@ def plan(
         free=free_,
         unknown=unknown,  # type: ignore[arg-type]
         solver=solver,
+        path=path_kind,
     )
     outputs = PlanOutputs(output, csv, png, potential, overwrite, mcap_out)
     with progress("planning", total=1.0) as update:
@@ -177,7 +190,8 @@ def plan(
     clear = doc["min_clearance_m"]  # None on a grid without obstacles
     clearance = f"{clear:.3f} m" if clear is not None else "unbounded (no obstacle in the grid)"
     click.echo(
-        f"path: {len(result.path)} cells, {doc['length_m']:.2f} m, min clearance "
+        f"path: {len(result.points)} {'waypoints' if path_kind == 'gradient' else 'cells'}, "
+        f"{doc['length_m']:.2f} m, min clearance "
         f"{clearance} ({solver}, {result.iterations} iterations); wrote {shown(output)}",
         err=True,
     )

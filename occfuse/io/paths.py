@@ -2,10 +2,11 @@
 
 ``path.json`` (docs/ARCHITECTURE.md) holds ``found``, ``start`` and ``goal`` (the world
 point asked for, in metres, and its cell ``[row, col]``), the waypoints in world coordinates
-(cell centres) and cells, the solver and its parameters, ``iterations``, ``length_m``,
-``min_clearance_m`` (smallest distance of a path cell's centre to an obstacle cell's centre in
-the planning grid), warnings, and the input grid with its SHA-256. The CSV has a header
-``x,y`` and one waypoint per line. Every file is written atomically.
+and the cell each lies in (half a cell apart along the field's gradient; cell centres with
+``path: cells``), the solver and its parameters (``path`` among them), ``iterations``,
+``length_m``, ``min_clearance_m`` (smallest distance of a waypoint's cell centre to an
+obstacle cell's centre in the planning grid), warnings, and the input grid with its SHA-256.
+The CSV has a header ``x,y`` and one waypoint per line. Every file is written atomically.
 
 Images follow the grid PNG convention: one pixel per cell, the top image row is the highest y.
 The overlay is the grid in gray (``255 · (1 − P)``) with the cells the robot's radius blocks
@@ -70,7 +71,7 @@ def path_document(
     A pure function of the plan: the same grid and parameters give the same bytes, from
     ``occfuse plan`` and from ``occfuse run`` alike (the planning time is not in it).
     """
-    x, y = spec.cell_to_world(result.path[:, 0], result.path[:, 1])
+    x, y = spec.cell_to_world(result.points[:, 0], result.points[:, 1])
     params = {k: v for k, v in asdict(result.params).items() if k != "solver"}
     return {
         "format": FORMAT,
@@ -91,7 +92,10 @@ def path_document(
             "origin_m": list(spec.origin_m),
             "shape": list(spec.shape),
         },
-        "waypoints": {"world_m": np.round(np.c_[x, y], 9).tolist(), "cells": result.path.tolist()},
+        "waypoints": {
+            "world_m": np.round(np.c_[x, y], 9).tolist(),
+            "cells": result.point_cells.tolist(),
+        },
     }
 
 

@@ -74,6 +74,7 @@ class PlanStage:
     robot_radius: float = 0.2
     safe_distance: float = 0.3
     solver: str = "exact"
+    path: str = "gradient"  # along the potential's gradient, or "cells" (8-neighbour steps)
     unknown_is_obstacle: bool = True
 
 
@@ -299,7 +300,7 @@ def _check_method(method: Method, key: str, pipe: Pipeline, source: Any) -> None
 def _check_stages(stages: Stages, source: Any) -> None:
     """The stages' numbers and choices, and the build config, as the jobs would check them."""
     from occfuse.core.fusion.methods import FusionSection
-    from occfuse.core.planning import SOLVERS
+    from occfuse.core.planning import PATHS, SOLVERS
     from occfuse.stages.build_config import BuildConfig
 
     def need(ok: bool, key: str, what: str, hint: str) -> None:
@@ -336,6 +337,12 @@ def _check_stages(stages: Stages, source: Any) -> None:
         "plan.solver",
         f"{short_repr(pl.solver)} is not a solver",
         f"use one of {', '.join(SOLVERS)}",
+    )
+    need(
+        pl.path in PATHS,
+        "plan.path",
+        f"{short_repr(pl.path)} is not a kind of path",
+        f"use one of {', '.join(PATHS)}",
     )
     need(
         ev.robot_radius >= 0,

@@ -145,6 +145,7 @@ def _plan(job: Job, grid_file: Path, params: dict[str, Any], out: Path) -> dict[
         robot_radius_m=params["robot_radius"],
         safe_distance_m=params["safe_distance"],
         solver=params["solver"],
+        path=params["path"],
         unknown="obstacle" if params["unknown_is_obstacle"] else "free",
     )
     outputs = PlanOutputs(

@@ -163,11 +163,11 @@ def write_plan(result: PlanResult, grid: Grid, outputs: PlanOutputs) -> None:
     to_stdout = is_stdio(outputs.output)
     if not to_stdout:
         write_path_json(outputs.output, result.document, outputs.overwrite)
-    x, y = grid.spec.cell_to_world(plan_.path[:, 0], plan_.path[:, 1])
+    x, y = grid.spec.cell_to_world(plan_.points[:, 0], plan_.points[:, 1])
     if outputs.csv is not None:
         write_path_csv(outputs.csv, np.c_[x, y], outputs.overwrite)
     if outputs.png is not None:
-        pixels = overlay_pixels(grid.occupancy, plan_.grid, plan_.path)
+        pixels = overlay_pixels(grid.occupancy, plan_.grid, plan_.point_cells)
         write_png(outputs.png, pixels, outputs.overwrite)
     if outputs.potential is not None:
         write_png(outputs.potential, potential_pixels(plan_.log_potential), outputs.overwrite)

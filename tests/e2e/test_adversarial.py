@@ -183,6 +183,7 @@ def test_an_output_name_over_255_bytes_is_a_usage_error(tmp_path: Path) -> None:
             "stages.build-grid.resolution",
         ),
         ({"label": "m", "sensors": ["laser"]}, {"plan": {"solver": "magic"}}, "stages.plan.solver"),
+        ({"label": "m", "sensors": ["laser"]}, {"plan": {"path": "smooth"}}, "stages.plan.path"),
         (
             {"label": "m", "sensors": ["laser"]},
             {"plan": {"safe_distance": -1}},

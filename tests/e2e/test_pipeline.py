@@ -336,21 +336,18 @@ def shortfalls(rows: dict, variants: tuple[str, ...] = OURS) -> set[tuple[str, s
             if min_safety(rows, ours, situation) < best - SAME_SAFETY_CELLS:
                 short.add((ours, situation))
         three, two = OURS[2], OURS[0]
-        assert min_safety(rows, three, situation) >= min_safety(rows, two, situation) - 1e-9
+        assert min_safety(rows, three, situation) >= (
+            min_safety(rows, two, situation) - SAME_SAFETY_CELLS
+        )
     return short
 
 
 @pytest.mark.slow
 def test_our_method_is_at_least_as_safe_as_the_papers_best(table1: dict) -> None:
-    """Every column, with every sensor set; as safe as the best paper row but camera+sonar at
-    the low obstacles (6.0 against 6.8, which the paper rows reach by blowing the box up with
-    sonar blur; see README)."""
-    assert shortfalls(table1) == {(OURS[1], "low_obstacles")}
-    # the door, passed at the same distance from either jamb, scores the same (it scored 4.5
-    # for ours and 5.0 for the one-grid sonar+laser row while paths were measured at the
-    # centre of the pattern cell each sample fell in)
-    for method in (*OURS, "laser", "sonar+laser, one grid", "camera"):
-        assert min_safety(table1, method, "doorway") == pytest.approx(4.75), method
+    """Every column, with every sensor set; as safe as the best paper row but camera+sonar in
+    the doorway (5.18 cells against 5.25, 7 mm; see README)."""
+    assert shortfalls(table1) == {(OURS[1], "doorway")}
+    assert min_safety(table1, OURS[1], "doorway") > min_safety(table1, "camera", "doorway") - 0.1
 
 
 def building_table(tmp_path: Path, config: str, world: str) -> tuple[dict, str]:
@@ -371,9 +368,10 @@ def building_table(tmp_path: Path, config: str, world: str) -> tuple[dict, str]:
 
 
 def check_headline_findings(rows: dict) -> None:
-    """The laser alone collides at the low obstacles, the sonar alone fails at the door, and
-    sonar+laser in two grids with filtration and different accuracy passes everywhere."""
-    assert not ok(rows, "laser", "low_obstacles")
+    """The laser alone fails at the low obstacles (in the lab its path passes 0.33 m from a
+    crate's centre: no collision, but below the diameter), the sonar alone fails at the door,
+    and sonar+laser in two grids with filtration and different accuracy passes everywhere."""
+    assert not usable(rows, "laser", "low_obstacles")
     assert not usable(rows, "sonar", "doorway")
     for situation in COLUMNS:
         assert usable(rows, "sonar+laser, two grids and filtration, different accuracy", situation)
@@ -384,7 +382,8 @@ def test_the_findings_hold_in_a_second_building(tmp_path: Path) -> None:
     """The lab of configs/worlds/lab.yaml, its logs simulated here, the same matrix."""
     rows, md = building_table(tmp_path, "second-building", "lab")
     check_headline_findings(rows)
-    assert shortfalls(rows) == set()  # as safe as the best paper row everywhere
+    # as safe as the best paper row everywhere but camera+sonar at the door (README)
+    assert shortfalls(rows) == {(OURS[1], "doorway")}
     assert len(disagreements(rows)) <= 6 and "Agreement with the paper: 30 of 36" in md
 
 
@@ -393,13 +392,11 @@ def test_the_findings_in_a_third_building(tmp_path: Path) -> None:
     """The corridor of configs/worlds/corridor.yaml: what holds there (README says what not)."""
     rows, md = building_table(tmp_path, "third-building", "corridor")
     check_headline_findings(rows)
-    # with sonar+laser and all three sensors: every column, as safe as the best paper row
-    assert shortfalls(rows, (OURS[0], OURS[2])) == set()
-    # camera+sonar passes the normal and low-obstacle columns, below the best row (README)
-    for situation in ("normal", "low_obstacles"):
-        assert usable(rows, OURS[1], situation)
-        assert min_safety(rows, OURS[1], situation) < min_safety(rows, OURS[0], situation)
-    # and fails the oblique door by a quarter cell, with the camera's own grid (README)
-    assert min_safety(rows, OURS[1], "doorway") == pytest.approx(3.75)
-    assert min_safety(rows, "camera", "doorway") == pytest.approx(3.75)
-    assert "Agreement with the paper: 28 of 36" in md
+    # every column with every sensor set, below the best paper row in four (README)
+    assert shortfalls(rows) == {
+        (OURS[1], "normal"),
+        (OURS[1], "doorway"),  # 4.26 cells, where a plan on the 5 cm pattern keeps 4.47
+        (OURS[0], "low_obstacles"),
+        (OURS[2], "low_obstacles"),
+    }
+    assert "Agreement with the paper: 27 of 36" in md

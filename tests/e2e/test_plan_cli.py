@@ -78,7 +78,11 @@ def test_plan_writes_path_csv_and_images(tmp_path: Path) -> None:
     back = read_path_json(out)
     spec = load_grid(DOORWAY).spec
     x, y = spec.cell_to_world(back.cells[:, 0], back.cells[:, 1])
-    np.testing.assert_allclose(back.waypoints_m, np.c_[x, y], atol=1e-9)
+    # along the gradient: each waypoint in its cell, half a cell from the next
+    assert np.abs(back.waypoints_m - np.c_[x, y]).max() <= 0.5 * spec.resolution_m + 1e-9
+    assert np.hypot(*np.diff(back.waypoints_m, axis=0).T).max() <= 1.5 * spec.resolution_m
+    np.testing.assert_allclose(back.waypoints_m[[0, -1]], np.c_[x, y][[0, -1]], atol=1e-9)
+    assert doc["parameters"]["path"] == "gradient"
     assert doc["length_m"] > np.hypot(2.0, 6.0)
     np.testing.assert_allclose(read_path_csv(csv), back.waypoints_m, atol=1e-8)
     overlay, potential = cv2.imread(str(png)), cv2.imread(str(pot), cv2.IMREAD_UNCHANGED)

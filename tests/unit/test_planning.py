@@ -485,3 +485,103 @@ def test_every_solver_reports_progress(solver: str) -> None:
     assert all(0.0 < f <= 1.0 for f in fractions)
     assert fractions == sorted(fractions)
     assert len(fractions) >= 2
+
+
+# --- the path along the gradient ------------------------------------------------------------------
+
+
+def assert_valid_points(result: Plan) -> None:
+    """Start to goal, each point in a free cell, steps of at most a diagonal cell, and no
+    corner cut between two points in diagonal cells."""
+    pts, blocked = result.points, result.grid.blocked
+    cells = result.point_cells
+    assert tuple(cells[0]) == result.start and tuple(cells[-1]) == result.goal
+    np.testing.assert_array_equal(pts[[0, -1]], np.array([result.start, result.goal], float))
+    assert not blocked[cells[:, 0], cells[:, 1]].any()
+    assert np.hypot(*np.diff(pts, axis=0).T).max() <= math.sqrt(2) + 1e-9
+    steps = np.diff(cells, axis=0)
+    assert np.abs(steps).max() <= 1
+    diag = np.abs(steps).sum(axis=1) == 2
+    a, s = cells[:-1][diag], steps[diag]
+    assert not blocked[a[:, 0] + s[:, 0], a[:, 1]].any()
+    assert not blocked[a[:, 0], a[:, 1] + s[:, 1]].any()
+
+
+def test_the_gradient_path_goes_straight_where_the_cells_cannot() -> None:
+    """In an open hall far from its walls the field of a point goal is nearly radial: its
+    streamline from a start 30 x 15 cells away is the straight line (33.5 cells), which the
+    8-neighbour ascent can only follow in straight and diagonal runs (36.2 cells)."""
+    occ = np.zeros((121, 161), np.float32)
+    start, goal = (45, 50), (60, 80)
+    result = plan(occ, 1.0, start, goal, CELLS)
+    assert_valid_points(result)
+    line = math.hypot(15, 30)
+    assert result.length_m == pytest.approx(line, rel=0.01)
+    cells = np.hypot(*np.diff(result.path, axis=0).T).sum()
+    assert cells == pytest.approx(15 + 15 * math.sqrt(2), abs=1.0)
+    rel = result.points - np.array(start, float)
+    off = np.abs(rel[:, 0] * 30 - rel[:, 1] * 15) / line  # distance from the straight line
+    assert off.max() < 0.5  # the hall's walls bend the field a little
+    assert "gradient" not in " ".join(result.warnings)
+
+
+def test_the_gradient_path_keeps_the_middle_of_an_oblique_door() -> None:
+    """A wall at 45 degrees with a door 9 cells wide, crossed from a corridor's axis: the
+    gradient path passes farther from the nearer jamb than the cell path does."""
+    n = 80
+    occ = np.zeros((n, n), np.float32)
+    rr, cc = np.mgrid[0:n, 0:n]
+    wall = np.abs(rr + cc - n) <= 1
+    door = np.abs(rr - cc) <= 6  # the door's width along the wall: 13 cells / sqrt(2)
+    occ[wall & ~door] = 1.0
+    params = PlanParams(robot_radius_m=1.0, safe_distance_m=3.0)
+    result = plan(occ, 1.0, (10, 40), (70, 40), params)
+    assert_valid_points(result)
+    clear = result.grid.clearance_m
+    by_cells = clear[result.path[:, 0], result.path[:, 1]].min()
+    cells = result.point_cells
+    assert clear[cells[:, 0], cells[:, 1]].min() > by_cells + 0.5
+    assert result.length_m < np.hypot(*np.diff(result.path, axis=0).T).sum()
+
+
+@pytest.mark.parametrize("kind", ["maze", "boxes", "serpentine"])
+def test_the_gradient_path_is_valid_and_the_same_without_the_full_field(
+    kind: str, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """Every point in a free cell, and the same points whether the field is solved everywhere
+    or only as far as the path needs (many windows: the walk reads only U >= U(start))."""
+    from occfuse.core.planning import harmonic
+
+    monkeypatch.setattr(harmonic, "_NEW_CELLS", 200)
+    occ = {"maze": maze(8), "boxes": room_with_boxes(3), "serpentine": serpentine(3, 30, 5)}[kind]
+    start, goal = far_ends(occ)
+    middle = tuple(int(v) for v in np.argwhere(occ < 0.5)[len(np.argwhere(occ < 0.5)) // 2])
+    for a, b in ((start, goal), (middle, goal), (start, middle)):
+        full = plan(occ, 1.0, a, b, CELLS, full_field=True)
+        part = plan(occ, 1.0, a, b, CELLS, full_field=False)
+        assert_valid_points(full)
+        np.testing.assert_array_equal(full.points, part.points)
+        assert part.iterations <= full.iterations
+
+
+def test_the_walk_falls_back_to_the_cells_where_it_stalls() -> None:
+    """A field with a false summit beside the route (not a harmonic one): the walk climbs it,
+    stalls there, and the path is the ascent's cells."""
+    from occfuse.core.planning.gradient import gradient_path
+
+    free = np.ones((20, 20), bool)
+    rr, cc = np.mgrid[0:20, 0:20]
+    log_u = -np.hypot(rr - 10, cc - 18) + 6.0 * np.exp(-(np.hypot(rr - 10, cc - 6) ** 2) / 4)
+    cells = np.array([[10, c] for c in range(2, 19)])
+    points, along = gradient_path(log_u, free, cells)
+    assert not along
+    np.testing.assert_array_equal(points, cells.astype(float))
+
+
+def test_cells_paths_are_the_ascent_and_the_kind_is_checked() -> None:
+    occ = room_with_boxes(1)
+    start, goal = far_ends(occ)
+    result = plan(occ, 1.0, start, goal, PlanParams(robot_radius_m=0.0, path="cells"))
+    np.testing.assert_array_equal(result.points, result.path.astype(float))
+    with pytest.raises(UsageError, match="path kind"):
+        PlanParams(path="smooth")

@@ -40,15 +40,18 @@ and U > 0 exactly on the goal's 4-connected component. Solvers (:data:`SOLVERS`)
     result then carries a warning.
 
 Existence is decided exactly, by the 4-connected components of free cells (the stencil's
-connectivity), never from ``U(start) == 0``. The path climbs by strict ascent to the 8-neighbour
-of largest U (diagonal steps only past two free cells, no corner cutting); if it stalls on a
-plateau it is completed by a breadth-first search to the nearest cell of higher U, so it always
-reaches the goal. The package is pure: numpy and scipy only.
+connectivity), never from ``U(start) == 0``. The ascent climbs to the 8-neighbour of largest U
+(diagonal steps only past two free cells, no corner cutting); if it stalls on a plateau it is
+completed by a breadth-first search to the nearest cell of higher U, so it always reaches the
+goal. The path given (``path="gradient"``, default) follows the field's gradient instead, in
+quarter-cell steps between cell centres, falling back to the ascent where it cannot go on;
+``path="cells"`` is the ascent's. The package is pure: numpy and scipy only.
 
 Modules: :mod:`~occfuse.core.planning.params` (:class:`PlanParams`),
 :mod:`~occfuse.core.planning.obstacles` (thresholds, growing, softening),
 :mod:`~occfuse.core.planning.harmonic` (the exact solve), :mod:`~occfuse.core.planning.ascent`
-(the walk), :mod:`~occfuse.core.planning.solvers` (the solver table) and
+(the walk), :mod:`~occfuse.core.planning.gradient` (the walk along the gradient),
+:mod:`~occfuse.core.planning.solvers` (the solver table) and
 :mod:`~occfuse.core.planning.planner` (:func:`plan`, :class:`Plan`, :func:`cell_of`). This
 ``__init__`` imports nothing: it holds only the plain constants the command line's options need
 at start-up, which must not load numpy or scipy.
@@ -58,5 +61,7 @@ OCCUPIED = 0.65
 """Default threshold: a cell with ``P > OCCUPIED`` is an obstacle."""
 FREE = 0.35
 """Default threshold: a cell with ``P < FREE`` is free (unknown in between)."""
+PATHS = ("gradient", "cells")
+"""How the path follows the field: along its gradient (default) or by 8-neighbour steps."""
 SOLVERS = ("exact", "fast", "paper-gs")
 """The solvers' names, in the order of :data:`occfuse.core.planning.solvers.SOLVERS`."""

@@ -6,7 +6,7 @@ import math
 from dataclasses import dataclass
 from typing import Literal
 
-from occfuse.core.planning import FREE, OCCUPIED, SOLVERS
+from occfuse.core.planning import FREE, OCCUPIED, PATHS, SOLVERS
 from occfuse.errors import UsageError
 
 
@@ -20,6 +20,7 @@ class PlanParams:
     free: float = FREE
     unknown: Literal["obstacle", "free"] = "obstacle"
     solver: str = "exact"
+    path: str = "gradient"
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.robot_radius_m) and self.robot_radius_m >= 0):
@@ -32,3 +33,5 @@ class PlanParams:
             raise UsageError(f"unknown must be 'obstacle' or 'free', got {self.unknown!r}")
         if self.solver not in SOLVERS:
             raise UsageError(f"no solver {self.solver!r}", hint=f"use one of {', '.join(SOLVERS)}")
+        if self.path not in PATHS:
+            raise UsageError(f"no path kind {self.path!r}", hint=f"use one of {', '.join(PATHS)}")

@@ -14,6 +14,7 @@ from numpy.typing import NDArray
 
 from occfuse.core.grid import GridSpec
 from occfuse.core.planning.ascent import ascend
+from occfuse.core.planning.gradient import gradient_path
 from occfuse.core.planning.harmonic import Progress, no_progress
 from occfuse.core.planning.obstacles import Cell, PlanningGrid, components, prepare
 from occfuse.core.planning.params import PlanParams
@@ -32,7 +33,12 @@ class Plan:
     found
         Whether start and goal are connected (then ``path`` runs from start to goal).
     path
-        (n, 2) int64 cells (row, col), start first; empty when not found.
+        (n, 2) int64 cells (row, col) of the 8-neighbour ascent, start first; empty when not
+        found.
+    points
+        (m, 2) float64 the path given, in cell coordinates (row, col; whole numbers are cell
+        centres), start first and goal last: along the field's gradient (``params.path``
+        ``gradient``, see :mod:`~occfuse.core.planning.gradient`) or ``path``'s cells.
     log_potential
         (rows, cols) float64 ``ln U`` with ``U(goal) = 1``; ``-inf`` where U = 0.
     grid
@@ -52,21 +58,29 @@ class Plan:
     iterations: int
     completed_steps: int
     warnings: tuple[str, ...]
+    points: NDArray[np.float64]
+
+    @property
+    def point_cells(self) -> NDArray[np.int64]:
+        """The cell of each of ``points`` (the nearest centre; on a border, the cell above)."""
+        return np.floor(self.points + 0.5).astype(np.int64).reshape(-1, 2)
 
     @property
     def length_m(self) -> float:
-        """Length of the path (sum of its straight and diagonal steps) in metres."""
-        if len(self.path) < 2:
+        """Length of the path (the polyline through ``points``) in metres."""
+        if len(self.points) < 2:
             return 0.0
-        steps = np.hypot(*np.diff(self.path, axis=0).T)
+        steps = np.hypot(*np.diff(self.points, axis=0).T)
         return float(steps.sum() * self.resolution_m)
 
     @property
     def min_clearance_m(self) -> float:
-        """Smallest distance from a path cell to an obstacle cell (centres), in metres."""
-        if len(self.path) == 0:
+        """Smallest distance from the cell of a point of the path to an obstacle cell (centres),
+        in metres."""
+        if len(self.points) == 0:
             return math.nan
-        return float(self.grid.clearance_m[self.path[:, 0], self.path[:, 1]].min())
+        cells = self.point_cells
+        return float(self.grid.clearance_m[cells[:, 0], cells[:, 1]].min())
 
 
 def cell_of(spec: GridSpec, xy: tuple[float, float], name: str) -> Cell:
@@ -150,6 +164,12 @@ def plan(
             f"{params.solver}: the ascent stalled; {completed} cells of the path were "
             "completed by search",
         )
+    points = path.astype(np.float64)
+    if found and params.path == "gradient":
+        points, along = gradient_path(field.log_u, grid.free, path)
+        if not along:
+            notes += (f"{params.solver}: the walk along the gradient stalled; the path is the "
+                      "8-neighbour ascent's",)  # fmt: skip
     return Plan(
         found,
         start,
@@ -162,4 +182,5 @@ def plan(
         field.iterations,
         completed,
         notes,
+        points,
     )
