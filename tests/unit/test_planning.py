@@ -564,6 +564,32 @@ def test_the_gradient_path_is_valid_and_the_same_without_the_full_field(
         assert part.iterations <= full.iterations
 
 
+def test_the_gradient_path_stays_in_the_solved_field() -> None:
+    """A field solved only in a tube (as ``fast``'s, U = 0 beyond it) whose gradient points out
+    of it: the walk takes ascent steps at the tube's edge instead of leaving it, and still
+    reaches the goal (no fallback to the cells)."""
+    from occfuse.core.planning.gradient import gradient_path
+
+    free = np.ones((50, 50), bool)
+    rr, cc = np.mgrid[0:50, 0:50]
+    tube = ((rr >= 8) & (rr <= 12) & (cc <= 32)) | ((cc >= 28) & (cc <= 32) & (rr >= 8))
+    log_u = np.where(tube, -np.hypot(rr - 45, cc - 30), -np.inf)
+    cells = np.array([[10, c] for c in range(2, 31)] + [[r, 30] for r in range(11, 46)])
+    points, along = gradient_path(log_u, free, cells)
+    assert along
+    inside = np.floor(points + 0.5).astype(int)
+    assert tube[inside[:, 0], inside[:, 1]].all()
+    assert tuple(inside[-1]) == (45, 30)
+
+
+def test_fast_paths_follow_the_gradient() -> None:
+    occ = np.kron(room_with_boxes(5), np.ones((6, 6), np.float32))  # 300 x 420: fast coarsens
+    start, goal = far_ends(occ)
+    result = plan(occ, 1.0, start, goal, PlanParams(robot_radius_m=0.0, solver="fast"))
+    assert_valid_points(result)
+    assert not any("gradient" in w for w in result.warnings)
+
+
 def test_the_walk_falls_back_to_the_cells_where_it_stalls() -> None:
     """A field with a false summit beside the route (not a harmonic one): the walk climbs it,
     stalls there, and the path is the ascent's cells."""

@@ -12,11 +12,12 @@ from it) or lies below U(start), normalised, and interpolated bilinearly over th
 the point that are neither; the walk steps a quarter cell along it. Only the field at and
 above U(start) is read: the part ``exact`` settles with or without ``--potential`` (the cells
 it leaves unsolved lie below U(start)), so the path is the same either way. Where the next
-point would lie in a blocked cell, or cut the corner of one, the walk takes one step of the
-ascent instead, from the cell it is in to the 8-neighbour of largest U (as
-:func:`~occfuse.core.planning.ascent.ascend`). Each point lies in a free cell (the nearest
-centre), so the path keeps the robot's configuration space as the cell path does. If the walk
-stalls, loops or comes below U(start), the cell path is used instead.
+point would lie in a blocked cell or one outside that field (beyond ``fast``'s tube, say), or
+cut the corner of a blocked cell, the walk takes one step of the ascent instead, from the cell
+it is in to the 8-neighbour of largest U (as :func:`~occfuse.core.planning.ascent.ascend`).
+Each point lies in a free cell (the nearest centre), so the path keeps the robot's
+configuration space as the cell path does. If the walk stalls, loops or comes below U(start),
+the cell path is used instead.
 """
 
 from __future__ import annotations
@@ -123,15 +124,16 @@ class _Walk:
 
     def step(self, pos: tuple[float, float], here: Cell) -> tuple[tuple[float, float], bool] | None:
         """The next point from ``pos`` (in cell ``here``) and whether it is an ascent step, or
-        None if the walk is stuck. A gradient step into a diagonal neighbour needs both cells
-        beside the corner free, as an ascent step does. A walk that has come below U(start)
-        is stuck."""
+        None if the walk is stuck. A gradient step goes only into a usable cell (else the
+        ascent steps instead: out of ``fast``'s tube, say), and into a diagonal neighbour only
+        with both cells beside the corner free, as an ascent step. A walk that has come below
+        U(start) is stuck."""
         if self._value(*here) is None:
             return None
         nxt = self._along_gradient(pos)
         if nxt is not None:
             r, c = _nearest(nxt)
-            if self._free(r, c) and (
+            if self._value(r, c) is not None and (
                 r == here[0] or c == here[1] or (self._free(r, here[1]) and self._free(here[0], c))
             ):
                 return nxt, False
