@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import ast
 import inspect
+import itertools
 import math
 from pathlib import Path
 
@@ -333,6 +334,7 @@ def test_a_path_is_found_iff_start_and_goal_are_connected(
     result = plan(occ, 1.0, start, goal, p)
     assert result.found
     assert_valid_path(result)
+    assert_valid_points(result)
     assert result.completed_steps == 0  # strict ascent all the way: the field is resolved
     if name != "maze":  # beyond the underflow length of the corridor's width
         w = int(name.split("-")[1])
@@ -354,6 +356,7 @@ def test_paper_gs_fails_on_a_long_corridor_and_says_so(params: PlanParams) -> No
     result = plan(occ, 1.0, start, goal, p)
     assert result.found  # existence comes from the components, not from U(start) > 0
     assert_valid_path(result)
+    assert_valid_points(result)
     assert result.log_potential[start] == -np.inf  # the paper's field never got there
     assert result.completed_steps > 0
     assert any("U(start) = 0" in w for w in result.warnings)
@@ -430,6 +433,7 @@ def test_paths_on_the_pattern_grids_keep_the_robot_radius(name: str, solver: str
             result = plan(occ, res, cell(*a), cell(*b), PlanParams(solver=solver))
             assert result.found
             assert_valid_path(result)
+            assert_valid_points(result)
             assert result.min_clearance_m >= 0.2
             dist = ndimage.distance_transform_edt(occ < 0.5) * res
             assert dist[result.path[:, 0], result.path[:, 1]].min() >= 0.2
@@ -463,6 +467,7 @@ def test_random_grids_path_iff_connected_and_exact_field(
     assert result.found == (lab[s] == lab[g])
     if result.found:
         assert_valid_path(result)
+        assert_valid_points(result)
     if solver == "exact":
         grid = prepare(occ, 1.0, p)
         u = reference(grid.free, grid.factor, g)
@@ -491,20 +496,17 @@ def test_every_solver_reports_progress(solver: str) -> None:
 
 
 def assert_valid_points(result: Plan) -> None:
-    """Start to goal, each point in a free cell, steps of at most a diagonal cell, and no
-    corner cut between two points in diagonal cells."""
+    """Start to goal, and every point of every segment between two waypoints in a free cell
+    (sampled every 0.02 cells: no segment passes a grown obstacle or cuts its corner)."""
     pts, blocked = result.points, result.grid.blocked
     cells = result.point_cells
     assert tuple(cells[0]) == result.start and tuple(cells[-1]) == result.goal
     np.testing.assert_array_equal(pts[[0, -1]], np.array([result.start, result.goal], float))
-    assert not blocked[cells[:, 0], cells[:, 1]].any()
-    assert np.hypot(*np.diff(pts, axis=0).T).max() <= math.sqrt(2) + 1e-9
-    steps = np.diff(cells, axis=0)
-    assert np.abs(steps).max() <= 1
-    diag = np.abs(steps).sum(axis=1) == 2
-    a, s = cells[:-1][diag], steps[diag]
-    assert not blocked[a[:, 0] + s[:, 0], a[:, 1]].any()
-    assert not blocked[a[:, 0], a[:, 1] + s[:, 1]].any()
+    for a, b in itertools.pairwise(pts):
+        t = np.linspace(0.0, 1.0, int(np.hypot(*(b - a)) / 0.02) + 2)[:, None]
+        on = np.floor(a + t * (b - a) + 0.5).astype(int)
+        assert not blocked[on[:, 0], on[:, 1]].any(), (a, b)
+    assert np.hypot(*np.diff(pts, axis=0).T).max() <= 1.5 * math.sqrt(2) + 1e-9
 
 
 def test_the_gradient_path_goes_straight_where_the_cells_cannot() -> None:

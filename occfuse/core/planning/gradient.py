@@ -62,7 +62,7 @@ def gradient_path(
         if here == goal:
             points.append((float(goal[0]), float(goal[1])))
             ascent.append(True)
-            return _thin(points, ascent), True
+            return _thin(points, ascent, free), True
         nxt = walk.step(pos, here)
         if nxt is None:
             return fallback, False
@@ -174,9 +174,13 @@ class _Walk:
         return float(best[0]), float(best[1])
 
 
-def _thin(points: list[tuple[float, float]], ascent: list[bool]) -> NDArray[np.float64]:
-    """The points :data:`KEEP_EVERY` keeps (a chord over two gradient steps stays within a
-    few hundredths of a cell of them; over an ascent step it could cut a corner)."""
+def _thin(
+    points: list[tuple[float, float]], ascent: list[bool], free: NDArray[np.bool_]
+) -> NDArray[np.float64]:
+    """The points :data:`KEEP_EVERY` keeps, and every point whose chord would pass a blocked
+    cell: a chord joins two points in the same cell or in cells that share a side (it stays in
+    them), or in diagonal cells with both cells beside the corner free. Every ascent step and
+    the point before it are kept."""
     arr = np.asarray(points, dtype=np.float64)
     steps = np.asarray(ascent, dtype=bool)
     keep = np.zeros(len(arr), dtype=bool)
@@ -184,4 +188,13 @@ def _thin(points: list[tuple[float, float]], ascent: list[bool]) -> NDArray[np.f
     keep |= steps
     keep[:-1] |= steps[1:]
     keep[-1] = True
+    cells = np.floor(arr + 0.5).astype(np.int64)
+    drop = np.flatnonzero(~keep)
+    if drop.size:
+        a, b = cells[drop - 1], cells[drop + 1]  # (the first and last points are kept)
+        d = b - a
+        diagonal = (np.abs(d).max(axis=1) == 1) & (np.abs(d).sum(axis=1) == 2)
+        far = np.abs(d).max(axis=1) > 1
+        side = free[a[:, 0] + d[:, 0], a[:, 1]] & free[a[:, 0], a[:, 1] + d[:, 1]]
+        keep[drop[far | (diagonal & ~side)]] = True
     return arr[keep]
