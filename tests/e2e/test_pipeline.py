@@ -344,9 +344,10 @@ def shortfalls(rows: dict, variants: tuple[str, ...] = OURS) -> set[tuple[str, s
 
 @pytest.mark.slow
 def test_our_method_is_at_least_as_safe_as_the_papers_best(table1: dict) -> None:
-    """Every column, with every sensor set; as safe as the best paper row but camera+sonar in
-    the doorway (5.18 cells against 5.25, 7 mm; see README)."""
-    assert shortfalls(table1) == {(OURS[1], "doorway")}
+    """Every column, with every sensor set, as safe as the best paper row (camera+sonar in the
+    doorway 5.24 cells against 5.25; 5.18 while the camera's band reached a cell in front of
+    each face)."""
+    assert shortfalls(table1) == set()
     assert min_safety(table1, OURS[1], "doorway") > min_safety(table1, "camera", "doorway") - 0.1
 
 
@@ -382,8 +383,8 @@ def test_the_findings_hold_in_a_second_building(tmp_path: Path) -> None:
     """The lab of configs/worlds/lab.yaml, its logs simulated here, the same matrix."""
     rows, md = building_table(tmp_path, "second-building", "lab")
     check_headline_findings(rows)
-    # as safe as the best paper row everywhere but camera+sonar at the door (README)
-    assert shortfalls(rows) == {(OURS[1], "doorway")}
+    # as safe as the best paper row everywhere (camera+sonar at the door 4.75 cells, the laser's)
+    assert shortfalls(rows) == set()
     assert len(disagreements(rows)) <= 6 and "Agreement with the paper: 30 of 36" in md
 
 
@@ -392,9 +393,8 @@ def test_the_findings_in_a_third_building(tmp_path: Path) -> None:
     """The corridor of configs/worlds/corridor.yaml: what holds there (README says what not)."""
     rows, md = building_table(tmp_path, "third-building", "corridor")
     check_headline_findings(rows)
-    # every column with every sensor set, below the best paper row in four (README)
+    # every column with every sensor set, below the best paper row in three (README)
     assert shortfalls(rows) == {
-        (OURS[1], "normal"),
         (OURS[1], "doorway"),  # 4.26 cells, where a plan on the 5 cm pattern keeps 4.47
         (OURS[0], "low_obstacles"),
         (OURS[2], "low_obstacles"),

@@ -9,7 +9,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from occfuse.core.mapping import logit
+from occfuse.core.grid import GridSpec
+from occfuse.core.mapping import LogOddsMap, logit
 from occfuse.core.sensors.camera.geometry import (
     CameraGeometry,
     FloorParams,
@@ -22,7 +23,13 @@ from occfuse.core.sensors.camera.geometry import (
     paper_to_base,
     paper_to_world,
 )
-from occfuse.core.sensors.camera.model import CameraRangeModel, beam_logodds, fit_xi, xi_exact
+from occfuse.core.sensors.camera.model import (
+    CameraRangeModel,
+    beam_logodds,
+    fit_xi,
+    integrate_beams,
+    xi_exact,
+)
 from occfuse.core.sensors.camera.profiles import (
     GaussianProfile,
     HistogramProfile,
@@ -249,3 +256,37 @@ def test_xi_is_quadratic_in_distance() -> None:
     approx = xi[0] + xi[1] * d + xi[2] * d * d
     assert np.abs(exact - approx).max() < 0.01
     assert exact[-1] > 4 * exact[3]  # grows about as d²
+
+
+def test_the_band_does_not_spread_a_cell_in_front_of_the_border() -> None:
+    """Near the camera ξ(r) is below a cell: the band's cell-size floor widens it behind the
+    border only, so the floor cell in front of a face gets no occupied evidence."""
+    m = CameraRangeModel(xi=(0.01, 0.0, 0.0), p_occ=0.8, p_free_min=0.3)
+    s = np.arange(0.0, 3.0, 0.05)[None, :]
+    lo = beam_logodds(s, np.array([0.3]), np.array([2.0]), np.array([True]), m, 0.1)[0]
+    at = {round(float(x), 2): v for x, v in zip(s[0], lo, strict=True)}
+    assert at[2.0] == pytest.approx(logit(0.8))  # the peak, at r
+    assert at[2.05] == pytest.approx(0.5 * logit(0.8))  # behind: a cell wide
+    assert at[1.95] == pytest.approx(0.0, abs=1e-9)  # half a cell in front: nothing (was half)
+    assert np.nan_to_num(lo[s[0] < 1.95]).max() <= 0.0
+    # where ξ(r) is wider than half a cell the paper's symmetric band stands
+    wide = CameraRangeModel(xi=(0.1, 0.0, 0.0), p_occ=0.8, p_free_min=0.3)
+    lo = beam_logodds(s, np.array([0.3]), np.array([2.0]), np.array([True]), wide, 0.05)[0]
+    i = int(np.argmin(np.abs(s[0] - 1.95)))
+    assert lo[i] == pytest.approx(0.5 * logit(0.8) * 0.05 / 0.1)
+
+
+def test_a_face_on_a_cell_border_marks_no_floor_cell_in_front() -> None:
+    """A fan of beams to a wall whose face is at x = 2.0 m (a cell border), each border found
+    5-10 cm behind the face (the bird's-eye cell there holds the face in its near half): the
+    cells in front of the wall get free evidence only, the cell at it the hit."""
+    spec = GridSpec((-0.5, -1.0), 0.1, (20, 40))
+    grid = LogOddsMap(spec)
+    angles = np.linspace(-0.2, 0.2, 41)
+    ranges = (2.05 + np.linspace(0.001, 0.049, 41)) / np.cos(angles)
+    model = CameraRangeModel(xi=(0.01, 0.0, 0.0))
+    integrate_beams(grid, (0.0, 0.0), angles, np.full(41, 0.3), ranges, np.ones(41, bool), model)
+    x = spec.origin_m[0] + (np.arange(40) + 0.5) * 0.1
+    for row in grid.logodds[9:11]:  # y = -0.05, 0.05
+        assert (row[(x > 0.35) & (x < 2.0)] < 0).all()
+        assert row[np.argmin(np.abs(x - 2.05))] > 0

@@ -11,8 +11,14 @@ detected range, ``ξ' = max(ξ(r), cell)``:
 - free: ``p = max(p_free_min, d / (2 (r - ξ')))`` for ``d`` from the first visible cell to
   ``r - ξ'`` (the paper's rising line, floored so that one frame cannot saturate a cell);
 - occupied band (the replacement of the garbled middle line, docs/PAPER-NOTES.md, eq. 17): for
-  ``|d - r| <= ξ'`` the log-odds ``logit(p_occ) · (1 - |d - r| / ξ') · cell / ξ'``, a triangle
-  peaking at ``d = r`` whose sum over the band's cells is the evidence of one hit;
+  ``|d - r| <= ξ'`` the log-odds ``logit(p_occ) · (1 - |d - r| / w) · cell / ξ'``, a triangle
+  peaking at ``d = r`` whose sum over the band's cells is the evidence of one hit. Behind the
+  border (``d >= r``) ``w = ξ'``; in front of it ``w = max(ξ(r), cell / 2)``: the cell-size floor
+  of ``ξ'`` is there so that the band covers a cell, not because the border could lie a cell
+  nearer (the bird's-eye cell at ``r`` is mostly obstacle, so the border lies at or before ``r``
+  only by the part of a cell that is floor). Spread a whole cell forward, the triangle put half
+  a hit on the floor in front of every face on every frame, and no beam to that face frees it
+  (they stop at ``r - ξ'``): faces came out a cell thick on the sides the camera saw them from;
 - beyond ``r + ξ'``: no update (not seen). A beam with no border frees up to its end and marks
   nothing.
 
@@ -94,7 +100,10 @@ def beam_logodds(
     with np.errstate(divide="ignore", invalid="ignore"):
         p_free = np.maximum(model.p_free_min, s / (2.0 * np.maximum(free_end, 1e-6)))
         l_free = np.log(p_free / (1.0 - p_free))
-        tri = (1.0 - np.abs(s - r_) / np.where(xi > 0, xi, 1.0)) * cell / np.where(xi > 0, xi, 1.0)
+        xi_safe = np.where(xi > 0, xi, 1.0)
+        front = np.where(hit, np.maximum(model.xi_at(r), 0.5 * cell), 1.0)[:, None]
+        width = np.where(s < r_, front, xi_safe)  # the triangle's half-width on each side
+        tri = np.maximum(1.0 - np.abs(s - r_) / width, 0.0) * cell / xi_safe
     out = np.full(s.shape, np.nan)
     free = (s >= st) & (s < free_end)
     out[free] = np.minimum(l_free[free], 0.0)
