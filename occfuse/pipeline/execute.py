@@ -151,7 +151,14 @@ def _dispatch(
     # the parent waits for the running jobs alone, not for a queue the pool has prefetched.
     queue = iter(todo)
     workers = min(workers, len(todo))
-    with ProcessPoolExecutor(max_workers=workers, initializer=_idle_worker) as pool:
+    import multiprocessing
+
+    # set on an interrupt: a worker that takes a job afterwards (the pool hands a submitted job
+    # to a worker before it runs, and an idle worker ignores the signal) drops it unstarted
+    stop = multiprocessing.Event()
+    with ProcessPoolExecutor(
+        max_workers=workers, initializer=_idle_worker, initargs=(stop,)
+    ) as pool:
 
         def submit(job: Job) -> Future[JobOutcome]:
             # workers are forked by a submit: with SIGINT and SIGTERM blocked, so that neither
@@ -169,6 +176,7 @@ def _dispatch(
                     running.update(submit(job) for job in itertools.islice(queue, 1))
                     yield fut.result()
         except BaseException as err:
+            stop.set()
             if isinstance(err, Terminated):  # SIGTERM reached this process alone: stop the
                 _interrupt_workers(pool)  # running jobs as Ctrl-C would (they roll back)
             pool.shutdown(wait=True, cancel_futures=True)
@@ -198,7 +206,10 @@ def _signals_blocked() -> Iterator[None]:
         signal.pthread_sigmask(signal.SIG_SETMASK, previous)
 
 
-def _idle_worker() -> None:
+_STOP: Any = None  # in a pool worker: the parent's stop event (see _dispatch)
+
+
+def _idle_worker(stop: Any = None) -> None:
     """Pool workers ignore Ctrl-C and SIGTERM while idle; the parent stops them.
 
     Killed while waiting for a job, a worker would leave the pool's queue lock held (the other
@@ -207,6 +218,8 @@ def _idle_worker() -> None:
     the pool down. The signals were blocked across the fork (``submit`` in :func:`_dispatch`)
     and are unblocked here, once ignored.
     """
+    global _STOP
+    _STOP = stop
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, signal.SIG_IGN)
     if hasattr(signal, "pthread_sigmask"):
@@ -223,6 +236,8 @@ def _interruptible(runner: Callable[[Job], JobOutcome], job: Job) -> JobOutcome:
     signal.signal(signal.SIGINT, signal.default_int_handler)
     signal.signal(signal.SIGTERM, _raise_terminated)
     try:
+        if _STOP is not None and _STOP.is_set():  # interrupted while this job waited: after
+            raise KeyboardInterrupt  # the handlers above, so no signal can fall between
         return runner(job)
     finally:
         signal.signal(signal.SIGINT, signal.SIG_IGN)

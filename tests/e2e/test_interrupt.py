@@ -275,6 +275,27 @@ def test_an_idle_pool_worker_outlives_sigint_and_sigterm() -> None:
         assert pool.submit(os.getpid).result(timeout=30) == pid
 
 
+@posix_only
+def test_a_job_a_worker_takes_after_the_interrupt_is_dropped_unstarted(tmp_path: Path) -> None:
+    """The pool hands a submitted job to a worker before it runs; one taken after Ctrl-C (the
+    idle worker ignored the signal) must not run to the end and leave its folder behind."""
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor
+
+    from occfuse.pipeline import execute
+
+    stop = multiprocessing.Event()
+    with ProcessPoolExecutor(1, initializer=execute._idle_worker, initargs=(stop,)) as pool:
+        mark = tmp_path / "ran"
+        assert pool.submit(execute._interruptible, Path.touch, mark).result(timeout=30) is None
+        assert mark.exists()
+        mark.unlink()
+        stop.set()
+        with pytest.raises(KeyboardInterrupt):
+            pool.submit(execute._interruptible, Path.touch, mark).result(timeout=30)
+        assert not mark.exists()
+
+
 # ---------------------------------------------------------------------------------------------
 # In process: interrupted or failing between two outputs of one command.
 
