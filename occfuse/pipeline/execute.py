@@ -207,21 +207,28 @@ def _signals_blocked() -> Iterator[None]:
 
 
 _STOP: Any = None  # in a pool worker: the parent's stop event (see _dispatch)
+_SIGNALLED = False  # in a pool worker: Ctrl-C or SIGTERM arrived while it was idle
+_DECIDE_S = 2.0  # how long a signalled worker waits for the parent's stop before its job
+
+
+def _note_signal(signum: int, frame: Any) -> None:
+    global _SIGNALLED
+    _SIGNALLED = True
 
 
 def _idle_worker(stop: Any = None) -> None:
-    """Pool workers ignore Ctrl-C and SIGTERM while idle; the parent stops them.
+    """Pool workers only note Ctrl-C and SIGTERM while idle; the parent stops them.
 
     Killed while waiting for a job, a worker would leave the pool's queue lock held (the other
-    workers and the parent's shutdown then wait for ever), and a Python handler would print a
-    traceback. The parent, which gets the same signals, interrupts the running jobs and shuts
-    the pool down. The signals were blocked across the fork (``submit`` in :func:`_dispatch`)
-    and are unblocked here, once ignored.
+    workers and the parent's shutdown then wait for ever), and a handler that raised would
+    print a traceback. The parent, which gets the same signals, interrupts the running jobs,
+    sets ``stop`` and shuts the pool down. The signals were blocked across the fork (``submit``
+    in :func:`_dispatch`) and are unblocked here, once handled.
     """
-    global _STOP
-    _STOP = stop
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-    signal.signal(signal.SIGTERM, signal.SIG_IGN)
+    global _STOP, _SIGNALLED
+    _STOP, _SIGNALLED = stop, False
+    signal.signal(signal.SIGINT, _note_signal)
+    signal.signal(signal.SIGTERM, _note_signal)
     if hasattr(signal, "pthread_sigmask"):
         signal.pthread_sigmask(signal.SIG_UNBLOCK, _SIGNALS)
 
@@ -232,16 +239,26 @@ def _raise_terminated(signum: int, frame: Any) -> None:
 
 def _interruptible(runner: Callable[[Job], JobOutcome], job: Job) -> JobOutcome:
     """Run one job in a pool worker with Ctrl-C and SIGTERM enabled: they stop the job (its
-    files rolled back), not the worker."""
+    files rolled back), not the worker.
+
+    A job handed over after an interrupt is dropped unstarted: the parent's ``stop`` is set,
+    or the worker was signalled while idle (Ctrl-C reaches the whole process group) and the
+    parent sets ``stop`` within :data:`_DECIDE_S` (a signal to this worker alone does not stop
+    the batch: the job then runs). The checks come after the handlers are installed, so that
+    no signal falls between them.
+    """
+    global _SIGNALLED
     signal.signal(signal.SIGINT, signal.default_int_handler)
     signal.signal(signal.SIGTERM, _raise_terminated)
     try:
-        if _STOP is not None and _STOP.is_set():  # interrupted while this job waited: after
-            raise KeyboardInterrupt  # the handlers above, so no signal can fall between
+        if _STOP is not None:
+            signalled, _SIGNALLED = _SIGNALLED, False
+            if _STOP.is_set() or (signalled and _STOP.wait(_DECIDE_S)):
+                raise KeyboardInterrupt
         return runner(job)
     finally:
-        signal.signal(signal.SIGINT, signal.SIG_IGN)
-        signal.signal(signal.SIGTERM, signal.SIG_IGN)
+        signal.signal(signal.SIGINT, _note_signal)
+        signal.signal(signal.SIGTERM, _note_signal)
 
 
 def _dispatch_dask(

@@ -296,6 +296,34 @@ def test_a_job_a_worker_takes_after_the_interrupt_is_dropped_unstarted(tmp_path:
         assert not mark.exists()
 
 
+@posix_only
+def test_a_signalled_idle_worker_waits_for_the_parents_decision(tmp_path: Path) -> None:
+    """Ctrl-C reached an idle worker just before it took a job, and the parent had not yet set
+    its stop: the worker waits for it and drops the job. A signal to the worker alone (the
+    parent never sets stop) delays its next job, no more."""
+    import multiprocessing
+    import threading
+    from concurrent.futures import ProcessPoolExecutor
+
+    from occfuse.pipeline import execute
+
+    stop = multiprocessing.Event()
+    with ProcessPoolExecutor(1, initializer=execute._idle_worker, initargs=(stop,)) as pool:
+        pid = pool.submit(os.getpid).result(timeout=30)
+        mark = tmp_path / "ran"
+        os.kill(pid, signal.SIGINT)  # alone: the batch goes on
+        time.sleep(0.2)
+        pool.submit(execute._interruptible, Path.touch, mark).result(timeout=30)
+        assert mark.exists()
+        mark.unlink()
+        os.kill(pid, signal.SIGINT)  # the group's Ctrl-C; the parent decides 0.3 s later
+        time.sleep(0.2)
+        threading.Timer(0.3, stop.set).start()
+        with pytest.raises(KeyboardInterrupt):
+            pool.submit(execute._interruptible, Path.touch, mark).result(timeout=30)
+        assert not mark.exists()
+
+
 # ---------------------------------------------------------------------------------------------
 # In process: interrupted or failing between two outputs of one command.
 
