@@ -395,7 +395,7 @@ def test_the_findings_in_a_third_building(tmp_path: Path) -> None:
     check_headline_findings(rows)
     # every column with every sensor set, below the best paper row in three (README)
     assert shortfalls(rows) == {
-        (OURS[1], "doorway"),  # 4.26 cells, where a plan on the 5 cm pattern keeps 4.47
+        (OURS[1], "doorway"),  # 4.52 cells, the laser 4.96 (README)
         (OURS[0], "low_obstacles"),
         (OURS[2], "low_obstacles"),
     }

@@ -163,6 +163,9 @@ def test_lookup_covers_the_view_once() -> None:
     rows = np.asarray(lk.matrix.sum(axis=1)).ravel()
     np.testing.assert_allclose(rows[lk.in_view.ravel()], 1.0, atol=1e-5)  # averages
     assert (lk.beam_cells >= 0).any(axis=1).all()
+    bins = np.asarray(lk.beam_matrix.sum(axis=1)).ravel()
+    np.testing.assert_allclose(bins[lk.beam_valid.ravel()], 1.0, atol=1e-5)
+    assert lk.beam_valid.any(axis=1).mean() > 0.95  # (a beam at the view's edge may miss it)
 
 
 # ---- eq. 11-13 ----------------------------------------------------------------------------------
@@ -290,3 +293,29 @@ def test_a_face_on_a_cell_border_marks_no_floor_cell_in_front() -> None:
     for row in grid.logodds[9:11]:  # y = -0.05, 0.05
         assert (row[(x > 0.35) & (x < 2.0)] < 0).all()
         assert row[np.argmin(np.abs(x - 2.05))] > 0
+
+
+@pytest.mark.parametrize("face_deg", [0, 20, 35, 45, 60])
+def test_a_beam_finds_a_face_where_it_is_at_any_angle(face_deg: int) -> None:
+    """A red face on a grey floor, 1.8 m ahead, turned ``face_deg`` from square to the camera:
+    every beam's border lies at the face or at most a bin beyond it (a bin's centre), never
+    before it. Beams that read the square bird's-eye cells found it up to 0.9 cell before an
+    oblique face (the cell held floor beside the beam), and the band marked the floor there."""
+    from occfuse.core.sensors.camera.pipeline import make_pipeline
+
+    geom, res = truth_geometry(), 0.1
+    pipe = make_pipeline(geom, GaussianProfile(0.0, 0.0, 0.5, 0.1), res, 4.0)
+    lk = pipe.lookup
+    n = np.array([math.cos(math.radians(face_deg)), math.sin(math.radians(face_deg))])
+    c = float(n @ np.array(lk.foot)) + 1.8
+    uu, vv = np.meshgrid(np.arange(geom.width, dtype=float), np.arange(geom.height, dtype=float))
+    xy, ok = geom.pixel_to_base(np.column_stack([uu.ravel(), vv.ravel()]))
+    beyond = ~ok | (xy @ n > c)  # the face's pixels project onto the floor beyond its base
+    bgr = np.where(beyond[:, None], [0, 0, 200], [128, 128, 128]).astype(np.uint8)
+    beams = pipe.frame(bgr.reshape(geom.height, geom.width, 3)).beams
+    along = np.column_stack([np.cos(lk.beam_angles), np.sin(lk.beam_angles)]) @ n
+    face = (c - n @ np.array(lk.foot)) / along  # distance from the foot to the face, per beam
+    seen = beams.hit & (face < 3.5)
+    assert seen.sum() > 20
+    err = (beams.range - face)[seen] / res
+    assert err.min() >= -0.15 and err.max() <= 1.1, (err.min(), err.max())

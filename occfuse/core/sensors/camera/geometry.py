@@ -338,9 +338,19 @@ class FloorLookup:
     beam_angles
         (n_beams,) rad in ``base_link``.
     beam_cells
-        (n_beams, n_steps) int32 flat local-cell index of each step, -1 out of view.
+        (n_beams, n_steps) int32 flat local-cell index of each step, -1 out of view (the debug
+        views draw the beams on the bird's-eye grid with it).
     beam_dist
         (n_steps,) m from ``foot`` of each step.
+    beam_matrix
+        CSR (n_beams * n_steps, (height - row0) * width): each step's row averages the pixels
+        whose floor point lies in its bin, the beam's angular step wide and a cell deep along it
+        (or holds the one pixel the bin's centre projects to when none does). The beams read
+        these bins, not the bird's-eye cells: a square cell that a face crosses obliquely holds
+        floor beside the beam, so a beam sampling it found the border up to half the cell's
+        diagonal before the face; a bin is crossed along the beam only.
+    beam_valid
+        (n_beams, n_steps) bool: steps read (a non-empty bin within the beam's first in-view run).
     """
 
     origin: tuple[float, float]
@@ -354,6 +364,8 @@ class FloorLookup:
     beam_angles: np.ndarray
     beam_cells: np.ndarray
     beam_dist: np.ndarray
+    beam_matrix: sparse.csr_matrix
+    beam_valid: np.ndarray
 
     def to_cells(self, pixels: np.ndarray) -> np.ndarray:
         """Per-pixel values (height - row0, width[, k]) -> per-cell values (rows, cols[, k])."""
@@ -420,6 +432,9 @@ def build_floor_lookup(
     angles, cells, steps = _beams(
         in_view, (float(lo[0]), float(lo[1])), res, foot, max_range, beam_step_rad
     )
+    beam_matrix, beam_valid = _beam_bins(
+        geom, xy, valid, pix, foot, angles, steps, res, row0, cells >= 0
+    )
     return FloorLookup(
         (float(lo[0]), float(lo[1])),
         res,
@@ -432,7 +447,61 @@ def build_floor_lookup(
         angles,
         cells,
         steps,
+        beam_matrix,
+        beam_valid,
     )
+
+
+def _beam_bins(
+    geom: CameraGeometry,
+    xy: np.ndarray,
+    valid: np.ndarray,
+    pix: np.ndarray,
+    foot: tuple[float, float],
+    angles: np.ndarray,
+    dist: np.ndarray,
+    res: float,
+    row0: int,
+    in_beam: np.ndarray,
+) -> tuple[sparse.csr_matrix, np.ndarray]:
+    """Each beam step's own pixels: those whose floor point lies in the step's sector (the
+    beam's angular step wide) and range bin (a cell deep); a bin with none holds the pixel its
+    centre projects to. Returns the CSR (n_beams * n_steps, n_pix) averaging matrix and the
+    (n_beams, n_steps) mask of bins read (within each beam's first in-view run)."""
+    from scipy import sparse
+
+    n_beams, n_steps = len(angles), len(dist)
+    step = float(angles[1] - angles[0]) if n_beams > 1 else 1.0
+    p = xy[valid]
+    ang = np.arctan2(p[:, 1] - foot[1], p[:, 0] - foot[0])
+    d = np.hypot(p[:, 0] - foot[0], p[:, 1] - foot[1])
+    bi = np.floor((ang - angles[0]) / step + 0.5).astype(np.int64)
+    ki = np.floor(d / res).astype(np.int64)
+    ok = (bi >= 0) & (bi < n_beams) & (ki >= 0) & (ki < n_steps)
+    bins = bi[ok] * n_steps + ki[ok]
+    cols = pix[ok]
+    counts = np.bincount(bins, minlength=n_beams * n_steps)
+    empty = np.flatnonzero((counts == 0) & in_beam.ravel())
+    eb, ek = np.divmod(empty, n_steps)
+    centres = np.column_stack(
+        [foot[0] + dist[ek] * np.cos(angles[eb]), foot[1] + dist[ek] * np.sin(angles[eb])]
+    )
+    obs, inside = geom.base_to_pixel(centres)
+    w = geom.width
+    pu = np.clip(np.round(obs[inside, 0]), 0, w - 1).astype(np.int64)
+    pv = np.round(obs[inside, 1]).astype(np.int64) - row0
+    good = pv >= 0
+    fill_pix = pv[good] * w + pu[good]
+    good_fill = valid[fill_pix]
+    fill_bins = empty[inside][good][good_fill]
+    fill_pix = fill_pix[good_fill]
+    data = np.concatenate([1.0 / counts[bins], np.ones(len(fill_bins))]).astype(np.float32)
+    matrix = sparse.csr_matrix(
+        (data, (np.concatenate([bins, fill_bins]), np.concatenate([cols, fill_pix]))),
+        shape=(n_beams * n_steps, valid.size),
+    )
+    has = (np.diff(matrix.indptr) > 0).reshape(n_beams, n_steps) & in_beam
+    return matrix, has
 
 
 def _beams(

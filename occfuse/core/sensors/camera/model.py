@@ -22,8 +22,11 @@ detected range, ``ξ' = max(ξ(r), cell)``:
 - beyond ``r + ξ'``: no update (not seen). A beam with no border frees up to its end and marks
   nothing.
 
-Each cell is updated once per frame; a cell that one beam marks occupied and another frees ends
-occupied (as for the laser).
+Each cell is updated once per frame, by the mean of the values of the beams that cross it (a
+beam's value in a cell: its hit where it marks one, else its free evidence there). One frame is
+one image: its beams are not independent readings, as a laser's are, and a cell that one
+beam's stray border marks while its neighbours see floor there is floor (with "a hit wins", as
+for the laser, the camera's grids held stray occupied cells that could block a goal).
 """
 
 from __future__ import annotations
@@ -145,10 +148,17 @@ def integrate_beams(
     rr, cc = grid.spec.world_to_cell(xs, ys)
     inside = (rr >= r0) & (rr < r0 + hgt) & (cc >= c0) & (cc < c0 + wid)
     flat = ((rr - r0) * wid + (cc - c0))[inside]
+    beam = np.broadcast_to(np.arange(len(a))[:, None], keep.shape)[keep][inside]
     ds = ds[inside]
-    pos = np.zeros(hgt * wid, np.float32)
-    neg = np.zeros(hgt * wid, np.float32)
-    np.maximum.at(pos, flat, np.maximum(ds, 0.0))
-    np.minimum.at(neg, flat, np.minimum(ds, 0.0))
-    grid.add(r0, c0, np.where(pos > 0, pos, neg).reshape(hgt, wid))
+    # each beam's value in each cell it crosses (its hit where it marks one), then per cell the
+    # mean over those beams
+    pair, at = np.unique(beam.astype(np.int64) * (hgt * wid) + flat, return_inverse=True)
+    pos = np.zeros(len(pair), np.float32)
+    neg = np.zeros(len(pair), np.float32)
+    np.maximum.at(pos, at, np.maximum(ds, 0.0))
+    np.minimum.at(neg, at, np.minimum(ds, 0.0))
+    cell = pair % (hgt * wid)
+    total = np.bincount(cell, weights=np.where(pos > 0, pos, neg), minlength=hgt * wid)
+    beams = np.bincount(cell, minlength=hgt * wid)
+    grid.add(r0, c0, (total / np.maximum(beams, 1)).astype(np.float32).reshape(hgt, wid))
     return int(use.sum())

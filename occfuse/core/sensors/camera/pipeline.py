@@ -6,8 +6,9 @@
 - :mod:`.model`: the camera range model (eq. 16-17) into a log-odds grid.
 
 :class:`CameraPipeline` joins them for one image: BGR -> per-pixel ``pOcc`` (rows below the
-lookup's first row only) -> per-cell ``pOcc`` in the robot-fixed bird's-eye grid -> beams ->
-ranges -> the grid update.
+lookup's first row only) -> per-bin ``pOcc`` along the beams (each step's own pixels) -> ranges
+-> the grid update; the per-cell ``pOcc`` of the robot-fixed bird's-eye grid is kept for the
+debug views.
 """
 
 from __future__ import annotations
@@ -61,9 +62,8 @@ class CameraPipeline:
         lk = self.lookup
         p_pix = occupancy_image(bgr[lk.row0 :], self.profile)
         cells = lk.to_cells(p_pix)
-        safe = np.maximum(lk.beam_cells, 0)
-        valid = lk.beam_cells >= 0
-        p_beam = cells.ravel()[safe]
+        valid = lk.beam_valid
+        p_beam = (lk.beam_matrix @ p_pix.ravel()).reshape(valid.shape)
         beams, fnew = beam_ranges(p_beam, valid, lk.beam_dist, self.visibility)
         cells = np.where(lk.in_view, cells, np.nan).astype(np.float32)
         return FrameResult(cells, beams, fnew)
