@@ -319,3 +319,23 @@ def test_a_beam_finds_a_face_where_it_is_at_any_angle(face_deg: int) -> None:
     assert seen.sum() > 20
     err = (beams.range - face)[seen] / res
     assert err.min() >= -0.15 and err.max() <= 1.1, (err.min(), err.max())
+
+
+def test_a_frames_beams_vote_in_each_cell() -> None:
+    """Nine beams 0.2 mrad apart cross the same cells; one finds a (stray) border at 2.0 m. The
+    cell there is the mean of their values: free, as its neighbours saw it. With all nine
+    ending there it is the hit."""
+    spec = GridSpec((-0.5, -1.0), 0.1, (20, 40))
+    angles = np.linspace(-0.0008, 0.0008, 9)
+    model = CameraRangeModel(xi=(0.01, 0.0, 0.0))
+    cell = spec.world_to_cell(np.array([2.05]), np.array([0.0]))
+    one = LogOddsMap(spec)
+    ranges, hit = np.full(9, 3.5), np.zeros(9, bool)
+    ranges[4], hit[4] = 2.05, True
+    integrate_beams(one, (0.0, 0.0), angles, np.full(9, 0.3), ranges, hit, model)
+    assert one.logodds[cell[0][0], cell[1][0]] < 0
+    every = LogOddsMap(spec)
+    integrate_beams(
+        every, (0.0, 0.0), angles, np.full(9, 0.3), np.full(9, 2.05), np.ones(9, bool), model
+    )
+    assert every.logodds[cell[0][0], cell[1][0]] == pytest.approx(logit(0.8), rel=1e-5)
