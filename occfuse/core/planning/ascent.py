@@ -52,10 +52,15 @@ def ascend(
     return np.c_[flat // stride - 1, flat % stride - 1], completed
 
 
+MOVES = ((0, 1), (0, -1), (1, 0), (-1, 0), (1, 1), (1, -1), (-1, 1), (-1, -1))
+"""The 8 moves (rows, cols), straight ones first: of equal values the earlier move is taken."""
+
+
 def _moves(stride: int) -> list[tuple[int, int, int]]:
-    """The 8 moves, straight ones first: (offset, side 1, side 2); the sides are 0 if straight."""
-    moves = [(o, 0, 0) for o in (1, -1, stride, -stride)]
-    return moves + [(dr + dc, dr, dc) for dr in (stride, -stride) for dc in (1, -1)]
+    """:data:`MOVES` on the flat padded grid: (offset, side 1, side 2); the sides are the two
+    cells beside a diagonal move (0 if straight)."""
+    return [(dr * stride + dc, dr * stride, dc) if dr and dc else (dr * stride + dc, 0, 0)
+            for dr, dc in MOVES]  # fmt: skip
 
 
 def _successor(

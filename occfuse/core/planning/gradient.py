@@ -27,6 +27,7 @@ import math
 import numpy as np
 from numpy.typing import NDArray
 
+from occfuse.core.planning.ascent import MOVES
 from occfuse.core.planning.obstacles import Cell
 
 STEP = 0.25
@@ -158,17 +159,18 @@ class _Walk:
         return pos[0] + STEP * vr / n, pos[1] + STEP * vc / n
 
     def _ascent_step(self, here: Cell) -> tuple[float, float] | None:
-        """To the free 8-neighbour of largest U above ``here``'s (no corner cutting)."""
+        """To the free 8-neighbour of largest U above ``here``'s, as the ascent steps (its
+        moves in its order, no corner cutting)."""
         r, c = here
         best, best_u = None, float(self.log_u[r, c])
-        for dr in (-1, 0, 1):
-            for dc in (-1, 0, 1):
-                if (dr or dc) and self._free(r + dr, c + dc):
-                    if dr and dc and not (self._free(r + dr, c) and self._free(r, c + dc)):
-                        continue
-                    u = float(self.log_u[r + dr, c + dc])
-                    if u > best_u:
-                        best, best_u = (r + dr, c + dc), u
+        for dr, dc in MOVES:
+            if not self._free(r + dr, c + dc):
+                continue
+            if dr and dc and not (self._free(r + dr, c) and self._free(r, c + dc)):
+                continue
+            u = float(self.log_u[r + dr, c + dc])
+            if u > best_u:
+                best, best_u = (r + dr, c + dc), u
         if best is None:
             return None
         return float(best[0]), float(best[1])

@@ -26,6 +26,8 @@ import cv2
 import numpy as np
 
 if TYPE_CHECKING:
+    from collections.abc import Callable
+
     from scipy import sparse
 
 # ---- distortion (eq. 1-3) ------------------------------------------------------------------
@@ -347,8 +349,8 @@ class FloorLookup:
         whose floor point lies in its bin, the beam's angular step wide and a cell deep along it
         (or holds the one pixel the bin's centre projects to when none does). The beams read
         these bins, not the bird's-eye cells: a square cell that a face crosses obliquely holds
-        floor beside the beam, so a beam sampling it found the border up to half the cell's
-        diagonal before the face; a bin is crossed along the beam only.
+        floor beside the beam, so a beam sampling it found the border up to 0.9 cell before a
+        face at 45 degrees; a bin is crossed along the beam only.
     beam_valid
         (n_beams, n_steps) bool: steps read (a non-empty bin within the beam's first in-view run).
     """
@@ -407,27 +409,16 @@ def build_floor_lookup(
     ci = np.floor((xy[valid] - lo) / res).astype(np.int64)
     cell[valid] = ci[:, 1] * shape[1] + ci[:, 0]
     n_cells = shape[0] * shape[1]
-    counts = np.bincount(cell[valid], minlength=n_cells)
-    # cells with no pixel of their own: the pixel their centre projects to (nearest)
-    rr, cc = np.divmod(np.flatnonzero(counts == 0), shape[1])
-    centres = np.column_stack([lo[0] + (cc + 0.5) * res, lo[1] + (rr + 0.5) * res])
-    obs, inside = geom.base_to_pixel(centres)
-    cdist = np.hypot(centres[:, 0] - foot[0], centres[:, 1] - foot[1])
-    inside &= cdist <= max_range
-    pu = np.clip(np.round(obs[inside, 0]), 0, w - 1).astype(np.int64)
-    pv = np.round(obs[inside, 1]).astype(np.int64) - row0
-    ok = pv >= 0
-    pix_fill = pv[ok] * w + pu[ok]
-    ok_fill = valid[pix_fill]
-    fill_cells = (rr * shape[1] + cc)[inside][ok][ok_fill]
-    pix_fill = pix_fill[ok_fill]
     pix = np.flatnonzero(valid)
-    data = np.concatenate([1.0 / counts[cell[pix]], np.ones(len(fill_cells))])
-    rows = np.concatenate([cell[pix], fill_cells])
-    cols = np.concatenate([pix, pix_fill])
-    from scipy import sparse  # here: a laser or sonar build never loads scipy (~20 MB)
 
-    matrix = sparse.csr_matrix((data.astype(np.float32), (rows, cols)), shape=(n_cells, n_pix))
+    def cell_centres(ids: np.ndarray) -> np.ndarray:
+        rr, cc = np.divmod(ids, shape[1])
+        return np.column_stack([lo[0] + (cc + 0.5) * res, lo[1] + (rr + 0.5) * res])
+
+    matrix = _averaging(
+        geom, cell[pix], pix, n_cells, np.ones(n_cells, bool), cell_centres, valid, row0, foot,
+        max_range,
+    )  # fmt: skip
     in_view = (np.diff(matrix.indptr) > 0).reshape(shape)
     angles, cells, steps = _beams(
         in_view, (float(lo[0]), float(lo[1])), res, foot, max_range, beam_step_rad
@@ -468,8 +459,6 @@ def _beam_bins(
     beam's angular step wide) and range bin (a cell deep); a bin with none holds the pixel its
     centre projects to. Returns the CSR (n_beams * n_steps, n_pix) averaging matrix and the
     (n_beams, n_steps) mask of bins read (within each beam's first in-view run)."""
-    from scipy import sparse
-
     n_beams, n_steps = len(angles), len(dist)
     step = float(angles[1] - angles[0]) if n_beams > 1 else 1.0
     p = xy[valid]
@@ -480,28 +469,54 @@ def _beam_bins(
     ok = (bi >= 0) & (bi < n_beams) & (ki >= 0) & (ki < n_steps)
     bins = bi[ok] * n_steps + ki[ok]
     cols = pix[ok]
-    counts = np.bincount(bins, minlength=n_beams * n_steps)
-    empty = np.flatnonzero((counts == 0) & in_beam.ravel())
-    eb, ek = np.divmod(empty, n_steps)
-    centres = np.column_stack(
-        [foot[0] + dist[ek] * np.cos(angles[eb]), foot[1] + dist[ek] * np.sin(angles[eb])]
-    )
+
+    def bin_centres(ids: np.ndarray) -> np.ndarray:
+        eb, ek = np.divmod(ids, n_steps)
+        return np.column_stack(
+            [foot[0] + dist[ek] * np.cos(angles[eb]), foot[1] + dist[ek] * np.sin(angles[eb])]
+        )
+
+    matrix = _averaging(
+        geom, bins, cols, n_beams * n_steps, in_beam.ravel(), bin_centres, valid, row0, foot,
+        math.inf,  # (the bins' centres lie within max_range: the steps stop before it)
+    )  # fmt: skip
+    has = (np.diff(matrix.indptr) > 0).reshape(n_beams, n_steps) & in_beam
+    return matrix, has
+
+
+def _averaging(
+    geom: CameraGeometry,
+    group: np.ndarray,
+    pix: np.ndarray,
+    n_groups: int,
+    wanted: np.ndarray,
+    centre_of: Callable[[np.ndarray], np.ndarray],
+    valid: np.ndarray,
+    row0: int,
+    foot: tuple[float, float],
+    max_range: float,
+) -> sparse.csr_matrix:
+    """CSR (n_groups, n_pix) whose row ``g`` averages the pixels ``pix[group == g]``; a wanted
+    group with none holds the one pixel its centre (``centre_of(ids)``, m in ``base_link``)
+    projects to, if that sees the floor within ``max_range`` of the foot (nearest pixel)."""
+    from scipy import sparse  # here: a laser or sonar build never loads scipy (~20 MB)
+
+    counts = np.bincount(group, minlength=n_groups)
+    empty = np.flatnonzero((counts == 0) & wanted)
+    centres = centre_of(empty).reshape(-1, 2)
     obs, inside = geom.base_to_pixel(centres)
+    inside &= np.hypot(centres[:, 0] - foot[0], centres[:, 1] - foot[1]) <= max_range
     w = geom.width
     pu = np.clip(np.round(obs[inside, 0]), 0, w - 1).astype(np.int64)
     pv = np.round(obs[inside, 1]).astype(np.int64) - row0
-    good = pv >= 0
-    fill_pix = pv[good] * w + pu[good]
-    good_fill = valid[fill_pix]
-    fill_bins = empty[inside][good][good_fill]
-    fill_pix = fill_pix[good_fill]
-    data = np.concatenate([1.0 / counts[bins], np.ones(len(fill_bins))]).astype(np.float32)
-    matrix = sparse.csr_matrix(
-        (data, (np.concatenate([bins, fill_bins]), np.concatenate([cols, fill_pix]))),
-        shape=(n_beams * n_steps, valid.size),
-    )
-    has = (np.diff(matrix.indptr) > 0).reshape(n_beams, n_steps) & in_beam
-    return matrix, has
+    ok = pv >= 0
+    fill_pix = pv[ok] * w + pu[ok]
+    seen = valid[fill_pix]
+    fill = empty[inside][ok][seen]
+    data = np.concatenate([1.0 / counts[group], np.ones(len(fill))]).astype(np.float32)
+    rows = np.concatenate([group, fill])
+    cols = np.concatenate([pix, fill_pix[seen]])
+    return sparse.csr_matrix((data, (rows, cols)), shape=(n_groups, valid.size))
 
 
 def _beams(
