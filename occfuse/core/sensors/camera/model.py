@@ -151,13 +151,15 @@ def integrate_beams(
     beam = np.broadcast_to(np.arange(len(a))[:, None], keep.shape)[keep][inside]
     ds = ds[inside]
     # each beam's value in each cell it crosses (its hit where it marks one), then per cell the
-    # mean over those beams
-    pair, at = np.unique(beam.astype(np.int64) * (hgt * wid) + flat, return_inverse=True)
-    pos = np.zeros(len(pair), np.float32)
-    neg = np.zeros(len(pair), np.float32)
-    np.maximum.at(pos, at, np.maximum(ds, 0.0))
-    np.minimum.at(neg, at, np.minimum(ds, 0.0))
-    cell = pair % (hgt * wid)
+    # mean over those beams; a beam's samples come in order along it, and a ray crosses a cell
+    # once, so its samples in one cell are one run
+    if flat.size == 0:  # every point lies outside the grid
+        return int(use.sum())
+    key = beam.astype(np.int64) * (hgt * wid) + flat
+    run = np.flatnonzero(np.r_[True, key[1:] != key[:-1]])
+    pos = np.maximum.reduceat(np.maximum(ds, 0.0), run)
+    neg = np.minimum.reduceat(np.minimum(ds, 0.0), run)
+    cell = flat[run]
     total = np.bincount(cell, weights=np.where(pos > 0, pos, neg), minlength=hgt * wid)
     beams = np.bincount(cell, minlength=hgt * wid)
     grid.add(r0, c0, (total / np.maximum(beams, 1)).astype(np.float32).reshape(hgt, wid))

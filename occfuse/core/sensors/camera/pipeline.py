@@ -14,6 +14,7 @@ debug views.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from functools import cached_property
 
 import numpy as np
 
@@ -42,9 +43,17 @@ __all__ = ["CameraPipeline", "FrameResult", "make_pipeline"]
 class FrameResult:
     """One image's intermediate results (for debugging and the paper's Figs. 5-7)."""
 
-    cells: np.ndarray  # (rows, cols) float32 per-cell pOcc in the local grid, NaN out of view
     beams: BeamRanges
     fnew: np.ndarray  # (n_beams, n_steps) post-processed free probability along the beams
+    pixels: np.ndarray  # (height - row0, width) float32 per-pixel pOcc
+    lookup: FloorLookup
+
+    @cached_property
+    def cells(self) -> np.ndarray:
+        """(rows, cols) float32 per-cell pOcc in the bird's-eye grid, NaN out of view (for the
+        debug views only: the beams read their own bins, so a build never computes it)."""
+        cells = self.lookup.to_cells(self.pixels)
+        return np.where(self.lookup.in_view, cells, np.nan).astype(np.float32)
 
 
 @dataclass(frozen=True, eq=False)
@@ -61,12 +70,10 @@ class CameraPipeline:
         """Eq. 11-15 for one BGR uint8 image of the lookup's size."""
         lk = self.lookup
         p_pix = occupancy_image(bgr[lk.row0 :], self.profile)
-        cells = lk.to_cells(p_pix)
         valid = lk.beam_valid
         p_beam = (lk.beam_matrix @ p_pix.ravel()).reshape(valid.shape)
         beams, fnew = beam_ranges(p_beam, valid, lk.beam_dist, self.visibility)
-        cells = np.where(lk.in_view, cells, np.nan).astype(np.float32)
-        return FrameResult(cells, beams, fnew)
+        return FrameResult(beams, fnew, p_pix, lk)
 
     def integrate(
         self, grid: LogOddsMap, bgr: np.ndarray, robot_pose: tuple[float, float, float]
